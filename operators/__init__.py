@@ -1,0 +1,8 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Blender side of Morph: properties, operators and the live evaluation of stacks."""
+
+import bpy
+
+_modules = ()
+
+register, unregister = bpy.utils.register_submodule_factory(__name__, _modules)

@@ -1,0 +1,8 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Sidebar UI of Morph (View3D > Sidebar > Morph)."""
+
+import bpy
+
+_modules = ()
+
+register, unregister = bpy.utils.register_submodule_factory(__name__, _modules)

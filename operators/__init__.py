@@ -3,6 +3,12 @@
 
 import bpy
 
-_modules = ()
+_modules = (
+    "props",
+    "stack_ops",
+    "warp_ops",
+    "bake_ops",
+    "handlers",
+)
 
 register, unregister = bpy.utils.register_submodule_factory(__name__, _modules)

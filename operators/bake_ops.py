@@ -1,0 +1,220 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Bake a Morph stack to shape keys, free a bake, and apply a stack to the mesh."""
+
+import bpy
+import numpy as np
+from bpy.props import BoolProperty, IntProperty
+
+from . import animpaths, live
+from .stack_ops import editable_mesh_object, remove_deformer
+
+
+def _object_mode_poll(cls, context, need_stack=True):
+    if not editable_mesh_object(cls, context):
+        return False
+    obj = context.object
+    if obj.mode != 'OBJECT':
+        cls.poll_message_set("Switch to Object Mode first")
+        return False
+    if need_stack and not obj.morph.deformers:
+        cls.poll_message_set("The Morph stack is empty: add a deformer first")
+        return False
+    return True
+
+
+def baked_key_names(stack):
+    return [n for n in stack.bake_keys.split("\n") if n]
+
+
+def free_bake(obj):
+    """Remove the baked shape keys and their keyframes; live evaluation resumes."""
+    stack = obj.morph
+    keys = obj.data.shape_keys
+    if keys is not None:
+        for name in baked_key_names(stack):
+            kb = keys.key_blocks.get(name)
+            if kb is None:
+                continue
+            path = f'key_blocks["{name}"].value'
+            for fcurves in animpaths.fcurve_collections(keys):
+                for fc in [fc for fc in fcurves if fc.data_path == path]:
+                    fcurves.remove(fc)
+            obj.shape_key_remove(kb)
+    stack.bake_keys = ""
+    stack.baked = False
+    live.forget(obj)
+
+
+def _key_frames(frames, i):
+    """(frame, value) keys so that baked key ``i`` is the only one at 1 on frame
+    ``frames[i]``, with constant interpolation; the first and last hold outside."""
+    keys = [(frames[i], 1.0)]
+    if i > 0:
+        keys.append((frames[i - 1], 0.0))
+    if i < len(frames) - 1:
+        keys.append((frames[i + 1], 0.0))
+    return sorted(keys)
+
+
+class MORPH_OT_bake_stack(bpy.types.Operator):
+    """Bake the stack's result over a frame range to shape keys (one per frame, keyframed), so the file plays and renders without the add-on"""
+    bl_idname = "morph.bake_stack"
+    bl_label = "Bake Morph Stack"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    frame_start: IntProperty(name="Start", description="First frame to bake (default: scene start)",
+                             default=-1)
+    frame_end: IntProperty(name="End", description="Last frame to bake (default: scene end)",
+                           default=-1)
+    frame_step: IntProperty(name="Step", description="Bake every n-th frame", default=1, min=1)
+
+    @classmethod
+    def poll(cls, context):
+        return _object_mode_poll(cls, context)
+
+    def execute(self, context):
+        scene = context.scene
+        obj = context.object
+        stack = obj.morph
+        start = scene.frame_start if self.frame_start < 0 else self.frame_start
+        end = scene.frame_end if self.frame_end < 0 else self.frame_end
+        if end < start:
+            self.report({'ERROR'}, f"Bake range is empty: end frame {end} < start frame {start}")
+            return {'CANCELLED'}
+        frames = list(range(start, end + 1, self.frame_step))
+        if len(frames) > 10000:
+            self.report({'ERROR'}, f"{len(frames)} frames is too many to bake to shape keys")
+            return {'CANCELLED'}
+        if stack.baked:
+            free_bake(obj)
+        n = len(obj.data.vertices)
+        current = scene.frame_current
+        wm = context.window_manager
+        wm.progress_begin(0, len(frames))
+        names = []
+        try:
+            for i, frame in enumerate(frames):
+                scene.frame_set(frame)
+                live.evaluate_object(obj, scene=scene)
+                src = live.live_key(obj)
+                if src is None:
+                    raise RuntimeError("the stack produced no result")
+                co = live.read_points(src.points, n)
+                kb = obj.shape_key_add(name=f"{live.BAKE_PREFIX}{frame:04d}", from_mix=False)
+                kb.points.foreach_set("co", co.ravel())
+                names.append(kb.name)
+                # Ours from the start: never part of the rest shape's key mix.
+                stack.bake_keys = "\n".join(names)
+                wm.progress_update(i)
+        except RuntimeError as exc:
+            for name in names:
+                obj.shape_key_remove(obj.data.shape_keys.key_blocks[name])
+            stack.bake_keys = ""
+            wm.progress_end()
+            scene.frame_set(current)
+            self.report({'ERROR'}, f"Bake failed: {exc}")
+            return {'CANCELLED'}
+        wm.progress_end()
+        keys = obj.data.shape_keys
+        for i, name in enumerate(names):
+            kb = keys.key_blocks[name]
+            for frame, value in _key_frames(frames, i):
+                kb.value = value
+                kb.keyframe_insert("value", frame=frame)
+            fc = animpaths.find_fcurve(keys, f'key_blocks["{name}"].value')
+            if fc is not None:
+                for point in fc.keyframe_points:
+                    point.interpolation = 'CONSTANT'
+        stack.baked = True
+        scene.frame_set(current)
+        live.evaluate_object(obj, force=True)
+        self.report({'INFO'}, f"Baked {len(names)} frames of '{obj.name}' to shape keys")
+        return {'FINISHED'}
+
+
+class MORPH_OT_free_bake(bpy.types.Operator):
+    """Remove the baked shape keys and return to live evaluation"""
+    bl_idname = "morph.free_bake"
+    bl_label = "Free Morph Bake"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def poll(cls, context):
+        if not _object_mode_poll(cls, context, need_stack=False):
+            return False
+        if not context.object.morph.baked:
+            cls.poll_message_set("The Morph stack is not baked")
+            return False
+        return True
+
+    def execute(self, context):
+        obj = context.object
+        free_bake(obj)
+        live.evaluate_object(obj, force=True)
+        return {'FINISHED'}
+
+
+class MORPH_OT_apply_stack(bpy.types.Operator):
+    """Make the stack's current result the mesh's rest shape and remove the deformers"""
+    bl_idname = "morph.apply_stack"
+    bl_label = "Apply Morph Stack"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    keep_deformers: BoolProperty(
+        name="Keep Deformers", default=False,
+        description="Keep the deformers (disabled) instead of removing them",
+    )
+
+    @classmethod
+    def poll(cls, context):
+        if not _object_mode_poll(cls, context):
+            return False
+        if context.object.morph.baked:
+            cls.poll_message_set("The stack is baked: free the bake first")
+            return False
+        return True
+
+    def execute(self, context):
+        obj = context.object
+        stack = obj.morph
+        result = live.evaluated_result(obj)
+        if result is None:
+            self.report({'ERROR'}, "The stack has no result to apply (see the panel's messages)")
+            return {'CANCELLED'}
+        cache = live._caches[live.object_key(obj)]
+        offset = result - cache.rest
+        mesh = obj.data
+        keys = mesh.shape_keys
+        ours = live.morph_key_names(stack)
+        n = len(mesh.vertices)
+        if keys is not None:
+            for kb in keys.key_blocks:
+                if kb.name in ours:
+                    continue
+                co = live.read_points(kb.points, n).astype(np.float64) + offset
+                kb.points.foreach_set("co", co.astype(np.float32).ravel())
+            ref = keys.reference_key
+            base = live.read_points(ref.points, n)
+        else:
+            base = (live.read_positions(mesh).astype(np.float64) + offset).astype(np.float32)
+        mesh.vertices.foreach_set("co", base.ravel())
+        if self.keep_deformers:
+            for d in stack.deformers:
+                d.enabled = False
+        else:
+            while stack.deformers:
+                remove_deformer(obj, len(stack.deformers) - 1)
+        live.remove_live_key(obj)
+        mesh.update()
+        live.evaluate_object(obj, force=True)
+        self.report({'INFO'}, f"Applied the Morph stack to '{obj.name}'")
+        return {'FINISHED'}
+
+
+classes = (
+    MORPH_OT_bake_stack,
+    MORPH_OT_free_bake,
+    MORPH_OT_apply_stack,
+)
+
+register, unregister = bpy.utils.register_classes_factory(classes)

@@ -1,0 +1,92 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Application handlers that keep every Morph stack live.
+
+All handlers are ``@persistent`` (they survive loading files) and re-entrancy is
+guarded in ``live`` (our own shape-key write triggers depsgraph updates that must
+not evaluate again). Frame changes (playback, ``scene.frame_set``, animation
+renders) evaluate the scene's stacks; depsgraph updates catch edits (a moved frame
+object, a changed mesh); file load, undo and redo start from fresh caches.
+"""
+
+import bpy
+from bpy.app.handlers import persistent
+
+from . import live
+
+
+@persistent
+def on_frame_change(scene, depsgraph=None):
+    live.evaluate_all(scene, depsgraph)
+
+
+@persistent
+def on_depsgraph_update(scene, depsgraph):
+    if live._busy:
+        return
+    for update in depsgraph.updates:
+        if not update.is_updated_geometry:
+            continue
+        data = update.id.original if hasattr(update.id, "original") else update.id
+        if isinstance(data, bpy.types.Object) and data.type == 'MESH':
+            live.touch(data)
+        elif isinstance(data, (bpy.types.Mesh, bpy.types.Key)):
+            for obj in scene.objects:
+                if obj.type == 'MESH' and (obj.data == data or obj.data.shape_keys == data):
+                    live.touch(obj)
+    # Parameters edited in the UI evaluate through their update callbacks; moved frame
+    # objects, mode switches and mesh edits are picked up here. Unchanged stacks are
+    # skipped by their signature, so this is cheap.
+    live.evaluate_all(scene, depsgraph)
+
+
+@persistent
+def on_reset(*_args):
+    """After loading a file, undo or redo: caches refer to old data; rebuild them."""
+    live.clear_all()
+    live.evaluate_all(force=True)
+
+
+@persistent
+def on_render_init(*_args):
+    live.render_active = True
+    live.evaluate_all(bpy.context.scene)
+
+
+@persistent
+def on_render_done(*_args):
+    live.render_active = False
+    live.evaluate_all(bpy.context.scene)
+
+
+HANDLERS = (
+    ("frame_change_post", on_frame_change),
+    ("depsgraph_update_post", on_depsgraph_update),
+    ("load_post", on_reset),
+    ("undo_post", on_reset),
+    ("redo_post", on_reset),
+    ("render_init", on_render_init),
+    ("render_complete", on_render_done),
+    ("render_cancel", on_render_done),
+)
+
+
+def _remove(handler_list, func):
+    # Also drop stale copies of our handlers left by a module reload.
+    for h in list(handler_list):
+        if h is func or (getattr(h, "__name__", None) == func.__name__
+                         and getattr(h, "__module__", None) == func.__module__):
+            handler_list.remove(h)
+
+
+def register():
+    for name, func in HANDLERS:
+        handler_list = getattr(bpy.app.handlers, name)
+        _remove(handler_list, func)
+        handler_list.append(func)
+
+
+def unregister():
+    for name, func in HANDLERS:
+        _remove(getattr(bpy.app.handlers, name), func)
+    live.clear_all()
+    live.render_active = False

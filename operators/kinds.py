@@ -1,0 +1,170 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""The deformer kinds: how each one maps its RNA parameters onto the numpy core.
+
+A kind is stateless. ``deform(d, co, ctx)`` receives the stack's current points in
+the deformer's frame (float64, (N, 3)) and returns new points in that frame; the
+caller (``live.py``) handles frames, strength and vertex-group masks. Adding a
+technique means adding one class here and listing it in ``KINDS``.
+"""
+
+import numpy as np
+
+from ..morph_addon import expr, global_deform, warp
+
+AXIS_INDEX = {'X': 0, 'Y': 1, 'Z': 2}
+MATRIX_ENTRIES = tuple(f"m{r}{c}" for r in range(3) for c in range(3))
+MATRIX_VARIABLES = ("x", "y", "z", "t", "a", "b", "c")
+
+
+class DeformerError(Exception):
+    """A deformer cannot run with its current settings; the message is for the user."""
+
+
+class Kind:
+    id = ""
+    label = ""
+    icon = 'NONE'
+    description = ""
+    #: parameters (RNA property names) whose values decide the result
+    params = ()
+    #: True when the result depends on a binding to the rest mesh (vertex count)
+    needs_binding = False
+
+    def signature(self, d, ctx):
+        """Everything the result depends on besides the input points (hashable)."""
+        return tuple(_plain(getattr(d, name)) for name in self.params)
+
+    def deform(self, d, co, ctx):
+        raise NotImplementedError
+
+    def limits(self, d):
+        return (d.limit_min, d.limit_max) if d.use_limits else None
+
+
+def _plain(value):
+    if isinstance(value, (int, float, str, bool)) or value is None:
+        return value
+    try:
+        return tuple(value)
+    except TypeError:
+        return value
+
+
+def _core(call, *args, **kwargs):
+    try:
+        return call(*args, **kwargs)
+    except ValueError as exc:
+        raise DeformerError(str(exc)) from None
+
+
+class Taper(Kind):
+    id = 'TAPER'
+    label = "Taper"
+    icon = 'MOD_SIMPLEDEFORM'
+    description = ("Scale across the axis by s(z) = (max z - z) / (max z - min z) "
+                   "(SPEC 4), or from Start to End Scale")
+    params = ('axis', 'start_scale', 'end_scale', 'use_limits', 'limit_min', 'limit_max')
+
+    def deform(self, d, co, ctx):
+        return _core(global_deform.taper, co, axis=AXIS_INDEX[d.axis],
+                     start_scale=d.start_scale, end_scale=d.end_scale, limits=self.limits(d))
+
+
+class Twist(Kind):
+    id = 'TWIST'
+    label = "Twist"
+    icon = 'MOD_SCREW'
+    description = "Rotate about the axis by theta = k z (SPEC 4)"
+    params = ('axis', 'twist_factor', 'use_limits', 'limit_min', 'limit_max')
+
+    def deform(self, d, co, ctx):
+        return _core(global_deform.twist, co, d.twist_factor, axis=AXIS_INDEX[d.axis],
+                     limits=self.limits(d))
+
+
+class Bend(Kind):
+    id = 'BEND'
+    label = "Bend"
+    icon = 'MOD_CURVE'
+    description = "Barr's bend: the axis curves toward Direction with curvature k (SPEC 4)"
+    params = ('axis', 'bend_direction', 'bend_rate', 'bend_center', 'use_limits',
+              'limit_min', 'limit_max')
+
+    def deform(self, d, co, ctx):
+        if d.bend_direction == d.axis:
+            raise DeformerError("Bend: Direction must differ from Axis")
+        return _core(global_deform.bend, co, d.bend_rate, center=d.bend_center,
+                     limits=self.limits(d), axis=AXIS_INDEX[d.axis],
+                     direction=AXIS_INDEX[d.bend_direction])
+
+
+class MatrixField(Kind):
+    id = 'MATRIX_FIELD'
+    label = "Matrix Field"
+    icon = 'MOD_LATTICE'
+    description = "p' = M(p) p with nine expressions in x, y, z, t, a, b, c (SPEC 4)"
+    params = MATRIX_ENTRIES + ('param_a', 'param_b', 'param_c')
+
+    @staticmethod
+    def compiled(d):
+        return _core(expr.compile_matrix, tuple(getattr(d, e) for e in MATRIX_ENTRIES),
+                     variables=MATRIX_VARIABLES)
+
+    def signature(self, d, ctx):
+        sig = super().signature(d, ctx)
+        try:
+            uses_time = self.compiled(d).uses_time
+        except DeformerError:
+            uses_time = False
+        return sig + ((ctx.time,) if uses_time else ())
+
+    def deform(self, d, co, ctx):
+        matrix = self.compiled(d)
+
+        def fn(points):
+            return matrix(points, t=ctx.time, a=d.param_a, b=d.param_b, c=d.param_c)
+
+        return _core(global_deform.matrix_field, co, fn)
+
+
+class Warp(Kind):
+    id = 'WARP'
+    label = "Warp"
+    icon = 'MOD_WARP'
+    description = "Seeds move by D, vertices i edges away by S(i) D (SPEC 1)"
+    params = ('seed_group', 'displacement', 'reach', 'shape', 'metric')
+    needs_binding = True
+
+    def deform(self, d, co, ctx):
+        if not d.seed_group:
+            raise DeformerError("Warp: no seed vertices (select vertices in Edit Mode "
+                                "and press Assign Seeds)")
+        factor = ctx.cache.warp_factor(ctx, d)
+        disp = np.asarray(d.displacement, dtype=np.float64)
+        if not np.all(np.isfinite(disp)):
+            raise DeformerError("Warp: displacement is not finite")
+        return co + factor[:, None] * disp
+
+
+KINDS = {k.id: k for k in (Taper(), Twist(), Bend(), MatrixField(), Warp())}
+
+
+def enum_items():
+    return [(k.id, k.label, k.description, k.icon, i) for i, k in enumerate(KINDS.values())]
+
+
+def seed_indices_from_weights(weights):
+    """Seed vertices are those with a weight above zero in the seed group."""
+    return np.flatnonzero(weights > 0.0)
+
+
+def warp_distance(rest, edges, seeds, d):
+    """The falloff's i for every vertex (SPEC 1), -1 where unreachable; cached by the caller."""
+    if seeds.size == 0:
+        raise DeformerError(f"Warp: vertex group '{d.seed_group}' has no vertices")
+    return _core(warp.distance, rest, edges, seeds, metric=d.metric)
+
+
+def warp_weights(distance, d):
+    """S(i) per vertex for the deformer's n and k (0 beyond reach)."""
+    return _core(warp.pull_weights, distance, d.reach, d.shape)

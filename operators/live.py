@@ -1,0 +1,495 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Live, non-destructive evaluation of Morph stacks.
+
+How the result reaches the screen: Python cannot register a modifier, so the stack's
+result is written into one shape key of the object's own, the *live key* (named
+"Morph", value 1, relative to the reference key). The mesh's vertex coordinates and
+the user's shape keys are only read, never written.
+
+The stack deforms the object's **rest shape**: the reference key mixed with the user's
+relative shape keys at their current values (what Blender's shape keys would show),
+or the mesh positions when the mesh has no shape keys. The live key holds
+``reference + (stack(rest) - rest)``, so Blender's shape-key evaluation
+(reference + sum of value * offset) yields exactly ``stack(rest)``.
+
+Evaluation is skipped when nothing it depends on changed (a signature of all
+parameters, frame matrices, time when used, user key values and render/viewport),
+and bindings (hop distances, vertex-group weights, the rest shape itself) are cached
+per object and recomputed only when their inputs change.
+"""
+
+import math
+
+import bpy
+import numpy as np
+
+from . import kinds
+
+LIVE_KEY_NAME = "Morph"
+BAKE_PREFIX = "MorphBake."
+
+#: object key -> ObjectCache
+_caches = {}
+#: (object key, deformer uid or "") -> message shown in the panel
+_status = {}
+#: set while Morph itself evaluates: nested triggers (RNA updates, depsgraph
+#: notifications caused by our own shape-key write) do not re-enter.
+_busy = False
+#: set between render_init and render_complete/cancel: stacks use "show in render"
+render_active = False
+
+
+def object_key(obj):
+    return obj.session_uid
+
+
+class ObjectCache:
+    """What one object's stack derived from its rest mesh, reused between frames."""
+
+    def __init__(self):
+        self.rest = None            # float64 (N, 3): the rest shape the stack deforms
+        self.reference = None       # float32 (N, 3): the reference key / mesh positions
+        self.signature = None       # inputs of the last written result
+        self.touched = True         # the mesh may have changed: re-read the rest shape
+        self.mode = None
+        self.user_keys = None       # (name, value, mute) of the user's shape keys
+        self.edges = None
+        self.group_weights = {}     # vertex group name -> float64 (N,)
+        self.warp_distance = {}     # (uid, group, metric) -> float64 (N,)
+        self.warp_weights = {}      # uid -> ((distance key, n, k), float64 (N,))
+
+    def drop_bindings(self):
+        self.edges = None
+        self.group_weights.clear()
+        self.warp_distance.clear()
+        self.warp_weights.clear()
+        self.signature = None
+
+    # -- bindings, computed on first use ---------------------------------------
+    def mesh_edges(self, mesh):
+        if self.edges is None or self.edges.shape[0] != len(mesh.edges):
+            edges = np.empty(len(mesh.edges) * 2, dtype=np.int32)
+            mesh.edges.foreach_get("vertices", edges)
+            self.edges = edges.reshape(-1, 2)
+        return self.edges
+
+    def group(self, obj, name):
+        weights = self.group_weights.get(name)
+        if weights is None:
+            weights = read_group_weights(obj, name)
+            self.group_weights[name] = weights
+        return weights
+
+    def warp_factor(self, ctx, d):
+        dkey = (d.uid, d.seed_group, d.metric)
+        distance = self.warp_distance.get(dkey)
+        if distance is None:
+            seeds = kinds.seed_indices_from_weights(self.group(ctx.obj, d.seed_group))
+            distance = kinds.warp_distance(self.rest, self.mesh_edges(ctx.obj.data), seeds, d)
+            self.warp_distance[dkey] = distance
+        wkey = (dkey, d.reach, d.shape)
+        cached = self.warp_weights.get(d.uid)
+        if cached is None or cached[0] != wkey:
+            cached = (wkey, kinds.warp_weights(distance, d))
+            self.warp_weights[d.uid] = cached
+        return cached[1]
+
+
+class EvalContext:
+    def __init__(self, obj, cache, time):
+        self.obj = obj
+        self.cache = cache
+        self.time = time
+
+
+# -- reading ---------------------------------------------------------------------
+def read_points(collection, count, attr="co"):
+    buf = np.empty(count * 3, dtype=np.float32)
+    collection.foreach_get(attr, buf)
+    return buf.reshape(-1, 3)
+
+
+def read_positions(mesh):
+    n = len(mesh.vertices)
+    attr = mesh.attributes.get("position")
+    if attr is not None and attr.domain == 'POINT' and attr.data_type == 'FLOAT_VECTOR':
+        return read_points(attr.data, n, "vector")
+    return read_points(mesh.vertices, n)
+
+
+def read_group_weights(obj, name):
+    """Weights of vertex group ``name`` per vertex (0 outside the group)."""
+    group = obj.vertex_groups.get(name)
+    if group is None:
+        raise kinds.DeformerError(f"Vertex group '{name}' not found on '{obj.name}'")
+    index = group.index
+    weights = np.zeros(len(obj.data.vertices), dtype=np.float64)
+    for v in obj.data.vertices:
+        for g in v.groups:
+            if g.group == index:
+                weights[v.index] = g.weight
+                break
+    return weights
+
+
+def morph_key_names(stack):
+    names = {stack.live_key} if stack.live_key else set()
+    names.update(n for n in stack.bake_keys.split("\n") if n)
+    return names
+
+
+def evaluated(id_data, depsgraph):
+    """The depsgraph's copy of ``id_data`` (animated values live there during renders)."""
+    if depsgraph is None:
+        return id_data
+    try:
+        return id_data.evaluated_get(depsgraph)
+    except (RuntimeError, ReferenceError):
+        return id_data
+
+
+def user_key_state(obj, depsgraph=None):
+    """(name, value, mute, group) of the user's shape keys: the rest shape depends on them."""
+    keys = obj.data.shape_keys
+    if keys is None:
+        return ()
+    ours = morph_key_names(obj.morph)
+    keys = evaluated(keys, depsgraph)
+    return tuple((kb.name, kb.value, kb.mute, kb.vertex_group)
+                 for kb in keys.key_blocks if kb.name not in ours) + (keys.use_relative,)
+
+
+def read_rest(obj, depsgraph=None):
+    """(rest float64 (N,3), reference float32 (N,3)) of a mesh object (see module doc).
+    Key values are taken from ``depsgraph``'s copy when given (animated in renders)."""
+    mesh = obj.data
+    keys = mesh.shape_keys
+    if keys is None or keys.reference_key is None:
+        ref = read_positions(mesh)
+        return ref.astype(np.float64), ref
+    n = len(mesh.vertices)
+    reference = keys.reference_key
+    ref = read_points(reference.points, n)
+    rest = ref.astype(np.float64)
+    if not keys.use_relative:
+        return rest, ref
+    ours = morph_key_names(obj.morph)
+    values = {kb.name: kb.value for kb in evaluated(keys, depsgraph).key_blocks}
+    for kb in keys.key_blocks:
+        value = values.get(kb.name, kb.value)
+        if kb == reference or kb.name in ours or kb.mute or value == 0.0:
+            continue
+        basis = kb.relative_key
+        offset = read_points(kb.points, n).astype(np.float64)
+        offset -= read_points(basis.points, n) if basis != reference else ref
+        weight = value
+        if kb.vertex_group:
+            try:
+                weight = weight * read_group_weights(obj, kb.vertex_group)[:, None]
+            except kinds.DeformerError:
+                pass  # Blender ignores a missing group, so do we
+        rest += weight * offset
+    return rest, ref
+
+
+def frame_matrix(obj, d):
+    """4x4 numpy matrix from the object's local space to the deformer's frame, or None."""
+    frame = d.frame_object
+    if frame is None:
+        return None
+    return np.array(frame.matrix_world.inverted_safe() @ obj.matrix_world, dtype=np.float64)
+
+
+def scene_time(scene):
+    """t of the matrix field: scene time in seconds."""
+    fps = scene.render.fps / scene.render.fps_base
+    return scene.frame_current_final / fps if fps > 0 else float(scene.frame_current_final)
+
+
+def active_deformers(stack, render):
+    if stack.baked or not stack.enabled:
+        return []
+    return [d for d in stack.deformers
+            if d.enabled and (d.show_render if render else d.show_viewport)]
+
+
+# -- status ------------------------------------------------------------------------
+def status(obj, d=None):
+    """The message the panel shows for an object (d=None) or one of its deformers."""
+    return _status.get((object_key(obj), d.uid if d is not None else ""))
+
+
+def _set_status(okey, uid, message):
+    k = (okey, uid)
+    if _status.get(k) != message:
+        if message is None:
+            _status.pop(k, None)
+        else:
+            _status[k] = message
+        _redraw()
+
+
+def _redraw():
+    wm = getattr(bpy.context, "window_manager", None)
+    if wm is None:
+        return
+    for window in wm.windows:
+        for area in window.screen.areas:
+            if area.type == 'VIEW_3D':
+                area.tag_redraw()
+
+
+# -- writing -----------------------------------------------------------------------
+def live_key(obj):
+    keys = obj.data.shape_keys
+    name = obj.morph.live_key
+    if keys is None or not name:
+        return None
+    return keys.key_blocks.get(name)
+
+
+def ensure_live_key(obj):
+    kb = live_key(obj)
+    if kb is not None:
+        return kb
+    stack = obj.morph
+    if obj.data.shape_keys is None:
+        obj.shape_key_add(name="Basis", from_mix=False)
+        stack.created_basis = True
+    kb = obj.shape_key_add(name=LIVE_KEY_NAME, from_mix=False)
+    kb.value = 1.0
+    kb.slider_max = 1.0
+    stack.live_key = kb.name
+    return kb
+
+
+def _write(obj, coords):
+    kb = ensure_live_key(obj)
+    kb.points.foreach_set("co", np.ascontiguousarray(coords, dtype=np.float32).ravel())
+    obj.data.shape_keys.update_tag()
+    obj.data.update_tag()
+
+
+def remove_live_key(obj):
+    """Remove the live key (and a Basis that Morph added, if nothing else uses it)."""
+    stack = obj.morph
+    kb = live_key(obj)
+    if kb is not None:
+        obj.shape_key_remove(kb)
+    stack.live_key = ""
+    keys = obj.data.shape_keys
+    if stack.created_basis and keys is not None and len(keys.key_blocks) == 1:
+        obj.shape_key_clear()
+    if obj.data.shape_keys is None:
+        stack.created_basis = False
+    forget(obj)
+
+
+# -- evaluation --------------------------------------------------------------------
+def _apply(obj, d, co, ctx):
+    if not math.isfinite(d.strength):
+        raise kinds.DeformerError(f"{d.name}: strength is not a finite number")
+    kind = kinds.KINDS.get(d.kind)
+    if kind is None:
+        raise kinds.DeformerError(f"{d.name}: unknown kind '{d.kind}' (newer Morph version?)")
+    matrix = frame_matrix(obj, d)
+    if matrix is None:
+        out = kind.deform(d, co, ctx)
+    else:
+        lin, shift = matrix[:3, :3], matrix[:3, 3]
+        try:
+            inv = np.linalg.inv(lin)
+        except np.linalg.LinAlgError:
+            raise kinds.DeformerError(f"{d.name}: the frame object has zero scale") from None
+        out = (kind.deform(d, co @ lin.T + shift, ctx) - shift) @ inv.T
+    if not np.all(np.isfinite(out)):
+        raise kinds.DeformerError(f"{d.name}: the result is not finite (check the parameters)")
+    factor = d.strength
+    if d.vertex_group:
+        mask = ctx.cache.group(ctx.obj, d.vertex_group)
+        factor = factor * ((1.0 - mask) if d.invert_vertex_group else mask)[:, None]
+    elif factor == 1.0:
+        return out
+    return co + factor * (out - co)
+
+
+def _signature(obj, deformers, render, ctx, user_keys, n):
+    parts = [render, user_keys, n]
+    world = None
+    for d in deformers:
+        kind = kinds.KINDS.get(d.kind)
+        frame = d.frame_object
+        if frame is not None and world is None:
+            world = tuple(map(tuple, obj.matrix_world))
+        parts.append((
+            d.uid, d.kind, d.strength, d.vertex_group, d.invert_vertex_group,
+            d.bound_vertex_count,
+            None if frame is None else (frame.name, tuple(map(tuple, frame.matrix_world)), world),
+            kind.signature(d, ctx) if kind is not None else None,
+        ))
+    return tuple(parts)
+
+
+def _evaluate(obj, render, force, scene, depsgraph=None):
+    if obj.type != 'MESH':
+        return
+    # Parameters are read from the depsgraph's copy: during an animation render only
+    # that copy carries the animated values (nothing is flushed back to the original).
+    source = evaluated(obj, depsgraph)
+    stack = obj.morph
+    okey = object_key(obj)
+    mesh = obj.data
+    if obj.library is not None or mesh.library is not None:
+        _set_status(okey, "", "Linked data is read-only: Morph cannot show its stack here "
+                              "(make the object and mesh local or use a library override)")
+        return
+    cache = _caches.setdefault(okey, ObjectCache())
+    if obj.mode == 'EDIT':
+        # The edit mesh is not written back until Edit Mode ends; leaving it re-binds.
+        cache.mode = obj.mode
+        _set_status(okey, "", "Paused in Edit Mode: the stack shows again when you leave it")
+        return
+    deformers = active_deformers(source.morph, render)
+    n = len(mesh.vertices)
+    if not deformers:
+        if live_key(obj) is not None and cache.signature != ("off", n):
+            _write(obj, read_rest(obj)[1])
+            cache.signature = ("off", n)
+        _set_status(okey, "", "Baked: free the bake to edit the stack live" if stack.baked
+                    else None)
+        return
+    if n == 0:
+        _set_status(okey, "", "The mesh has no vertices: nothing to deform")
+        return
+
+    if cache.mode != obj.mode:
+        # Leaving Edit/Weight Paint mode may have changed topology, seeds or weights.
+        cache.drop_bindings()
+        cache.touched = True
+        cache.mode = obj.mode
+    user_keys = user_key_state(obj, depsgraph)
+    if user_keys != cache.user_keys:
+        cache.user_keys = user_keys
+        cache.touched = True
+    if cache.touched or cache.rest is None or cache.rest.shape[0] != n:
+        rest, ref = read_rest(obj, depsgraph)
+        if cache.rest is None or cache.rest.shape != rest.shape:
+            cache.drop_bindings()
+        elif not np.array_equal(cache.rest, rest):
+            cache.warp_distance.clear()
+            cache.warp_weights.clear()
+            cache.signature = None
+        cache.rest, cache.reference = rest, ref
+        cache.touched = False
+
+    ctx = EvalContext(obj, cache, scene_time(scene))
+    sig = _signature(source, deformers, render, ctx, user_keys, n)
+    if not force and sig == cache.signature:
+        return
+
+    stale = [d for d in deformers
+             if kinds.KINDS.get(d.kind) is not None and kinds.KINDS[d.kind].needs_binding
+             and d.bound_vertex_count not in (0, n)]
+    for d in deformers:
+        _set_status(okey, d.uid, None)
+    if stale:
+        for d in stale:
+            _set_status(okey, d.uid, f"Needs rebind: bound to {d.bound_vertex_count} vertices, "
+                                     f"the mesh now has {n}")
+        _set_status(okey, "", "A deformer needs rebinding: showing the rest shape")
+        _write(obj, cache.reference)
+        cache.signature = sig
+        return
+    _set_status(okey, "", None)
+
+    co = cache.rest
+    for d in deformers:
+        kind = kinds.KINDS.get(d.kind)
+        if kind is not None and kind.needs_binding and d.bound_vertex_count == 0:
+            _set_status(okey, d.uid, "Not bound yet: press Bind")
+            continue
+        try:
+            co = _apply(source, d, co, ctx)
+        except kinds.DeformerError as exc:
+            _set_status(okey, d.uid, str(exc))
+    _write(obj, cache.reference + (co - cache.rest))
+    cache.signature = sig
+
+
+def _is_rendering(depsgraph=None):
+    if render_active:
+        return True
+    return depsgraph is not None and getattr(depsgraph, "mode", 'VIEWPORT') == 'RENDER'
+
+
+def evaluate_object(obj, render=None, force=False, scene=None):
+    """Evaluate one object's stack now (no-op when unchanged unless ``force``)."""
+    global _busy
+    if _busy:
+        return
+    _busy = True
+    try:
+        _evaluate(obj, _is_rendering() if render is None else render, force,
+                  scene or bpy.context.scene)
+    finally:
+        _busy = False
+
+
+def has_stack(obj):
+    return obj.type == 'MESH' and (len(obj.morph.deformers) > 0 or obj.morph.live_key != "")
+
+
+def evaluate_all(scene=None, depsgraph=None, force=False):
+    """Evaluate every Morph stack in ``scene`` (all objects of the file when None),
+    reading animated parameters from ``depsgraph`` when given."""
+    global _busy
+    if _busy:
+        return
+    _busy = True
+    try:
+        render = _is_rendering(depsgraph)
+        objects = scene.objects if scene is not None else bpy.data.objects
+        current = scene or bpy.context.scene
+        for obj in objects:
+            if has_stack(obj):
+                _evaluate(obj, render, force, current, depsgraph)
+    finally:
+        _busy = False
+
+
+def touch(obj):
+    """The object's mesh may have changed: re-read its rest shape on next evaluation."""
+    cache = _caches.get(object_key(obj))
+    if cache is not None:
+        cache.touched = True
+
+
+def invalidate(obj):
+    """Drop the object's bindings (vertex groups, distances): recomputed on next use."""
+    cache = _caches.get(object_key(obj))
+    if cache is not None:
+        cache.drop_bindings()
+        cache.touched = True
+
+
+def forget(obj):
+    okey = object_key(obj)
+    _caches.pop(okey, None)
+    for k in [k for k in _status if k[0] == okey]:
+        del _status[k]
+
+
+def clear_all():
+    _caches.clear()
+    _status.clear()
+
+
+def evaluated_result(obj):
+    """The stack's current result in local space (float64 (N,3)), evaluating if needed."""
+    evaluate_object(obj, force=True)
+    cache = _caches.get(object_key(obj))
+    kb = live_key(obj)
+    if cache is None or kb is None or cache.rest is None:
+        return None
+    n = len(obj.data.vertices)
+    return cache.rest + (read_points(kb.points, n).astype(np.float64) - cache.reference)

@@ -1,0 +1,273 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Property groups: a per-object stack of Morph deformers (``Object.morph``).
+
+Every numeric parameter is an RNA property, so it can be keyframed (I over the
+field, ``obj.keyframe_insert('morph.deformers[0].twist_factor')``) and driven.
+Changing a parameter re-evaluates the object's stack at once; animated values
+are picked up by the frame-change handler (``handlers.py``).
+"""
+
+import uuid
+
+import bpy
+from bpy.props import (
+    BoolProperty,
+    CollectionProperty,
+    EnumProperty,
+    FloatProperty,
+    FloatVectorProperty,
+    IntProperty,
+    PointerProperty,
+    StringProperty,
+)
+
+from . import kinds
+
+
+def _reevaluate(self, _context):
+    # Imported here: live imports props' users, not the other way round.
+    from . import live
+    obj = self.id_data
+    if isinstance(obj, bpy.types.Object):
+        live.evaluate_object(obj)
+
+
+def _rebind_and_reevaluate(self, context):
+    from . import live
+    obj = self.id_data
+    if isinstance(obj, bpy.types.Object):
+        live.invalidate(obj)
+    _reevaluate(self, context)
+
+
+def _frame_object_poll(self, obj):
+    return obj is not self.id_data
+
+
+AXES = (
+    ('X', "X", "The frame's X axis"),
+    ('Y', "Y", "The frame's Y axis"),
+    ('Z', "Z", "The frame's Z axis"),
+)
+
+
+class MorphDeformer(bpy.types.PropertyGroup):
+    """One deformer of a Morph stack (like one modifier)."""
+
+    # `name` comes from PropertyGroup; it is what the UI list shows.
+    uid: StringProperty(
+        name="ID", description="Internal identifier of this deformer (caches are keyed by it)",
+        options={'HIDDEN'},
+    )
+    kind: EnumProperty(
+        name="Kind", description="The technique this deformer applies",
+        items=kinds.enum_items(),
+    )
+
+    # --- common to every kind, like a modifier's header and mask ---
+    enabled: BoolProperty(
+        name="Enabled", description="Evaluate this deformer (off: the stack skips it)",
+        default=True, update=_reevaluate,
+    )
+    show_viewport: BoolProperty(
+        name="Realtime", description="Display the deformer in the viewport",
+        default=True, update=_reevaluate,
+    )
+    show_render: BoolProperty(
+        name="Render", description="Use the deformer during render",
+        default=True, update=_reevaluate,
+    )
+    strength: FloatProperty(
+        name="Strength",
+        description="Blend between the deformer's input (0) and its full effect (1)",
+        default=1.0, soft_min=0.0, soft_max=1.0, min=-10.0, max=10.0, update=_reevaluate,
+    )
+    vertex_group: StringProperty(
+        name="Vertex Group",
+        description="Only vertices in this group are deformed, scaled by their weight",
+        update=_rebind_and_reevaluate,
+    )
+    invert_vertex_group: BoolProperty(
+        name="Invert", description="Invert the vertex group mask",
+        default=False, update=_reevaluate,
+    )
+    frame_object: PointerProperty(
+        type=bpy.types.Object, name="Frame",
+        description=("Object whose space is the deformation frame (origin and axes); "
+                     "empty: the deformed object's own local space"),
+        poll=_frame_object_poll, update=_reevaluate,
+    )
+    axis: EnumProperty(
+        name="Axis", description="Axis of the deformation in its frame",
+        items=AXES, default='Z', update=_reevaluate,
+    )
+    use_limits: BoolProperty(
+        name="Limits",
+        description="Restrict the deformation to a range along the axis (in frame units)",
+        default=False, update=_reevaluate,
+    )
+    limit_min: FloatProperty(
+        name="Lower Limit", description="Start of the deformed range along the axis",
+        default=-1.0, update=_reevaluate, subtype='DISTANCE',
+    )
+    limit_max: FloatProperty(
+        name="Upper Limit", description="End of the deformed range along the axis",
+        default=1.0, update=_reevaluate, subtype='DISTANCE',
+    )
+
+    # --- TAPER: s(z) = start + (end - start) (z - zmin) / (zmax - zmin) ---
+    start_scale: FloatProperty(
+        name="Start Scale",
+        description="Scale at the low end of the axis (the seed's taper: 1)",
+        default=1.0, update=_reevaluate,
+    )
+    end_scale: FloatProperty(
+        name="End Scale",
+        description="Scale at the high end of the axis (the seed's taper: 0, the top shrinks to the axis)",
+        default=0.0, update=_reevaluate,
+    )
+
+    # --- TWIST: theta = k z ---
+    twist_factor: FloatProperty(
+        name="Twist Factor",
+        description="k in theta = k z: rotation in radians per unit length along the axis",
+        default=1.0, update=_reevaluate,
+    )
+
+    # --- BEND (Barr 1984) ---
+    bend_rate: FloatProperty(
+        name="Bend Rate",
+        description="k: curvature of the bent spine in radians per unit length (1/k is the radius)",
+        default=0.5, update=_reevaluate,
+    )
+    bend_center: FloatProperty(
+        name="Bend Center",
+        description="Position along the axis where the bend starts (the bend angle is zero there)",
+        default=0.0, update=_reevaluate, subtype='DISTANCE',
+    )
+    bend_direction: EnumProperty(
+        name="Direction",
+        description="Axis toward which the spine curves (must differ from the bend axis)",
+        items=AXES, default='X', update=_reevaluate,
+    )
+
+    # --- MATRIX_FIELD: p' = M(p) p, entries are safe expressions ---
+    m00: StringProperty(name="M00", default="1", update=_reevaluate,
+                        description="Row 1, column 1 of M(p): expression in x, y, z, t, a, b, c")
+    m01: StringProperty(name="M01", default="0", update=_reevaluate,
+                        description="Row 1, column 2 of M(p): expression in x, y, z, t, a, b, c")
+    m02: StringProperty(name="M02", default="0", update=_reevaluate,
+                        description="Row 1, column 3 of M(p): expression in x, y, z, t, a, b, c")
+    m10: StringProperty(name="M10", default="0", update=_reevaluate,
+                        description="Row 2, column 1 of M(p): expression in x, y, z, t, a, b, c")
+    m11: StringProperty(name="M11", default="1", update=_reevaluate,
+                        description="Row 2, column 2 of M(p): expression in x, y, z, t, a, b, c")
+    m12: StringProperty(name="M12", default="0", update=_reevaluate,
+                        description="Row 2, column 3 of M(p): expression in x, y, z, t, a, b, c")
+    m20: StringProperty(name="M20", default="0", update=_reevaluate,
+                        description="Row 3, column 1 of M(p): expression in x, y, z, t, a, b, c")
+    m21: StringProperty(name="M21", default="0", update=_reevaluate,
+                        description="Row 3, column 2 of M(p): expression in x, y, z, t, a, b, c")
+    m22: StringProperty(name="M22", default="1", update=_reevaluate,
+                        description="Row 3, column 3 of M(p): expression in x, y, z, t, a, b, c")
+    param_a: FloatProperty(name="a", default=0.0, update=_reevaluate,
+                           description="Keyframable parameter 'a' used in the matrix expressions")
+    param_b: FloatProperty(name="b", default=0.0, update=_reevaluate,
+                           description="Keyframable parameter 'b' used in the matrix expressions")
+    param_c: FloatProperty(name="c", default=0.0, update=_reevaluate,
+                           description="Keyframable parameter 'c' used in the matrix expressions")
+
+    # --- WARP: seeds move by D, others by S(i) D ---
+    seed_group: StringProperty(
+        name="Seeds", description="Vertex group holding the seed vertices (weight > 0)",
+        update=_rebind_and_reevaluate,
+    )
+    displacement: FloatVectorProperty(
+        name="Displacement", description="D: how far the seeds move (in the frame's space)",
+        size=3, default=(0.0, 0.0, 0.0), subtype='TRANSLATION', update=_reevaluate,
+    )
+    reach: IntProperty(
+        name="Reach (n)", description="n: vertices up to n edges from a seed move",
+        default=3, min=0, soft_max=50, update=_reevaluate,
+    )
+    shape: IntProperty(
+        name="Shape (k)",
+        description="k: 0 linear, k < 0 more elastic, k > 0 more rigid falloff",
+        default=0, soft_min=-10, soft_max=10, update=_reevaluate,
+    )
+    metric: EnumProperty(
+        name="Distance",
+        description="How the distance i to the seeds is measured",
+        items=(
+            ('HOPS', "Edges (Hops)", "Minimum number of edges to a seed (the seed's method)"),
+            ('GEODESIC', "Edge Length",
+             "Shortest path along edges, in units of the mean edge length"),
+            ('EUCLIDEAN', "Euclidean",
+             "Straight-line distance, in units of the mean edge length"),
+        ),
+        default='HOPS', update=_rebind_and_reevaluate,
+    )
+    bound_vertex_count: IntProperty(
+        name="Bound Vertex Count",
+        description="Vertex count when this deformer was bound (0: not bound)",
+        default=0, min=0, options={'HIDDEN'},
+    )
+
+    def new_uid(self):
+        self.uid = uuid.uuid4().hex
+
+
+class MorphStack(bpy.types.PropertyGroup):
+    """The Morph stack of one object: ``Object.morph``."""
+
+    deformers: CollectionProperty(type=MorphDeformer)
+    active_index: IntProperty(name="Active Deformer", default=0, min=0)
+    enabled: BoolProperty(
+        name="Morph Stack", description="Evaluate this object's Morph stack",
+        default=True, update=_reevaluate,
+    )
+    live_key: StringProperty(
+        name="Live Shape Key",
+        description="Shape key that shows the stack's live result (never edit it by hand)",
+        default="",
+    )
+    created_basis: BoolProperty(
+        name="Created Basis",
+        description="Morph added the Basis shape key (it is removed with the stack)",
+        default=False, options={'HIDDEN'},
+    )
+    baked: BoolProperty(
+        name="Baked",
+        description="The stack is baked to shape keys; live evaluation is off until the bake is freed",
+        default=False,
+    )
+    bake_keys: StringProperty(
+        name="Baked Keys", description="Names of the baked shape keys (internal)",
+        default="", options={'HIDDEN'},
+    )
+
+    @property
+    def active(self):
+        if 0 <= self.active_index < len(self.deformers):
+            return self.deformers[self.active_index]
+        return None
+
+
+classes = (
+    MorphDeformer,
+    MorphStack,
+)
+
+
+def register():
+    for cls in classes:
+        bpy.utils.register_class(cls)
+    bpy.types.Object.morph = PointerProperty(
+        type=MorphStack, name="Morph", description="Morph deformer stack",
+    )
+
+
+def unregister():
+    del bpy.types.Object.morph
+    for cls in reversed(classes):
+        bpy.utils.unregister_class(cls)

@@ -1,0 +1,244 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Operators that edit a Morph stack: add, remove, move, duplicate, bind, refresh."""
+
+import bpy
+from bpy.props import EnumProperty
+
+from . import animpaths, kinds, live
+
+
+def editable_mesh_object(cls, context, need_deformer=False):
+    """Shared poll: the active object is a local mesh (with a deformer if asked).
+    Sets a poll message that says what is missing."""
+    obj = context.object
+    if obj is None:
+        cls.poll_message_set("No active object: select a mesh object")
+        return False
+    if obj.type != 'MESH':
+        cls.poll_message_set(f"Morph deformers work on mesh objects; '{obj.name}' is a "
+                             f"{obj.type.lower().replace('_', ' ')}")
+        return False
+    if obj.library is not None or obj.data.library is not None:
+        cls.poll_message_set(f"'{obj.name}' or its mesh is linked from a library (read-only)")
+        return False
+    if need_deformer and obj.morph.active is None:
+        cls.poll_message_set("The Morph stack has no active deformer")
+        return False
+    return True
+
+
+def unique_name(stack, base):
+    names = {d.name for d in stack.deformers}
+    if base not in names:
+        return base
+    i = 1
+    while f"{base}.{i:03d}" in names:
+        i += 1
+    return f"{base}.{i:03d}"
+
+
+def bind(obj, d):
+    """Record the mesh the deformer is bound to and drop cached bindings."""
+    d.bound_vertex_count = len(obj.data.vertices)
+    live.invalidate(obj)
+
+
+def copy_settings(src, dst):
+    for prop in src.bl_rna.properties:
+        ident = prop.identifier
+        if ident in {"rna_type", "name", "uid"} or prop.is_readonly:
+            continue
+        value = getattr(src, ident)
+        if getattr(prop, "is_array", False):
+            value = tuple(value)
+        setattr(dst, ident, value)
+
+
+def add_deformer(obj, kind):
+    """Append a new deformer of ``kind`` to the object's stack and return it."""
+    stack = obj.morph
+    d = stack.deformers.add()
+    d.new_uid()
+    d.kind = kind
+    d.name = unique_name(stack, kinds.KINDS[kind].label)
+    stack.active_index = len(stack.deformers) - 1
+    if kinds.KINDS[kind].needs_binding:
+        bind(obj, d)
+    return d
+
+
+def remove_deformer(obj, index):
+    stack = obj.morph
+    animpaths.remap_deformer_paths(obj, animpaths.remove_mapping(len(stack.deformers), index))
+    stack.deformers.remove(index)
+    stack.active_index = min(stack.active_index, max(len(stack.deformers) - 1, 0))
+    if not stack.deformers and not stack.baked:
+        live.remove_live_key(obj)
+
+
+class MORPH_OT_add_deformer(bpy.types.Operator):
+    """Add a deformer to the end of the active object's Morph stack"""
+    bl_idname = "morph.add_deformer"
+    bl_label = "Add Morph Deformer"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    kind: EnumProperty(name="Kind", items=kinds.enum_items(),
+                       description="Technique of the new deformer")
+
+    @classmethod
+    def poll(cls, context):
+        return editable_mesh_object(cls, context)
+
+    @classmethod
+    def description(cls, _context, properties):
+        return kinds.KINDS[properties.kind].description
+
+    def execute(self, context):
+        obj = context.object
+        d = add_deformer(obj, self.kind)
+        if self.kind == 'WARP' and obj.mode == 'EDIT':
+            bpy.ops.morph.warp_assign_seeds()
+        live.evaluate_object(obj, force=True)
+        self.report({'INFO'}, f"Added {d.name}")
+        return {'FINISHED'}
+
+
+class MORPH_OT_remove_deformer(bpy.types.Operator):
+    """Remove the active deformer from the Morph stack (its keyframes go with it)"""
+    bl_idname = "morph.remove_deformer"
+    bl_label = "Remove Morph Deformer"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def poll(cls, context):
+        return editable_mesh_object(cls, context, need_deformer=True)
+
+    def execute(self, context):
+        obj = context.object
+        remove_deformer(obj, obj.morph.active_index)
+        live.evaluate_object(obj, force=True)
+        return {'FINISHED'}
+
+
+class MORPH_OT_move_deformer(bpy.types.Operator):
+    """Move the active deformer up or down the stack (its keyframes follow it)"""
+    bl_idname = "morph.move_deformer"
+    bl_label = "Move Morph Deformer"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    direction: EnumProperty(
+        name="Direction", description="Where to move the deformer",
+        items=(('UP', "Up", "Evaluate it earlier"), ('DOWN', "Down", "Evaluate it later")),
+    )
+
+    @classmethod
+    def poll(cls, context):
+        return editable_mesh_object(cls, context, need_deformer=True)
+
+    def execute(self, context):
+        obj = context.object
+        stack = obj.morph
+        source = stack.active_index
+        target = source - 1 if self.direction == 'UP' else source + 1
+        if not 0 <= target < len(stack.deformers):
+            self.report({'WARNING'}, "The deformer is already at that end of the stack")
+            return {'CANCELLED'}
+        animpaths.remap_deformer_paths(
+            obj, animpaths.move_mapping(len(stack.deformers), source, target))
+        stack.deformers.move(source, target)
+        stack.active_index = target
+        live.evaluate_object(obj, force=True)
+        return {'FINISHED'}
+
+
+class MORPH_OT_duplicate_deformer(bpy.types.Operator):
+    """Duplicate the active deformer below itself, with the same settings"""
+    bl_idname = "morph.duplicate_deformer"
+    bl_label = "Duplicate Morph Deformer"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def poll(cls, context):
+        return editable_mesh_object(cls, context, need_deformer=True)
+
+    def execute(self, context):
+        obj = context.object
+        stack = obj.morph
+        source = stack.active
+        index = stack.active_index
+        d = stack.deformers.add()
+        copy_settings(source, d)
+        d.new_uid()
+        d.name = unique_name(stack, source.name.rsplit(".", 1)[0]
+                             if source.name[-4:-3] == "." and source.name[-3:].isdigit()
+                             else source.name)
+        animpaths.remap_deformer_paths(obj, animpaths.insert_mapping(len(stack.deformers) - 1,
+                                                                     index + 1))
+        stack.deformers.move(len(stack.deformers) - 1, index + 1)
+        stack.active_index = index + 1
+        live.evaluate_object(obj, force=True)
+        return {'FINISHED'}
+
+
+class MORPH_OT_bind_deformer(bpy.types.Operator):
+    """Bind the active deformer to the mesh as it is now (after vertices were added or removed)"""
+    bl_idname = "morph.bind_deformer"
+    bl_label = "Bind Morph Deformer"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def poll(cls, context):
+        if not editable_mesh_object(cls, context, need_deformer=True):
+            return False
+        if context.object.mode == 'EDIT':
+            cls.poll_message_set("Leave Edit Mode to bind")
+            return False
+        return True
+
+    def execute(self, context):
+        obj = context.object
+        bind(obj, obj.morph.active)
+        live.evaluate_object(obj, force=True)
+        return {'FINISHED'}
+
+
+class MORPH_OT_refresh_stack(bpy.types.Operator):
+    """Re-read the mesh, vertex groups and seeds and re-evaluate the Morph stack"""
+    bl_idname = "morph.refresh_stack"
+    bl_label = "Refresh Morph Stack"
+    bl_options = {'REGISTER'}
+
+    @classmethod
+    def poll(cls, context):
+        return editable_mesh_object(cls, context)
+
+    def execute(self, context):
+        obj = context.object
+        live.invalidate(obj)
+        live.evaluate_object(obj, force=True)
+        return {'FINISHED'}
+
+
+class MORPH_MT_add_deformer(bpy.types.Menu):
+    bl_idname = "MORPH_MT_add_deformer"
+    bl_label = "Add Morph Deformer"
+    bl_description = "Add a deformer to the Morph stack"
+
+    def draw(self, _context):
+        layout = self.layout
+        for kind in kinds.KINDS.values():
+            layout.operator(MORPH_OT_add_deformer.bl_idname, text=kind.label,
+                            icon=kind.icon).kind = kind.id
+
+
+classes = (
+    MORPH_OT_add_deformer,
+    MORPH_OT_remove_deformer,
+    MORPH_OT_move_deformer,
+    MORPH_OT_duplicate_deformer,
+    MORPH_OT_bind_deformer,
+    MORPH_OT_refresh_stack,
+    MORPH_MT_add_deformer,
+)
+
+register, unregister = bpy.utils.register_classes_factory(classes)

@@ -1,0 +1,195 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""The "Morph" tab of the 3D Viewport sidebar: the deformer stack like the modifier panel."""
+
+import bpy
+
+from ..operators import kinds, live
+
+
+class MORPH_UL_deformers(bpy.types.UIList):
+    """The Morph stack, one row per deformer, like the modifier list"""
+
+    def draw_item(self, _context, layout, data, item, _icon, _active_data, _active_prop, _index):
+        kind = kinds.KINDS.get(item.kind)
+        row = layout.row(align=True)
+        message = live.status(data.id_data, item)
+        row.prop(item, "name", text="", emboss=False,
+                 icon='ERROR' if message else (kind.icon if kind else 'QUESTION'))
+        row.prop(item, "enabled", text="", emboss=False,
+                 icon='CHECKBOX_HLT' if item.enabled else 'CHECKBOX_DEHLT')
+        row.prop(item, "show_viewport", text="", emboss=False,
+                 icon='RESTRICT_VIEW_OFF' if item.show_viewport else 'RESTRICT_VIEW_ON')
+        row.prop(item, "show_render", text="", emboss=False,
+                 icon='RESTRICT_RENDER_OFF' if item.show_render else 'RESTRICT_RENDER_ON')
+
+
+class _MorphPanel:
+    bl_space_type = 'VIEW_3D'
+    bl_region_type = 'UI'
+    bl_category = "Morph"
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.object
+        return obj is not None and obj.type == 'MESH'
+
+
+class MORPH_PT_stack(_MorphPanel, bpy.types.Panel):
+    bl_label = "Morph Stack"
+    bl_idname = "MORPH_PT_stack"
+
+    def draw_header(self, context):
+        self.layout.prop(context.object.morph, "enabled", text="")
+
+    def draw(self, context):
+        layout = self.layout
+        obj = context.object
+        stack = obj.morph
+        message = live.status(obj)
+        if message:
+            layout.label(text=message, icon='INFO')
+        row = layout.row()
+        row.template_list("MORPH_UL_deformers", "", stack, "deformers", stack, "active_index",
+                          rows=4)
+        col = row.column(align=True)
+        col.menu("MORPH_MT_add_deformer", icon='ADD', text="")
+        col.operator("morph.remove_deformer", icon='REMOVE', text="")
+        col.separator()
+        col.operator("morph.duplicate_deformer", icon='DUPLICATE', text="")
+        col.separator()
+        col.operator("morph.move_deformer", icon='TRIA_UP', text="").direction = 'UP'
+        col.operator("morph.move_deformer", icon='TRIA_DOWN', text="").direction = 'DOWN'
+
+
+class MORPH_PT_deformer(_MorphPanel, bpy.types.Panel):
+    bl_label = "Deformer"
+    bl_idname = "MORPH_PT_deformer"
+    bl_parent_id = "MORPH_PT_stack"
+
+    @classmethod
+    def poll(cls, context):
+        return super().poll(context) and context.object.morph.active is not None
+
+    def draw_header(self, context):
+        d = context.object.morph.active
+        kind = kinds.KINDS.get(d.kind)
+        self.layout.label(text=kind.label if kind else d.kind, icon=kind.icon if kind else 'NONE')
+
+    def draw(self, context):
+        obj = context.object
+        d = obj.morph.active
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = True
+        message = live.status(obj, d)
+        if message:
+            box = layout.box()
+            box.label(text=message, icon='ERROR')
+            if message.startswith(("Needs rebind", "Not bound")):
+                box.operator("morph.bind_deformer", icon='FILE_REFRESH', text="Rebind")
+        layout.prop(d, "strength", slider=True)
+        draw = getattr(self, "draw_" + d.kind.lower(), None)
+        if draw is not None:
+            draw(layout, obj, d)
+
+    @staticmethod
+    def _frame(layout, d):
+        layout.prop(d, "frame_object")
+        layout.prop(d, "axis", expand=True)
+
+    @staticmethod
+    def _limits(layout, d):
+        layout.prop(d, "use_limits")
+        col = layout.column(align=True)
+        col.active = d.use_limits
+        col.prop(d, "limit_min", text="Limits Min")
+        col.prop(d, "limit_max", text="Max")
+
+    def draw_taper(self, layout, _obj, d):
+        self._frame(layout, d)
+        col = layout.column(align=True)
+        col.prop(d, "start_scale", text="Scale Start")
+        col.prop(d, "end_scale", text="End")
+        self._limits(layout, d)
+
+    def draw_twist(self, layout, _obj, d):
+        self._frame(layout, d)
+        layout.prop(d, "twist_factor")
+        self._limits(layout, d)
+
+    def draw_bend(self, layout, _obj, d):
+        self._frame(layout, d)
+        layout.prop(d, "bend_direction", expand=True)
+        layout.prop(d, "bend_rate")
+        layout.prop(d, "bend_center")
+        self._limits(layout, d)
+
+    def draw_matrix_field(self, layout, _obj, d):
+        layout.prop(d, "frame_object")
+        layout.label(text="p' = M(p) p, entries in x, y, z, t (seconds), a, b, c")
+        grid = layout.grid_flow(row_major=True, columns=3, even_columns=True, align=True)
+        for entry in kinds.MATRIX_ENTRIES:
+            grid.prop(d, entry, text="")
+        col = layout.column(align=True)
+        col.prop(d, "param_a")
+        col.prop(d, "param_b")
+        col.prop(d, "param_c")
+
+    def draw_warp(self, layout, obj, d):
+        layout.prop(d, "frame_object")
+        layout.prop_search(d, "seed_group", obj, "vertex_groups")
+        if obj.mode == 'EDIT':
+            layout.operator("morph.warp_assign_seeds", icon='VERTEXSEL')
+        else:
+            layout.operator("morph.bind_deformer", icon='FILE_REFRESH', text="Rebind")
+        layout.prop(d, "displacement")
+        layout.prop(d, "reach")
+        layout.prop(d, "shape")
+        layout.prop(d, "metric")
+
+
+class MORPH_PT_deformer_mask(_MorphPanel, bpy.types.Panel):
+    bl_label = "Mask"
+    bl_idname = "MORPH_PT_deformer_mask"
+    bl_parent_id = "MORPH_PT_deformer"
+    bl_options = {'DEFAULT_CLOSED'}
+
+    def draw(self, context):
+        obj = context.object
+        d = obj.morph.active
+        layout = self.layout
+        layout.use_property_split = True
+        row = layout.row(align=True)
+        row.prop_search(d, "vertex_group", obj, "vertex_groups", text="Vertex Group")
+        row.prop(d, "invert_vertex_group", text="", icon='ARROW_LEFTRIGHT')
+
+
+class MORPH_PT_bake(_MorphPanel, bpy.types.Panel):
+    bl_label = "Bake & Apply"
+    bl_idname = "MORPH_PT_bake"
+    bl_parent_id = "MORPH_PT_stack"
+    bl_options = {'DEFAULT_CLOSED'}
+
+    def draw(self, context):
+        obj = context.object
+        layout = self.layout
+        if obj.morph.baked:
+            layout.label(text="Baked to shape keys", icon='CHECKMARK')
+            layout.operator("morph.free_bake", icon='TRASH')
+        else:
+            layout.operator("morph.bake_stack", icon='RENDER_ANIMATION')
+            layout.operator("morph.apply_stack", icon='CHECKMARK')
+        layout.operator("morph.refresh_stack", icon='FILE_REFRESH')
+        if context.mode == 'EDIT_MESH':
+            layout.operator("morph.pull_seeds", icon='MOD_WARP')
+
+
+classes = (
+    MORPH_UL_deformers,
+    MORPH_PT_stack,
+    MORPH_PT_deformer,
+    MORPH_PT_deformer_mask,
+    MORPH_PT_bake,
+)
+
+register, unregister = bpy.utils.register_classes_factory(classes)

@@ -333,10 +333,15 @@ def _signature(obj, deformers, render, ctx, user_keys, n):
 def _evaluate(obj, render, force, scene, depsgraph=None):
     if obj.type != 'MESH':
         return
-    # Parameters are read from the depsgraph's copy: during an animation render only
-    # that copy carries the animated values (nothing is flushed back to the original).
-    source = evaluated(obj, depsgraph)
     stack = obj.morph
+    # During an animation render only the render depsgraph's copy carries the animated
+    # values (nothing is flushed back to the original); in the viewport the original
+    # has them and is never stale, so it is what we read there.
+    if depsgraph is None or getattr(depsgraph, "mode", 'VIEWPORT') != 'RENDER':
+        depsgraph = None
+    source = evaluated(obj, depsgraph)
+    if [d.uid for d in source.morph.deformers] != [d.uid for d in stack.deformers]:
+        source, depsgraph = obj, None
     okey = object_key(obj)
     mesh = obj.data
     if obj.library is not None or mesh.library is not None:
@@ -384,7 +389,7 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
 
     ctx = EvalContext(obj, cache, scene_time(scene))
     sig = _signature(source, deformers, render, ctx, user_keys, n)
-    if not force and sig == cache.signature:
+    if not force and sig == cache.signature and live_key(obj) is not None:
         return
 
     stale = [d for d in deformers

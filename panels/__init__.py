@@ -3,6 +3,6 @@
 
 import bpy
 
-_modules = ("sidebar",)
+_modules = ("sidebar", "menus")
 
 register, unregister = bpy.utils.register_submodule_factory(__name__, _modules)

@@ -180,8 +180,20 @@ class MORPH_PT_bake(_MorphPanel, bpy.types.Panel):
             layout.operator("morph.bake_stack", icon='RENDER_ANIMATION')
             layout.operator("morph.apply_stack", icon='CHECKMARK')
         layout.operator("morph.refresh_stack", icon='FILE_REFRESH')
-        if context.mode == 'EDIT_MESH':
-            layout.operator("morph.pull_seeds", icon='MOD_WARP')
+
+
+class MORPH_PT_tools(_MorphPanel, bpy.types.Panel):
+    bl_label = "Edit Mode Tools"
+    bl_idname = "MORPH_PT_tools"
+
+    @classmethod
+    def poll(cls, context):
+        return super().poll(context) and context.mode == 'EDIT_MESH'
+
+    def draw(self, _context):
+        col = self.layout.column(align=True)
+        col.operator("morph.pull_seeds", icon='MOD_WARP')
+        col.operator("morph.warp_assign_seeds", icon='VERTEXSEL')
 
 
 classes = (
@@ -190,6 +202,7 @@ classes = (
     MORPH_PT_deformer,
     MORPH_PT_deformer_mask,
     MORPH_PT_bake,
+    MORPH_PT_tools,
 )
 
 register, unregister = bpy.utils.register_classes_factory(classes)

@@ -1,0 +1,49 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Morph entries in Blender's menus, so every operator is also found by F3 search."""
+
+import bpy
+
+
+class MORPH_MT_object(bpy.types.Menu):
+    bl_idname = "MORPH_MT_object"
+    bl_label = "Morph"
+
+    def draw(self, _context):
+        layout = self.layout
+        layout.menu("MORPH_MT_add_deformer", icon='ADD')
+        layout.operator("morph.remove_deformer", icon='REMOVE')
+        layout.operator("morph.duplicate_deformer", icon='DUPLICATE')
+        layout.operator("morph.bind_deformer", icon='FILE_REFRESH')
+        layout.separator()
+        layout.operator("morph.bake_stack", icon='RENDER_ANIMATION')
+        layout.operator("morph.free_bake", icon='TRASH')
+        layout.operator("morph.apply_stack", icon='CHECKMARK')
+        layout.operator("morph.refresh_stack", icon='FILE_REFRESH')
+
+
+def draw_object_menu(self, _context):
+    self.layout.menu(MORPH_MT_object.bl_idname)
+
+
+def draw_edit_vertices_menu(self, _context):
+    layout = self.layout
+    layout.separator()
+    layout.operator("morph.pull_seeds", icon='MOD_WARP')
+    layout.operator("morph.warp_assign_seeds", icon='VERTEXSEL')
+
+
+classes = (MORPH_MT_object,)
+
+
+def register():
+    for cls in classes:
+        bpy.utils.register_class(cls)
+    bpy.types.VIEW3D_MT_object.append(draw_object_menu)
+    bpy.types.VIEW3D_MT_edit_mesh_vertices.append(draw_edit_vertices_menu)
+
+
+def unregister():
+    bpy.types.VIEW3D_MT_edit_mesh_vertices.remove(draw_edit_vertices_menu)
+    bpy.types.VIEW3D_MT_object.remove(draw_object_menu)
+    for cls in reversed(classes):
+        bpy.utils.unregister_class(cls)

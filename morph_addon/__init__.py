@@ -1,0 +1,22 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Pure-numpy deformation core of Morph.
+
+This package holds the mathematics of the add-on and nothing Blender-specific: it never
+imports ``bpy``, ``mathutils``, ``bmesh`` or ``scipy``, only numpy and the standard library,
+so it runs and is tested outside Blender. Every function takes arrays and returns NEW arrays
+(inputs are never modified) and raises ``ValueError`` for bad input. The formulas follow
+``SPEC.md``:
+
+* :mod:`.global_deform` - global deformations ``p' = M(p) p`` (section 4): taper, twist,
+  Barr's bend and arbitrary matrix fields;
+* :mod:`.warp` - pulling seed vertices with attenuated displacement (section 1): the falloff
+  ``S(i)``, hop/geodesic/Euclidean distances and the pull itself;
+* :mod:`.expr` - a safe (no ``eval``) compiler for user-written matrix-field expressions.
+
+Internal imports are relative, because the package is imported both as ``morph_addon`` and
+as ``bl_ext.<repository>.<extension>.morph_addon`` inside Blender.
+"""
+
+from . import expr, global_deform, warp
+
+__all__ = ["expr", "global_deform", "warp"]

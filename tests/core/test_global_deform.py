@@ -1,0 +1,470 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Tests of morph_addon.global_deform (SPEC.md section 4) and of package hygiene."""
+
+import ast
+import importlib.util
+import inspect
+import math
+import pathlib
+import sys
+import unittest
+
+import numpy as np
+
+import morph_addon
+from morph_addon import expr, global_deform as gd, warp
+
+PACKAGE_DIR = pathlib.Path(morph_addon.__file__).resolve().parent
+HALF_PI = math.pi / 2
+TWO_OVER_PI = 2 / math.pi
+
+
+def _random_points(n=50, seed=0, dtype=np.float64):
+    rng = np.random.default_rng(seed)
+    return (rng.uniform(-2.0, 2.0, size=(n, 3))).astype(dtype)
+
+
+class CommonBehaviour:
+    """Mixin: properties every deformer must have. Subclasses set ``call(co)``."""
+
+    def call(self, co):  # pragma: no cover - overridden
+        raise NotImplementedError
+
+    def test_input_not_mutated_and_new_array(self):
+        co = _random_points()
+        before = co.copy()
+        out = self.call(co)
+        np.testing.assert_array_equal(co, before)
+        self.assertFalse(np.shares_memory(out, co))
+        self.assertEqual(out.shape, co.shape)
+
+    def test_float32_in_float32_out(self):
+        co = _random_points(dtype=np.float32)
+        out = self.call(co)
+        self.assertEqual(out.dtype, np.float32)
+        ref = self.call(co.astype(np.float64))
+        np.testing.assert_allclose(out, ref, rtol=1e-5, atol=1e-5)
+
+    def test_integer_in_float64_out(self):
+        co = np.array([[1, 2, 0], [3, -1, 1], [0, 0, 2]], dtype=np.int32)
+        out = self.call(co)
+        self.assertEqual(out.dtype, np.float64)
+        np.testing.assert_allclose(out, self.call(co.astype(np.float64)))
+
+    def test_bad_coordinates(self):
+        for bad in (
+            np.zeros(3),
+            np.zeros((4, 2)),
+            np.zeros((4, 4)),
+            np.zeros((2, 3, 1)),
+            np.array([[0.0, np.nan, 1.0], [0, 0, 2]]),
+            np.array([[0.0, np.inf, 1.0], [0, 0, 2]]),
+            np.zeros((2, 3), dtype=complex),
+            np.zeros((2, 3), dtype=bool),
+            [["a", "b", "c"]],
+            None,
+            [[1, 2, 3], [4, 5]],
+        ):
+            with self.subTest(bad=bad):
+                with self.assertRaises(ValueError):
+                    self.call(bad)
+
+
+# ------------------------------------------------------------------------------------ taper
+
+class TestTaper(CommonBehaviour, unittest.TestCase):
+    def call(self, co):
+        return gd.taper(co)
+
+    def test_column_hand_values(self):
+        # z = 0, 1, 2 -> s = (2 - z) / 2 = 1, 0.5, 0
+        co = np.array([[1.0, 1.0, 0.0], [1.0, 1.0, 1.0], [1.0, 1.0, 2.0]])
+        np.testing.assert_array_equal(
+            gd.taper(co), [[1.0, 1.0, 0.0], [0.5, 0.5, 1.0], [0.0, 0.0, 2.0]]
+        )
+
+    def test_defaults_are_exactly_the_seed_formula(self):
+        co = _random_points(200, seed=3)
+        z = co[:, 2]
+        s = (z.max() - z) / (z.max() - z.min())
+        expected = np.column_stack((s * co[:, 0], s * co[:, 1], z))
+        np.testing.assert_array_equal(gd.taper(co), expected)
+
+    def test_start_end_scales(self):
+        # z in [0, 4]; at z = 1: s = 2 + (1 - 2) * 1/4 = 1.75
+        co = np.array([[0.0, 0.0, 0.0], [2.0, -1.0, 1.0], [1.0, 1.0, 4.0]])
+        out = gd.taper(co, start_scale=2.0, end_scale=1.0)
+        np.testing.assert_allclose(out, [[0.0, 0.0, 0.0], [3.5, -1.75, 1.0], [1.0, 1.0, 4.0]])
+
+    def test_other_axis(self):
+        # axis 0: x from 0 to 10, y and z scaled by (10 - x) / 10
+        co = np.array([[0.0, 2.0, 2.0], [5.0, 2.0, -4.0], [10.0, 2.0, 2.0]])
+        np.testing.assert_allclose(
+            gd.taper(co, axis=0), [[0.0, 2.0, 2.0], [5.0, 1.0, -2.0], [10.0, 0.0, 0.0]]
+        )
+        # axis 1: y from -1 to 1, x and z scaled by (1 - y) / 2
+        co = np.array([[4.0, -1.0, 4.0], [4.0, 0.0, 4.0], [4.0, 1.0, 4.0]])
+        np.testing.assert_allclose(
+            gd.taper(co, axis=1), [[4.0, -1.0, 4.0], [2.0, 0.0, 2.0], [0.0, 1.0, 0.0]]
+        )
+
+    def test_limits_clamp(self):
+        # limits (1, 3): z = 0 -> clamped to 1 -> s = 1; z = 2 -> 0.5; z = 4 -> clamped -> 0
+        co = np.array([[1.0, 1.0, 0.0], [1.0, 1.0, 2.0], [1.0, 1.0, 4.0]])
+        np.testing.assert_allclose(
+            gd.taper(co, limits=(1.0, 3.0)), [[1.0, 1.0, 0.0], [0.5, 0.5, 2.0], [0.0, 0.0, 4.0]]
+        )
+
+    def test_unit_scales_are_identity(self):
+        co = _random_points(seed=5)
+        np.testing.assert_array_equal(gd.taper(co, start_scale=1.0, end_scale=1.0), co)
+
+    def test_empty(self):
+        for dtype in (np.float32, np.float64):
+            out = gd.taper(np.zeros((0, 3), dtype=dtype))
+            self.assertEqual(out.shape, (0, 3))
+            self.assertEqual(out.dtype, dtype)
+
+    def test_degenerate_extent(self):
+        with self.assertRaisesRegex(ValueError, r"^taper: degenerate extent along axis 2 \(all coordinates equal\)"):
+            gd.taper(np.array([[0.0, 1.0, 2.0], [1.0, 0.0, 2.0]]))
+        with self.assertRaisesRegex(ValueError, r"^taper: degenerate extent along axis 2"):
+            gd.taper(np.array([[0.0, 1.0, 1.0], [1.0, 0.0, 1.0 + 1e-14]]))
+        with self.assertRaisesRegex(ValueError, r"^taper: degenerate extent along axis 0"):
+            gd.taper(np.array([[3.0, 1.0, 2.0]]), axis=0)
+
+    def test_bad_limits_and_parameters(self):
+        co = _random_points()
+        for limits in ((1.0, 1.0), (2.0, 1.0), (0.0, np.nan), (0.0, np.inf), (1.0,), (0, 1, 2), "ab"):
+            with self.subTest(limits=limits):
+                with self.assertRaisesRegex(ValueError, r"^taper: limits"):
+                    gd.taper(co, limits=limits)
+        for kwargs in ({"start_scale": np.nan}, {"end_scale": np.inf}, {"start_scale": "1"},
+                       {"end_scale": None}, {"start_scale": True}):
+            with self.subTest(kwargs=kwargs):
+                with self.assertRaisesRegex(ValueError, r"^taper: "):
+                    gd.taper(co, **kwargs)
+
+    def test_bad_axis(self):
+        co = _random_points()
+        for axis in (3, -1, 1.0, True, "z", None):
+            with self.subTest(axis=axis):
+                with self.assertRaisesRegex(ValueError, r"^taper: axis must be 0, 1 or 2"):
+                    gd.taper(co, axis=axis)
+
+
+# ------------------------------------------------------------------------------------ twist
+
+class TestTwist(CommonBehaviour, unittest.TestCase):
+    def call(self, co):
+        return gd.twist(co, 0.7)
+
+    def test_hand_values_axis_z(self):
+        # theta = pi/4 * 2 = pi/2: (1, 0) -> (0, 1)
+        out = gd.twist(np.array([[1.0, 0.0, 2.0]]), math.pi / 4)
+        np.testing.assert_allclose(out, [[0.0, 1.0, 2.0]], atol=1e-15)
+        # theta = pi/2: x' = 1*0 - 1*1 = -1, y' = 1*1 + 1*0 = 1
+        out = gd.twist(np.array([[1.0, 1.0, 1.0]]), HALF_PI)
+        np.testing.assert_allclose(out, [[-1.0, 1.0, 1.0]], atol=1e-15)
+        # theta = 0.5 * 2 = 1 rad: x' = 2 cos 1 - 3 sin 1, y' = 2 sin 1 + 3 cos 1
+        out = gd.twist(np.array([[2.0, 3.0, 2.0]]), 0.5)
+        c, s = math.cos(1.0), math.sin(1.0)
+        np.testing.assert_allclose(out, [[2 * c - 3 * s, 2 * s + 3 * c, 2.0]], rtol=1e-15)
+
+    def test_other_axes_right_handed(self):
+        # axis 0 rotates (y, z): theta = pi/2 at x = 1 -> y axis goes to z
+        out = gd.twist(np.array([[1.0, 1.0, 0.0]]), HALF_PI, axis=0)
+        np.testing.assert_allclose(out, [[1.0, 0.0, 1.0]], atol=1e-15)
+        # axis 1 rotates (z, x): theta = pi/2 at y = 1 -> x axis goes to -z
+        out = gd.twist(np.array([[1.0, 1.0, 0.0]]), HALF_PI, axis=1)
+        np.testing.assert_allclose(out, [[0.0, 1.0, -1.0]], atol=1e-15)
+
+    def test_limits(self):
+        co = np.array([[1.0, 0.0, 2.0], [1.0, 0.0, -1.0], [1.0, 0.0, 0.5]])
+        out = gd.twist(co, HALF_PI, limits=(0.0, 1.0))
+        # z=2 clamps to 1 -> pi/2; z=-1 clamps to 0 -> unchanged; z=0.5 -> pi/4
+        r = math.sqrt(0.5)
+        np.testing.assert_allclose(out, [[0.0, 1.0, 2.0], [1.0, 0.0, -1.0], [r, r, 0.5]], atol=1e-15)
+        out = gd.twist(co, HALF_PI, limits=(-np.inf, 1.0))
+        np.testing.assert_allclose(out[1], [0.0, -1.0, -1.0], atol=1e-15)
+
+    def test_zero_is_identity(self):
+        co = _random_points(seed=7)
+        np.testing.assert_array_equal(gd.twist(co, 0.0), co)
+        np.testing.assert_array_equal(gd.twist(co, 0, axis=0), co)
+
+    def test_preserves_distance_to_axis_and_axis_coordinate(self):
+        co = _random_points(seed=8)
+        for axis in range(3):
+            out = gd.twist(co, 1.3, axis=axis)
+            np.testing.assert_array_equal(out[:, axis], co[:, axis])
+            np.testing.assert_allclose(np.linalg.norm(out, axis=1), np.linalg.norm(co, axis=1))
+
+    def test_empty(self):
+        self.assertEqual(gd.twist(np.zeros((0, 3)), 1.0).shape, (0, 3))
+
+    def test_bad_parameters(self):
+        co = _random_points()
+        for k in (np.nan, np.inf, "1", None, [1.0, 2.0]):
+            with self.subTest(k=k):
+                with self.assertRaisesRegex(ValueError, r"^twist: k"):
+                    gd.twist(co, k)
+        for axis in (3, -1, 2.0):
+            with self.assertRaisesRegex(ValueError, r"^twist: axis"):
+                gd.twist(co, 1.0, axis=axis)
+        for limits in ((1.0, 0.0), (np.nan, 1.0), (1.0,)):
+            with self.assertRaisesRegex(ValueError, r"^twist: limits"):
+                gd.twist(co, 1.0, limits=limits)
+
+
+# ------------------------------------------------------------------------------------- bend
+
+def _barr_reference(co, k, center=0.0, limits=None, axis=2, direction=0):
+    """The brief's formula, literally (only valid for k != 0)."""
+    co = np.asarray(co, dtype=np.float64)
+    y, z = co[:, axis], co[:, direction]
+    y_hat = y if limits is None else np.clip(y, *limits)
+    theta = k * (y_hat - center)
+    out = co.copy()
+    out[:, axis] = -np.sin(theta) * (z - 1 / k) + center + np.cos(theta) * (y - y_hat)
+    out[:, direction] = np.cos(theta) * (z - 1 / k) + 1 / k + np.sin(theta) * (y - y_hat)
+    return out
+
+
+class TestBend(CommonBehaviour, unittest.TestCase):
+    def call(self, co):
+        return gd.bend(co, 0.8, center=0.2, limits=(-1.0, 1.0))
+
+    def test_spine_points_hand_values(self):
+        k = HALF_PI  # radius 2/pi
+        # y = 1: theta = pi/2: Y = sin/k = 2/pi, Z = (1 - cos)/k = 2/pi
+        out = gd.bend(np.array([[0.0, 0.0, 1.0]]), k)
+        np.testing.assert_allclose(out, [[TWO_OVER_PI, 0.0, TWO_OVER_PI]], atol=1e-15)
+        # y = 2: theta = pi: Y = 0, Z = 2/k = 4/pi (folded back)
+        out = gd.bend(np.array([[0.0, 0.0, 2.0]]), k)
+        np.testing.assert_allclose(out, [[2 * TWO_OVER_PI, 0.0, 0.0]], atol=1e-15)
+
+    def test_off_spine_point(self):
+        # z(direction) = 0.5, y = 1: Y = -(0.5 - 2/pi), Z = 0 * (...) + 2/pi; third coord kept
+        out = gd.bend(np.array([[0.5, 7.0, 1.0]]), HALF_PI)
+        np.testing.assert_allclose(out, [[TWO_OVER_PI, 7.0, TWO_OVER_PI - 0.5]], atol=1e-15)
+
+    def test_limits_continue_along_tangent(self):
+        co = np.array([[0.0, 0.0, 2.0], [0.0, 0.0, -1.0]])
+        out = gd.bend(co, HALF_PI, limits=(0.0, 1.0))
+        # y = 2 beyond ymax = 1: theta = pi/2, y - y_hat = 1:
+        # Y = 2/pi + cos(pi/2) * 1 = 2/pi, Z = 2/pi + sin(pi/2) * 1 = 2/pi + 1
+        np.testing.assert_allclose(out[0], [TWO_OVER_PI + 1.0, 0.0, TWO_OVER_PI], atol=1e-15)
+        # y = -1 below ymin = 0: theta = 0, unchanged (exactly)
+        np.testing.assert_array_equal(out[1], [0.0, 0.0, -1.0])
+
+    def test_center(self):
+        co = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 2.0]])
+        out = gd.bend(co, HALF_PI, center=1.0)
+        np.testing.assert_array_equal(out[0], [0.0, 0.0, 1.0])  # the centre does not move
+        np.testing.assert_allclose(out[1], [TWO_OVER_PI, 0.0, 1.0 + TWO_OVER_PI], atol=1e-15)
+
+    def test_other_axis_and_direction(self):
+        # spine y (axis 1), bend toward +z (direction 2), x kept
+        out = gd.bend(np.array([[5.0, 1.0, 0.0]]), HALF_PI, axis=1, direction=2)
+        np.testing.assert_allclose(out, [[5.0, TWO_OVER_PI, TWO_OVER_PI]], atol=1e-15)
+
+    def test_matches_barr_formula(self):
+        co = _random_points(100, seed=11)
+        for kwargs in ({"k": 0.7}, {"k": -1.9, "center": 0.3},
+                       {"k": 0.7, "center": 0.3, "limits": (-0.5, 1.2)},
+                       {"k": 2.5, "limits": (-1.0, 0.5), "axis": 0, "direction": 1}):
+            with self.subTest(**kwargs):
+                np.testing.assert_allclose(gd.bend(co, **kwargs), _barr_reference(co, **kwargs),
+                                           rtol=1e-12, atol=1e-12)
+
+    def test_negative_k_bends_the_other_way(self):
+        co = _random_points(seed=12)
+        mirror = co * np.array([-1.0, 1.0, 1.0])
+        np.testing.assert_allclose(gd.bend(co, -1.1), gd.bend(mirror, 1.1) * [-1.0, 1.0, 1.0],
+                                   atol=1e-14)
+        # positive k: a spine point moves toward +direction
+        self.assertGreater(gd.bend(np.array([[0.0, 0.0, 1.0]]), 0.5)[0, 0], 0.0)
+
+    def test_spine_lies_on_circle_and_keeps_arc_length(self):
+        k = 1.3
+        y = np.linspace(-1.0, 1.0, 201)
+        co = np.column_stack((np.zeros_like(y), np.zeros_like(y), y))
+        out = gd.bend(co, k)
+        radius = np.hypot(out[:, 2] - 0.0, out[:, 0] - 1 / k)
+        np.testing.assert_allclose(radius, 1 / k, rtol=1e-12)
+        chord = np.linalg.norm(np.diff(out, axis=0), axis=1)
+        step = y[1] - y[0]
+        np.testing.assert_allclose(chord, 2 / k * math.sin(k * step / 2), rtol=1e-9)
+
+    def test_zero_is_exact_identity(self):
+        co = _random_points(seed=13)
+        np.testing.assert_array_equal(gd.bend(co, 0.0), co)
+        np.testing.assert_array_equal(gd.bend(co, 0, center=0.3, limits=(-1.0, 0.5)), co)
+
+    def test_small_k_is_stable(self):
+        # spine point y = 1: Z = (1 - cos k)/k = k/2 - k^3/24 + ..., Y = sin(k)/k ~ 1 - k^2/6
+        for k in (1e-9, 1e-30, 1e-300):
+            with self.subTest(k=k):
+                out = gd.bend(np.array([[0.0, 0.0, 1.0], [0.25, 0.0, -0.5]]), k)
+                self.assertTrue(np.isfinite(out).all())
+                np.testing.assert_allclose(out[0, 0], k / 2, rtol=1e-12)
+                np.testing.assert_allclose(out[0, 2], 1.0, rtol=1e-15)
+                np.testing.assert_allclose(out[1], [0.25, 0.0, -0.5], rtol=1e-8)
+
+    def test_bad_parameters(self):
+        co = _random_points()
+        with self.assertRaisesRegex(ValueError, r"^bend: direction must differ from axis"):
+            gd.bend(co, 1.0, axis=1, direction=1)
+        with self.assertRaisesRegex(ValueError, r"^bend: direction must be 0, 1 or 2"):
+            gd.bend(co, 1.0, direction=3)
+        with self.assertRaisesRegex(ValueError, r"^bend: axis must be 0, 1 or 2"):
+            gd.bend(co, 1.0, axis=-1)
+        for kwargs in ({"k": np.nan}, {"k": 1.0, "center": np.inf}, {"k": "x"},
+                       {"k": 1.0, "limits": (2.0, 1.0)}, {"k": 1.0, "limits": (np.nan, 1.0)}):
+            with self.subTest(kwargs=kwargs):
+                with self.assertRaisesRegex(ValueError, r"^bend: "):
+                    gd.bend(co, **kwargs)
+
+
+# ----------------------------------------------------------------------------- matrix field
+
+class TestMatrixField(CommonBehaviour, unittest.TestCase):
+    def call(self, co):
+        return gd.matrix_field(co, lambda p: np.diag([2.0, 1.0, 0.5]))
+
+    def test_constant_matrix(self):
+        rot = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+        out = gd.matrix_field(np.array([[1.0, 2.0, 3.0], [0.0, 0.0, 1.0]]), lambda p: rot)
+        np.testing.assert_array_equal(out, [[-2.0, 1.0, 3.0], [0.0, 0.0, 1.0]])
+
+    def test_per_point_matrices(self):
+        def fn(p):
+            m = np.zeros((p.shape[0], 3, 3))
+            m[:, 0, 0] = p[:, 0]  # x' = x * x
+            m[:, 1, 1] = 1.0
+            m[:, 2, 0] = 1.0  # z' = x + z
+            m[:, 2, 2] = 1.0
+            return m
+
+        out = gd.matrix_field(np.array([[2.0, 3.0, 4.0], [-1.0, 5.0, 0.0]]), fn)
+        np.testing.assert_array_equal(out, [[4.0, 3.0, 6.0], [1.0, 5.0, -1.0]])
+
+    def test_user_expressions_reproduce_twist_and_taper(self):
+        co = _random_points(seed=21)
+        m = expr.compile_matrix(["cos(0.5*z)", "-sin(0.5*z)", "0",
+                                 "sin(0.5*z)", "cos(0.5*z)", "0",
+                                 "0", "0", "1"])
+        np.testing.assert_allclose(gd.matrix_field(co, m), gd.twist(co, 0.5), atol=1e-14)
+        zmin, zmax = float(co[:, 2].min()), float(co[:, 2].max())
+        s = f"(({zmax!r}) - z) / (({zmax!r}) - ({zmin!r}))"
+        m = expr.compile_matrix([s, "0", "0", "0", s, "0", "0", "0", "1"])
+        np.testing.assert_allclose(gd.matrix_field(co, m), gd.taper(co), atol=1e-14)
+
+    def test_empty(self):
+        out = gd.matrix_field(np.zeros((0, 3), np.float32), lambda p: np.zeros((0, 3, 3)))
+        self.assertEqual((out.shape, out.dtype), ((0, 3), np.float32))
+
+    def test_fn_gets_read_only_coordinates(self):
+        co = _random_points()
+        before = co.copy()
+
+        def vandal(p):
+            p[:] = 0.0
+            return np.eye(3)
+
+        with self.assertRaises(ValueError):
+            gd.matrix_field(co, vandal)
+        np.testing.assert_array_equal(co, before)
+
+    def test_bad_matrices(self):
+        co = _random_points(4)
+        for result in (np.eye(2), np.zeros((3, 3, 3)), np.zeros((4, 3)), np.full((3, 3), np.nan),
+                       np.full((4, 3, 3), np.inf), np.eye(3, dtype=complex), "abc", None,
+                       np.eye(3, dtype=bool), [[1, 2], [3]]):
+            with self.subTest(result=result):
+                with self.assertRaisesRegex(ValueError, r"^matrix_field: "):
+                    gd.matrix_field(co, lambda p, r=result: r)
+
+    def test_fn_errors_wrapped(self):
+        co = _random_points(4)
+
+        def boom(p):
+            return 1 / 0
+
+        with self.assertRaisesRegex(ValueError, r"^matrix_field: fn raised ZeroDivisionError"):
+            gd.matrix_field(co, boom)
+
+        def picky(p):
+            raise ValueError("picky: no")
+
+        with self.assertRaisesRegex(ValueError, r"^picky: no$"):
+            gd.matrix_field(co, picky)
+        with self.assertRaisesRegex(ValueError, r"^matrix_field: fn must be callable"):
+            gd.matrix_field(co, np.eye(3))
+
+
+# --------------------------------------------------------------------------------- package
+
+class TestPackage(unittest.TestCase):
+    FORBIDDEN = {"bpy", "mathutils", "bmesh", "scipy"}
+    ALLOWED_TOP_LEVEL = {"numpy", "ast", "functools", "math", "numbers", "heapq"}
+
+    def _modules(self):
+        files = sorted(PACKAGE_DIR.glob("*.py"))
+        self.assertGreaterEqual(len(files), 5)
+        return files
+
+    def test_imports_are_numpy_stdlib_or_relative(self):
+        for path in self._modules():
+            tree = ast.parse(path.read_text(encoding="utf-8"))
+            for node in ast.walk(tree):
+                if isinstance(node, ast.Import):
+                    names = [alias.name.split(".")[0] for alias in node.names]
+                elif isinstance(node, ast.ImportFrom):
+                    if node.level:
+                        continue
+                    names = [node.module.split(".")[0]]
+                else:
+                    continue
+                for name in names:
+                    with self.subTest(file=path.name, module=name):
+                        self.assertNotIn(name, self.FORBIDDEN)
+                        self.assertIn(name, self.ALLOWED_TOP_LEVEL)
+
+    def test_importable_under_another_package_name(self):
+        # Inside Blender the package is bl_ext.<repo>.morph.morph_addon: relative imports only.
+        name = "zz_alias_pkg_for_test"
+        spec = importlib.util.spec_from_file_location(
+            name, PACKAGE_DIR / "__init__.py", submodule_search_locations=[str(PACKAGE_DIR)]
+        )
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        try:
+            spec.loader.exec_module(module)
+            self.assertEqual(module.global_deform.__name__, f"{name}.global_deform")
+            self.assertIsNot(module.warp, warp)
+            out = module.global_deform.twist(np.array([[1.0, 0.0, 2.0]]), math.pi / 4)
+            np.testing.assert_allclose(out, [[0.0, 1.0, 2.0]], atol=1e-15)
+        finally:
+            for key in [k for k in sys.modules if k == name or k.startswith(name + ".")]:
+                del sys.modules[key]
+
+    def test_all_and_docstrings(self):
+        self.assertEqual(sorted(morph_addon.__all__), ["expr", "global_deform", "warp"])
+        public = {
+            gd: ["taper", "twist", "bend", "matrix_field"],
+            warp: ["falloff", "pull_weights", "hop_distance", "edge_length_distance",
+                   "euclidean_distance", "mean_edge_length", "distance", "pull"],
+            expr: ["compile_expression", "compile_matrix"],
+        }
+        for module, names in public.items():
+            for name in names:
+                with self.subTest(function=name):
+                    self.assertIn(name, module.__all__)
+                    doc = inspect.getdoc(getattr(module, name)) or ""
+                    self.assertRegex(doc, r"SPEC\.md section [0-9]")
+
+
+if __name__ == "__main__":
+    unittest.main()

@@ -220,8 +220,12 @@ class MorphDeformer(bpy.types.PropertyGroup):
 class MorphStack(bpy.types.PropertyGroup):
     """The Morph stack of one object: ``Object.morph``."""
 
-    deformers: CollectionProperty(type=MorphDeformer)
-    active_index: IntProperty(name="Active Deformer", default=0, min=0)
+    deformers: CollectionProperty(
+        type=MorphDeformer, name="Deformers",
+        description="The deformers, evaluated from first to last on the rest shape",
+    )
+    active_index: IntProperty(name="Active Deformer", default=0, min=0,
+                              description="Index of the deformer shown in the panel")
     enabled: BoolProperty(
         name="Morph Stack", description="Evaluate this object's Morph stack",
         default=True, update=_reevaluate,

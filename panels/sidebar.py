@@ -6,6 +6,76 @@ import bpy
 from ..operators import kinds, live
 
 
+def _frame(layout, d):
+    layout.prop(d, "frame_object")
+    layout.prop(d, "axis", expand=True)
+
+
+def _limits(layout, d):
+    layout.prop(d, "use_limits")
+    col = layout.column(align=True)
+    col.active = d.use_limits
+    col.prop(d, "limit_min", text="Limits Min")
+    col.prop(d, "limit_max", text="Max")
+
+
+def draw_taper(layout, _obj, d):
+    _frame(layout, d)
+    col = layout.column(align=True)
+    col.prop(d, "start_scale", text="Scale Start")
+    col.prop(d, "end_scale", text="End")
+    _limits(layout, d)
+
+
+def draw_twist(layout, _obj, d):
+    _frame(layout, d)
+    layout.prop(d, "twist_factor")
+    _limits(layout, d)
+
+
+def draw_bend(layout, _obj, d):
+    _frame(layout, d)
+    layout.prop(d, "bend_direction", expand=True)
+    layout.prop(d, "bend_rate")
+    layout.prop(d, "bend_center")
+    _limits(layout, d)
+
+
+def draw_matrix_field(layout, _obj, d):
+    layout.prop(d, "frame_object")
+    layout.label(text="p' = M(p) p, entries in x, y, z, t (seconds), a, b, c")
+    grid = layout.grid_flow(row_major=True, columns=3, even_columns=True, align=True)
+    for entry in kinds.MATRIX_ENTRIES:
+        grid.prop(d, entry, text="")
+    col = layout.column(align=True)
+    col.prop(d, "param_a")
+    col.prop(d, "param_b")
+    col.prop(d, "param_c")
+
+
+def draw_warp(layout, obj, d):
+    layout.prop(d, "frame_object")
+    layout.prop_search(d, "seed_group", obj, "vertex_groups")
+    if obj.mode == 'EDIT':
+        layout.operator("morph.warp_assign_seeds", icon='VERTEXSEL')
+    else:
+        layout.operator("morph.bind_deformer", icon='FILE_REFRESH', text="Rebind")
+    layout.prop(d, "displacement")
+    layout.prop(d, "reach")
+    layout.prop(d, "shape")
+    layout.prop(d, "metric")
+
+
+#: kind id -> function drawing that kind's settings
+DRAW_SETTINGS = {
+    'TAPER': draw_taper,
+    'TWIST': draw_twist,
+    'BEND': draw_bend,
+    'MATRIX_FIELD': draw_matrix_field,
+    'WARP': draw_warp,
+}
+
+
 class MORPH_UL_deformers(bpy.types.UIList):
     """The Morph stack, one row per deformer, like the modifier list"""
 
@@ -88,64 +158,9 @@ class MORPH_PT_deformer(_MorphPanel, bpy.types.Panel):
             if message.startswith(("Needs rebind", "Not bound")):
                 box.operator("morph.bind_deformer", icon='FILE_REFRESH', text="Rebind")
         layout.prop(d, "strength", slider=True)
-        draw = getattr(self, "draw_" + d.kind.lower(), None)
+        draw = DRAW_SETTINGS.get(d.kind)
         if draw is not None:
             draw(layout, obj, d)
-
-    @staticmethod
-    def _frame(layout, d):
-        layout.prop(d, "frame_object")
-        layout.prop(d, "axis", expand=True)
-
-    @staticmethod
-    def _limits(layout, d):
-        layout.prop(d, "use_limits")
-        col = layout.column(align=True)
-        col.active = d.use_limits
-        col.prop(d, "limit_min", text="Limits Min")
-        col.prop(d, "limit_max", text="Max")
-
-    def draw_taper(self, layout, _obj, d):
-        self._frame(layout, d)
-        col = layout.column(align=True)
-        col.prop(d, "start_scale", text="Scale Start")
-        col.prop(d, "end_scale", text="End")
-        self._limits(layout, d)
-
-    def draw_twist(self, layout, _obj, d):
-        self._frame(layout, d)
-        layout.prop(d, "twist_factor")
-        self._limits(layout, d)
-
-    def draw_bend(self, layout, _obj, d):
-        self._frame(layout, d)
-        layout.prop(d, "bend_direction", expand=True)
-        layout.prop(d, "bend_rate")
-        layout.prop(d, "bend_center")
-        self._limits(layout, d)
-
-    def draw_matrix_field(self, layout, _obj, d):
-        layout.prop(d, "frame_object")
-        layout.label(text="p' = M(p) p, entries in x, y, z, t (seconds), a, b, c")
-        grid = layout.grid_flow(row_major=True, columns=3, even_columns=True, align=True)
-        for entry in kinds.MATRIX_ENTRIES:
-            grid.prop(d, entry, text="")
-        col = layout.column(align=True)
-        col.prop(d, "param_a")
-        col.prop(d, "param_b")
-        col.prop(d, "param_c")
-
-    def draw_warp(self, layout, obj, d):
-        layout.prop(d, "frame_object")
-        layout.prop_search(d, "seed_group", obj, "vertex_groups")
-        if obj.mode == 'EDIT':
-            layout.operator("morph.warp_assign_seeds", icon='VERTEXSEL')
-        else:
-            layout.operator("morph.bind_deformer", icon='FILE_REFRESH', text="Rebind")
-        layout.prop(d, "displacement")
-        layout.prop(d, "reach")
-        layout.prop(d, "shape")
-        layout.prop(d, "metric")
 
 
 class MORPH_PT_deformer_mask(_MorphPanel, bpy.types.Panel):

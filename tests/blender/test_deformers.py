@@ -35,6 +35,19 @@ class TestGlobalDeformers(MorphTestCase):
         self.scene.frame_set(11)
         self.assertNotClose(evaluated_positions(obj), rest)
 
+    def test_twist_factor_driven(self):
+        gd = core("global_deform")
+        obj = add_cylinder(vertices=16, depth=2.0)
+        rest = rest_positions(obj)
+        d = add_deformer('TWIST')
+        fcurve = obj.driver_add(path(d, "twist_factor"))
+        fcurve.driver.type = 'SCRIPTED'
+        fcurve.driver.expression = "frame * 0.1"
+        for frame in (2, 9):
+            self.scene.frame_set(frame)
+            self.assertAlmostEqual(d.twist_factor, frame * 0.1, places=5)
+            self.assertClose(evaluated_positions(obj), gd.twist(rest, frame * 0.1))
+
     def test_twist_seed_formula_by_hand(self):
         # x' = x cos(kz) - y sin(kz), y' = x sin(kz) + y cos(kz): a vertex at (1, 0, 1)
         # with k = pi/2 lands at (0, 1, 1).
@@ -78,7 +91,7 @@ class TestGlobalDeformers(MorphTestCase):
         gd = core("global_deform")
         obj = add_cylinder(vertices=12, depth=4.0)
         obj.scale = (0.2, 0.2, 1.0)
-        bpy.ops.object.transform_apply(scale=True)
+        bpy.ops.object.transform_apply(location=False, rotation=False, scale=True)
         d = add_deformer('BEND', bend_rate=0.0, bend_center=-2.0)
         obj.keyframe_insert(path(d, "bend_rate"), frame=1)
         d.bend_rate = math.pi / 4

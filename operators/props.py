@@ -44,6 +44,14 @@ def _frame_object_poll(self, obj):
     return obj is not self.id_data
 
 
+def _matrix_entry(row, col):
+    return StringProperty(
+        name=f"M{row}{col}", default="1" if row == col else "0", update=_reevaluate,
+        description=(f"Row {row + 1}, column {col + 1} of M(p): an expression in x, y, z, "
+                     "t (seconds), a, b, c"),
+    )
+
+
 AXES = (
     ('X', "X", "The frame's X axis"),
     ('Y', "Y", "The frame's Y axis"),
@@ -152,24 +160,15 @@ class MorphDeformer(bpy.types.PropertyGroup):
     )
 
     # --- MATRIX_FIELD: p' = M(p) p, entries are safe expressions ---
-    m00: StringProperty(name="M00", default="1", update=_reevaluate,
-                        description="Row 1, column 1 of M(p): expression in x, y, z, t, a, b, c")
-    m01: StringProperty(name="M01", default="0", update=_reevaluate,
-                        description="Row 1, column 2 of M(p): expression in x, y, z, t, a, b, c")
-    m02: StringProperty(name="M02", default="0", update=_reevaluate,
-                        description="Row 1, column 3 of M(p): expression in x, y, z, t, a, b, c")
-    m10: StringProperty(name="M10", default="0", update=_reevaluate,
-                        description="Row 2, column 1 of M(p): expression in x, y, z, t, a, b, c")
-    m11: StringProperty(name="M11", default="1", update=_reevaluate,
-                        description="Row 2, column 2 of M(p): expression in x, y, z, t, a, b, c")
-    m12: StringProperty(name="M12", default="0", update=_reevaluate,
-                        description="Row 2, column 3 of M(p): expression in x, y, z, t, a, b, c")
-    m20: StringProperty(name="M20", default="0", update=_reevaluate,
-                        description="Row 3, column 1 of M(p): expression in x, y, z, t, a, b, c")
-    m21: StringProperty(name="M21", default="0", update=_reevaluate,
-                        description="Row 3, column 2 of M(p): expression in x, y, z, t, a, b, c")
-    m22: StringProperty(name="M22", default="1", update=_reevaluate,
-                        description="Row 3, column 3 of M(p): expression in x, y, z, t, a, b, c")
+    m00: _matrix_entry(0, 0)
+    m01: _matrix_entry(0, 1)
+    m02: _matrix_entry(0, 2)
+    m10: _matrix_entry(1, 0)
+    m11: _matrix_entry(1, 1)
+    m12: _matrix_entry(1, 2)
+    m20: _matrix_entry(2, 0)
+    m21: _matrix_entry(2, 1)
+    m22: _matrix_entry(2, 2)
     param_a: FloatProperty(name="a", default=0.0, update=_reevaluate,
                            description="Keyframable parameter 'a' used in the matrix expressions")
     param_b: FloatProperty(name="b", default=0.0, update=_reevaluate,

@@ -46,16 +46,21 @@ def on_reset(*_args):
     live.evaluate_all(force=True)
 
 
+def _scene(args):
+    return args[0] if args and isinstance(args[0], bpy.types.Scene) else bpy.context.scene
+
+
 @persistent
-def on_render_init(*_args):
+def on_render_init(*args):
+    """From here until the render ends, stacks use "show in render"."""
     live.render_active = True
-    live.evaluate_all(bpy.context.scene)
+    live.evaluate_all(_scene(args))
 
 
 @persistent
-def on_render_done(*_args):
+def on_render_done(*args):
     live.render_active = False
-    live.evaluate_all(bpy.context.scene)
+    live.evaluate_all(_scene(args))
 
 
 HANDLERS = (

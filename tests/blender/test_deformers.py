@@ -3,14 +3,16 @@
 and compared with the numpy core on the same rest mesh."""
 
 import math
+import types
 import unittest
 
+import bmesh
 import bpy
 import numpy as np
 
 from tests.blender.support import (
     MorphTestCase, activate, add_cylinder, add_deformer, add_grid, core, evaluated_positions,
-    path, rest_positions, select_only,
+    path, reset_scene, rest_positions, select_only,
 )
 from tests.blender.support import live as live_module
 
@@ -280,6 +282,82 @@ class TestWarp(MorphTestCase):
         self.assertIn("Select the vertices", str(caught.exception))
         bpy.ops.object.mode_set(mode='OBJECT')
         self.assertClose(rest_positions(obj), before)
+
+
+class _Event:
+    def __init__(self, type, value='PRESS', ctrl=False):
+        self.type, self.value, self.ctrl = type, value, ctrl
+
+
+class _Area:
+    def __init__(self):
+        self.header = "unset"
+
+    def header_text_set(self, text):
+        self.header = text
+
+
+class _ModalContext:
+    def __init__(self):
+        self.area = _Area()
+
+
+class TestPullToolModal(MorphTestCase):
+    """The modal pull tool's keys, driven with stand-in events on a real edit mesh
+    (mouse dragging needs a real 3D view and is exercised by hand)."""
+
+    def _start(self):
+        obj = add_grid(x=7, y=7, size=2.0)
+        self.rest = rest_positions(obj)
+        self.edges = np.array([e.vertices[:] for e in obj.data.edges])
+        self.centre = int(np.argmin(np.linalg.norm(self.rest, axis=1)))
+        select_only(obj, [self.centre])
+        bpy.ops.object.mode_set(mode='EDIT')
+        cls = bpy.types.MORPH_OT_pull_seeds
+        op = types.SimpleNamespace(displacement=(0.0, 0.0, 0.4), reach=2, shape=0,
+                                   metric='HOPS', report=lambda *a: None)
+        for name in ("_prepare", "_apply", "_write", "_header", "_finish"):
+            setattr(op, name, types.MethodType(getattr(cls, name), op))
+        ctx = types.SimpleNamespace(object=obj)
+        self.assertTrue(op._prepare(ctx))
+        self.obj, self.op, self.cls = obj, op, cls
+        return _ModalContext()
+
+    def _edit_positions(self):
+        bm = bmesh.from_edit_mesh(self.obj.data)
+        return np.array([v.co[:] for v in bm.verts])
+
+    def test_wheel_sets_reach_ctrl_wheel_sets_shape_enter_confirms(self):
+        warp = core("warp")
+        ctx = self._start()
+        modal = self.cls.modal
+        self.assertEqual(modal(self.op, ctx, _Event('WHEELUPMOUSE')), {'RUNNING_MODAL'})
+        self.assertEqual(self.op.reach, 3)
+        self.assertIn("n = 3", ctx.area.header)
+        modal(self.op, ctx, _Event('WHEELDOWNMOUSE', ctrl=True))
+        self.assertEqual(self.op.shape, -1)
+        self.assertIn("k = -1", ctx.area.header)
+        for _ in range(5):
+            modal(self.op, ctx, _Event('WHEELDOWNMOUSE'))
+        self.assertEqual(self.op.reach, 0, "n never goes below 0")
+        modal(self.op, ctx, _Event('WHEELUPMOUSE'))
+        expected = warp.pull(self.rest, self.edges, [self.centre], (0, 0, 0.4), 1, -1)
+        self.assertClose(self._edit_positions(), expected)
+        self.assertEqual(modal(self.op, ctx, _Event('RET')), {'FINISHED'})
+        self.assertIsNone(ctx.area.header)
+        bpy.ops.object.mode_set(mode='OBJECT')
+        self.assertClose(rest_positions(self.obj), expected)
+
+    def test_escape_and_right_click_restore(self):
+        for key in ('ESC', 'RIGHTMOUSE'):
+            self.scene = reset_scene()
+            ctx = self._start()
+            self.cls.modal(self.op, ctx, _Event('WHEELUPMOUSE'))
+            self.assertNotClose(self._edit_positions(), self.rest)
+            self.assertEqual(self.cls.modal(self.op, ctx, _Event(key)), {'CANCELLED'})
+            self.assertClose(self._edit_positions(), self.rest, msg=key)
+            bpy.ops.object.mode_set(mode='OBJECT')
+            self.assertClose(rest_positions(self.obj), self.rest, msg=key)
 
 
 if __name__ == "__main__":

@@ -256,10 +256,14 @@ def ensure_live_key(obj):
     if obj.data.shape_keys is None:
         obj.shape_key_add(name="Basis", from_mix=False)
         stack.created_basis = True
+    active = obj.active_shape_key_index
     kb = obj.shape_key_add(name=LIVE_KEY_NAME, from_mix=False)
     kb.value = 1.0
     kb.slider_max = 1.0
     stack.live_key = kb.name
+    # Keep the user's key active: Edit Mode and sculpting edit the active key, and
+    # edits on the live key would be overwritten by the next evaluation.
+    obj.active_shape_key_index = active
     return kb
 
 

@@ -35,7 +35,9 @@ class TestNonDestructive(MorphTestCase):
         co[:, 0] *= 1.5
         smile.points.foreach_set("co", co.ravel())
         smile.value = 0.5
+        obj.active_shape_key_index = 1
         d = add_deformer('TWIST', twist_factor=0.0)
+        self.assertEqual(obj.active_shape_key.name, "Smile", "the user's key stays active")
         obj.keyframe_insert(path(d, "twist_factor"), frame=1)
         d.twist_factor = 1.0
         obj.keyframe_insert(path(d, "twist_factor"), frame=5)
@@ -128,6 +130,7 @@ class TestNonDestructive(MorphTestCase):
         self.assertIsNone(obj.data.shape_keys)
         add_deformer('TAPER')
         self.assertIsNotNone(obj.data.shape_keys)
+        self.assertEqual(obj.active_shape_key.name, "Basis", "Edit Mode edits the Basis")
         self.assertEqual(bpy.ops.morph.remove_deformer(), {'FINISHED'})
         self.assertIsNone(obj.data.shape_keys, "the Basis Morph added is gone again")
         self.assertClose(evaluated_positions(obj), rest_positions(obj))

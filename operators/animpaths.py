@@ -17,22 +17,32 @@ def fcurve_collections(id_data, drivers=True):
     anim = id_data.animation_data
     if anim is None:
         return []
-    found = []
-    action = anim.action
-    if action is not None:
-        layers = getattr(action, "layers", None)
-        if layers:
-            slot = getattr(anim, "action_slot", None)
-            for layer in layers:
-                for strip in layer.strips:
-                    bag = strip.channelbag(slot) if slot is not None else None
-                    if bag is not None:
-                        found.append(bag.fcurves)
-        elif hasattr(action, "fcurves"):
-            found.append(action.fcurves)
+    pairs = [(anim.action, getattr(anim, "action_slot", None))]
+    pairs += [(strip.action, getattr(strip, "action_slot", None))
+              for track in anim.nla_tracks for strip in track.strips]
+    found, seen = [], set()
+    for action, slot in pairs:
+        key = (action and action.as_pointer(), slot and slot.as_pointer())
+        if key not in seen:   # the active action can also sit in a strip (tweak mode)
+            seen.add(key)
+            found += _action_fcurves(action, slot)
     if drivers:
         found.append(anim.drivers)
     return found
+
+
+def _action_fcurves(action, slot):
+    """F-Curve collections of ``action`` for ``slot`` (layered) or all (legacy)."""
+    if action is None:
+        return []
+    layers = getattr(action, "layers", None)
+    if layers:
+        bags = (strip.channelbag(slot) if slot is not None else None
+                for layer in layers for strip in layer.strips)
+        return [bag.fcurves for bag in bags if bag is not None]
+    if hasattr(action, "fcurves"):
+        return [action.fcurves]
+    return []
 
 
 def find_fcurve(id_data, data_path, index=0):

@@ -99,6 +99,9 @@ class MORPH_OT_bake_stack(bpy.types.Operator):
                 src = live.live_key(obj)
                 if src is None:
                     raise RuntimeError("the stack produced no result")
+                trouble = live.problems(obj)
+                if trouble:
+                    raise RuntimeError(f"frame {frame}: {trouble[0]}")
                 co = live.read_points(src.points, n)
                 kb = obj.shape_key_add(name=f"{live.BAKE_PREFIX}{frame:04d}", from_mix=False)
                 kb.points.foreach_set("co", co.ravel())
@@ -178,8 +181,10 @@ class MORPH_OT_apply_stack(bpy.types.Operator):
         obj = context.object
         stack = obj.morph
         result = live.evaluated_result(obj)
-        if result is None:
-            self.report({'ERROR'}, "The stack has no result to apply (see the panel's messages)")
+        trouble = live.problems(obj)
+        if result is None or trouble:
+            self.report({'ERROR'}, "Nothing applied: " + (trouble[0] if trouble else
+                                                          "the stack has no result"))
             return {'CANCELLED'}
         cache = live._caches[live.object_key(obj)]
         offset = result - cache.rest

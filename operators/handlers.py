@@ -16,23 +16,27 @@ from . import live
 
 @persistent
 def on_frame_change(scene, depsgraph=None):
-    live.evaluate_all(scene, depsgraph)
+    live.evaluate_frame(scene, depsgraph)
 
 
 @persistent
 def on_depsgraph_update(scene, depsgraph):
     if live._busy:
         return
+    changed = set()
     for update in depsgraph.updates:
         if not update.is_updated_geometry:
             continue
-        data = update.id.original if hasattr(update.id, "original") else update.id
-        if isinstance(data, bpy.types.Object) and data.type == 'MESH':
-            live.touch(data)
+        data = getattr(update.id, "original", update.id)
+        if isinstance(data, bpy.types.Object):
+            if data.type == 'MESH':
+                changed.add(data)
         elif isinstance(data, (bpy.types.Mesh, bpy.types.Key)):
-            for obj in scene.objects:
-                if obj.type == 'MESH' and (obj.data == data or obj.data.shape_keys == data):
-                    live.touch(obj)
+            changed.update(obj for obj in scene.objects if obj.type == 'MESH'
+                           and (obj.data == data or obj.data.shape_keys == data))
+    # One batch reports the object, its mesh and its key: touch each object once.
+    for obj in changed:
+        live.touch(obj)
     # Parameters edited in the UI evaluate through their update callbacks; moved frame
     # objects, mode switches and mesh edits are picked up here. Unchanged stacks are
     # skipped by their signature, so this is cheap.
@@ -54,7 +58,12 @@ def _scene(args):
 def on_render_init(*args):
     """From here until the render ends, stacks use "show in render"."""
     live.render_active = True
-    live.evaluate_all(_scene(args))
+    scene = _scene(args)
+    for obj in scene.objects:
+        if live.has_stack(obj) and obj.mode == 'EDIT':
+            print(f"Morph: '{obj.name}' is in Edit Mode, its Morph stack is paused and "
+                  "the render shows its rest shape; leave Edit Mode to render it")
+    live.evaluate_all(scene)
 
 
 @persistent

@@ -12,6 +12,11 @@ or the mesh positions when the mesh has no shape keys. The live key holds
 ``reference + (stack(rest) - rest)``, so Blender's shape-key evaluation
 (reference + sum of value * offset) yields exactly ``stack(rest)``.
 
+The live key is Morph's own: its value, mute, "relative to" and vertex group are reset
+on every write, a rename is followed, and if it ever becomes the reference key (the
+Basis was deleted) the rest shape is restored from the cache instead of deforming the
+deformed result again.
+
 Evaluation is skipped when nothing it depends on changed (a signature of all
 parameters, frame matrices, time when used, user key values and render/viewport),
 and bindings (hop distances, vertex-group weights, the rest shape itself) are cached
@@ -37,6 +42,9 @@ _status = {}
 _busy = False
 #: set between render_init and render_complete/cancel: stacks use "show in render"
 render_active = False
+#: objects whose live key Morph wrote outside a frame change: the next depsgraph
+#: update of their mesh is our own, not a user edit (see ``handlers``).
+_own_writes = set()
 
 
 def object_key(obj):
@@ -54,12 +62,20 @@ class ObjectCache:
         self.mode = None
         self.user_keys = None       # (name, value, mute) of the user's shape keys
         self.edges = None
+        self.group_names = None     # names of the object's vertex groups, by index
         self.group_weights = {}     # vertex group name -> float64 (N,)
-        self.warp_distance = {}     # (uid, group, metric) -> float64 (N,)
+        self.rest_version = 0       # bumped when the rest shape changes
+        self.warp_distance = {}     # (uid, group, metric, rest version) -> float64 (N,)
         self.warp_weights = {}      # uid -> ((distance key, n, k), float64 (N,))
+        self.live_pointer = None    # the live key's address, to follow a rename
 
     def drop_bindings(self):
         self.edges = None
+        self.drop_weights()
+        self.signature = None
+
+    def drop_weights(self):
+        """Vertex-group weights (masks, seeds) and what was derived from them."""
         self.group_weights.clear()
         self.warp_distance.clear()
         self.warp_weights.clear()
@@ -81,7 +97,9 @@ class ObjectCache:
         return weights
 
     def warp_factor(self, ctx, d):
-        dkey = (d.uid, d.seed_group, d.metric)
+        # Hop counts depend on topology only; the other metrics on the rest positions.
+        dkey = (d.uid, d.seed_group, d.metric,
+                None if d.metric == 'HOPS' else self.rest_version)
         distance = self.warp_distance.get(dkey)
         if distance is None:
             seeds = kinds.seed_indices_from_weights(self.group(ctx.obj, d.seed_group))
@@ -154,14 +172,17 @@ def user_key_state(obj, depsgraph=None):
     if keys is None:
         return ()
     ours = morph_key_names(obj.morph)
+    reference = keys.reference_key.name if keys.reference_key else None
     keys = evaluated(keys, depsgraph)
-    return tuple((kb.name, kb.value, kb.mute, kb.vertex_group)
-                 for kb in keys.key_blocks if kb.name not in ours) + (keys.use_relative,)
+    return tuple((kb.name, kb.value, kb.mute, kb.vertex_group, kb.relative_key.name)
+                 for kb in keys.key_blocks if kb.name not in ours) + (keys.use_relative,
+                                                                       reference)
 
 
-def read_rest(obj, depsgraph=None):
+def read_rest(obj, depsgraph=None, group=None):
     """(rest float64 (N,3), reference float32 (N,3)) of a mesh object (see module doc).
-    Key values are taken from ``depsgraph``'s copy when given (animated in renders)."""
+    Key values are taken from ``depsgraph``'s copy when given (animated in renders);
+    ``group(name)`` supplies vertex-group weights (cached by the caller)."""
     mesh = obj.data
     keys = mesh.shape_keys
     if keys is None or keys.reference_key is None:
@@ -185,7 +206,8 @@ def read_rest(obj, depsgraph=None):
         weight = value
         if kb.vertex_group:
             try:
-                weight = weight * read_group_weights(obj, kb.vertex_group)[:, None]
+                weights = (group or (lambda name: read_group_weights(obj, name)))(kb.vertex_group)
+                weight = weight * weights[:, None]
             except kinds.DeformerError:
                 pass  # Blender ignores a missing group, so do we
         rest += weight * offset
@@ -197,6 +219,9 @@ def frame_matrix(obj, d):
     frame = d.frame_object
     if frame is None:
         return None
+    if not frame.users_scene:
+        raise kinds.DeformerError(f"{d.name}: frame object '{frame.name}' is in no scene "
+                                  "(deleted?): pick another frame or clear it")
     return np.array(frame.matrix_world.inverted_safe() @ obj.matrix_world, dtype=np.float64)
 
 
@@ -248,6 +273,56 @@ def live_key(obj):
     return keys.key_blocks.get(name)
 
 
+def _follow_live_key(obj, cache):
+    """Find the live key again after the user renamed it (by its address)."""
+    keys = obj.data.shape_keys
+    stack = obj.morph
+    if keys is None or not stack.live_key or stack.live_key in keys.key_blocks:
+        return
+    for kb in keys.key_blocks:
+        if cache.live_pointer is not None and kb.as_pointer() == cache.live_pointer:
+            stack.live_key = kb.name
+            return
+
+
+def _live_key_settings_ok(kb, keys):
+    return (kb.value == 1.0 and not kb.mute and kb.vertex_group == ""
+            and kb.relative_key == keys.reference_key and kb != keys.reference_key)
+
+
+def _enforce_live_key_settings(kb, keys):
+    if kb.value != 1.0:
+        kb.slider_max = max(kb.slider_max, 1.0)
+        kb.value = 1.0
+    if kb.mute:
+        kb.mute = False
+    if kb.vertex_group:
+        kb.vertex_group = ""
+    if kb.relative_key != keys.reference_key:
+        kb.relative_key = keys.reference_key
+
+
+def _rescue_reference(obj, cache):
+    """The live key became the reference key (the Basis was deleted, or the live key
+    was moved to the top): make it the Basis again with the rest shape Morph knows."""
+    keys = obj.data.shape_keys
+    kb = live_key(obj)
+    if keys is None or kb is None or keys.reference_key != kb:
+        return
+    n = len(obj.data.vertices)
+    restored = cache.reference is not None and cache.reference.shape[0] == n
+    if restored:
+        flat = np.ascontiguousarray(cache.reference, dtype=np.float32).ravel()
+        kb.points.foreach_set("co", flat)
+        obj.data.vertices.foreach_set("co", flat)
+    kb.name = "Basis"
+    obj.morph.live_key = ""
+    cache.touched = True
+    return ("The Morph shape key had become the reference key: "
+            + ("the rest shape was restored" if restored else
+               "it is now the Basis (the rest shape before it could not be recovered)"))
+
+
 def ensure_live_key(obj):
     kb = live_key(obj)
     if kb is not None:
@@ -258,8 +333,8 @@ def ensure_live_key(obj):
         stack.created_basis = True
     active = obj.active_shape_key_index
     kb = obj.shape_key_add(name=LIVE_KEY_NAME, from_mix=False)
-    kb.value = 1.0
     kb.slider_max = 1.0
+    kb.value = 1.0
     stack.live_key = kb.name
     # Keep the user's key active: Edit Mode and sculpting edit the active key, and
     # edits on the live key would be overwritten by the next evaluation.
@@ -269,8 +344,15 @@ def ensure_live_key(obj):
 
 def _write(obj, coords):
     kb = ensure_live_key(obj)
+    keys = obj.data.shape_keys
+    _enforce_live_key_settings(kb, keys)
     kb.points.foreach_set("co", np.ascontiguousarray(coords, dtype=np.float32).ravel())
-    obj.data.shape_keys.update_tag()
+    cache = _caches.get(object_key(obj))
+    if cache is not None:
+        cache.live_pointer = kb.as_pointer()
+    if not _in_frame_change:
+        _own_writes.add(object_key(obj))
+    keys.update_tag()
     obj.data.update_tag()
 
 
@@ -328,7 +410,8 @@ def _signature(obj, deformers, render, ctx, user_keys, n):
         parts.append((
             d.uid, d.kind, d.strength, d.vertex_group, d.invert_vertex_group,
             d.bound_vertex_count,
-            None if frame is None else (frame.name, tuple(map(tuple, frame.matrix_world)), world),
+            None if frame is None else (frame.name, tuple(map(tuple, frame.matrix_world)),
+                                        world, bool(frame.users_scene)),
             kind.signature(d, ctx) if kind is not None else None,
         ))
     return tuple(parts)
@@ -348,15 +431,34 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
         source, depsgraph = obj, None
     okey = object_key(obj)
     mesh = obj.data
-    if obj.library is not None or mesh.library is not None:
-        _set_status(okey, "", "Linked data is read-only: Morph cannot show its stack here "
-                              "(make the object and mesh local or use a library override)")
+    reason = read_only_reason(obj)
+    if reason:
+        _set_status(okey, "", reason + ": Morph cannot evaluate its stack here "
+                                       "(make the object and its mesh local)")
         return
     cache = _caches.setdefault(okey, ObjectCache())
     if obj.mode == 'EDIT':
         # The edit mesh is not written back until Edit Mode ends; leaving it re-binds.
         cache.mode = obj.mode
         _set_status(okey, "", "Paused in Edit Mode: the stack shows again when you leave it")
+        return
+    if cache.mode != obj.mode:
+        # Leaving Edit/Weight Paint mode may have changed topology, seeds or weights.
+        cache.drop_bindings()
+        cache.touched = True
+        cache.mode = obj.mode
+    group_names = tuple(g.name for g in obj.vertex_groups)
+    if group_names != cache.group_names:
+        if cache.group_names is not None:
+            _follow_group_renames(obj, cache.group_names, group_names)
+        cache.group_names = group_names
+        cache.drop_weights()
+    _follow_live_key(obj, cache)
+    notice = _rescue_reference(obj, cache)
+    keys = mesh.shape_keys
+    if keys is not None and not keys.use_relative:
+        _set_status(okey, "", "Absolute shape keys (Relative off) are not supported: turn "
+                              "Relative on in the Shape Keys panel")
         return
     deformers = active_deformers(source.morph, render)
     n = len(mesh.vertices)
@@ -371,29 +473,25 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
         _set_status(okey, "", "The mesh has no vertices: nothing to deform")
         return
 
-    if cache.mode != obj.mode:
-        # Leaving Edit/Weight Paint mode may have changed topology, seeds or weights.
-        cache.drop_bindings()
-        cache.touched = True
-        cache.mode = obj.mode
     user_keys = user_key_state(obj, depsgraph)
     if user_keys != cache.user_keys:
         cache.user_keys = user_keys
         cache.touched = True
     if cache.touched or cache.rest is None or cache.rest.shape[0] != n:
-        rest, ref = read_rest(obj, depsgraph)
+        rest, ref = read_rest(obj, depsgraph, lambda name: cache.group(obj, name))
         if cache.rest is None or cache.rest.shape != rest.shape:
             cache.drop_bindings()
         elif not np.array_equal(cache.rest, rest):
-            cache.warp_distance.clear()
-            cache.warp_weights.clear()
+            cache.rest_version += 1
             cache.signature = None
         cache.rest, cache.reference = rest, ref
         cache.touched = False
 
     ctx = EvalContext(obj, cache, scene_time(scene))
     sig = _signature(source, deformers, render, ctx, user_keys, n)
-    if not force and sig == cache.signature and live_key(obj) is not None:
+    kb = live_key(obj)
+    if (not force and sig == cache.signature and kb is not None
+            and _live_key_settings_ok(kb, keys)):
         return
 
     stale = [d for d in deformers
@@ -409,7 +507,7 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
         _write(obj, cache.reference)
         cache.signature = sig
         return
-    _set_status(okey, "", None)
+    _set_status(okey, "", notice)
 
     co = cache.rest
     for d in deformers:
@@ -423,6 +521,41 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
             _set_status(okey, d.uid, str(exc))
     _write(obj, cache.reference + (co - cache.rest))
     cache.signature = sig
+
+
+def read_only_reason(obj):
+    """Why Morph must not write this object's mesh data, or None."""
+    mesh = obj.data
+    keys = getattr(mesh, "shape_keys", None)
+    for data in (obj, mesh, keys):
+        if data is not None and getattr(data, "override_library", None) is not None:
+            return "Library override (its shape keys cannot be written)"
+    if obj.library is not None or getattr(mesh, "library", None) is not None:
+        return "Linked from a library (read-only)"
+    return None
+
+
+def problems(obj):
+    """Messages of the object and its deformers after the last evaluation."""
+    okey = object_key(obj)
+    found = [_status[(okey, "")]] if (okey, "") in _status else []
+    found += [f"{d.name}: {_status[(okey, d.uid)]}" for d in obj.morph.deformers
+              if (okey, d.uid) in _status]
+    return found
+
+
+def _follow_group_renames(obj, old, new):
+    """A vertex group renamed in place: deformers referring to it follow (like modifiers)."""
+    if len(old) != len(new):
+        return
+    renamed = {a: b for a, b in zip(old, new) if a != b and a not in new}
+    if not renamed:
+        return
+    for d in obj.morph.deformers:
+        if d.vertex_group in renamed:
+            d.vertex_group = renamed[d.vertex_group]
+        if d.seed_group in renamed:
+            d.seed_group = renamed[d.seed_group]
 
 
 def _is_rendering(depsgraph=None):
@@ -442,6 +575,31 @@ def evaluate_object(obj, render=None, force=False, scene=None):
                   scene or bpy.context.scene)
     finally:
         _busy = False
+
+
+_in_frame_change = False
+
+
+def evaluate_frame(scene, depsgraph):
+    """Frame-change entry: writes here are evaluated by the frame update itself."""
+    global _in_frame_change
+    _in_frame_change = True
+    try:
+        evaluate_all(scene, depsgraph)
+    finally:
+        _in_frame_change = False
+
+
+class suspended:
+    """``with live.suspended():`` parameter updates inside do not evaluate (batch edits)."""
+
+    def __enter__(self):
+        global _busy
+        self._was, _busy = _busy, True
+
+    def __exit__(self, *_exc):
+        global _busy
+        _busy = self._was
 
 
 def has_stack(obj):
@@ -467,10 +625,18 @@ def evaluate_all(scene=None, depsgraph=None, force=False):
 
 
 def touch(obj):
-    """The object's mesh may have changed: re-read its rest shape on next evaluation."""
-    cache = _caches.get(object_key(obj))
-    if cache is not None:
-        cache.touched = True
+    """The object's mesh may have changed: re-read its rest shape on next evaluation.
+    Unless the change was Morph's own write, vertex-group weights are re-read too (a
+    vertex group operator such as Invert or Normalize changes only them)."""
+    okey = object_key(obj)
+    cache = _caches.get(okey)
+    if cache is None:
+        return
+    cache.touched = True
+    if okey in _own_writes:
+        _own_writes.discard(okey)
+    else:
+        cache.drop_weights()
 
 
 def invalidate(obj):
@@ -491,6 +657,7 @@ def forget(obj):
 def clear_all():
     _caches.clear()
     _status.clear()
+    _own_writes.clear()
 
 
 def evaluated_result(obj):

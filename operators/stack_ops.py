@@ -18,8 +18,9 @@ def editable_mesh_object(cls, context, need_deformer=False):
         cls.poll_message_set(f"Morph deformers work on mesh objects; '{obj.name}' is a "
                              f"{obj.type.lower().replace('_', ' ')}")
         return False
-    if obj.library is not None or obj.data.library is not None:
-        cls.poll_message_set(f"'{obj.name}' or its mesh is linked from a library (read-only)")
+    reason = live.read_only_reason(obj)
+    if reason:
+        cls.poll_message_set(f"'{obj.name}': {reason.lower()}; make it local to use Morph")
         return False
     if need_deformer and obj.morph.active is None:
         cls.poll_message_set("The Morph stack has no active deformer")
@@ -97,7 +98,13 @@ class MORPH_OT_add_deformer(bpy.types.Operator):
         obj = context.object
         d = add_deformer(obj, self.kind)
         if self.kind == 'WARP' and obj.mode == 'EDIT':
-            bpy.ops.morph.warp_assign_seeds()
+            obj.update_from_editmode()
+            if obj.data.total_vert_sel:
+                bpy.ops.morph.warp_assign_seeds()
+            else:
+                self.report({'WARNING'}, f"Added {d.name} without seeds: select vertices "
+                                         "and press Assign Seeds")
+                return {'FINISHED'}
         live.evaluate_object(obj, force=True)
         self.report({'INFO'}, f"Added {d.name}")
         return {'FINISHED'}
@@ -167,7 +174,8 @@ class MORPH_OT_duplicate_deformer(bpy.types.Operator):
         source = stack.active
         index = stack.active_index
         d = stack.deformers.add()
-        copy_settings(source, d)
+        with live.suspended():
+            copy_settings(source, d)
         d.new_uid()
         d.name = unique_name(stack, source.name.rsplit(".", 1)[0]
                              if source.name[-4:-3] == "." and source.name[-3:].isdigit()

@@ -86,6 +86,13 @@ def rest_positions(obj):
     return co.reshape(-1, 3).astype(np.float64)
 
 
+def settle():
+    """Let depsgraph updates run: the first reports edits to Morph's handler, which
+    writes its result; the second evaluates that write (as a UI redraw would)."""
+    for _ in range(3):
+        bpy.context.view_layer.update()
+
+
 def evaluated_positions(obj, depsgraph=None):
     depsgraph = depsgraph or bpy.context.evaluated_depsgraph_get()
     mesh = obj.evaluated_get(depsgraph).data

@@ -3,6 +3,7 @@
 Blender process, and a baked file playing with the add-on disabled."""
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -129,6 +130,54 @@ class TestSaveReload(MorphTestCase):
                 # No user shape keys: the live key holds the deformed positions.
                 self.assertClose(got, expected[(name, frame)], msg=f"{name} frame {frame}")
         self.assertTrue(os.path.exists(os.path.join(tmp, "frame_0007.png")))
+
+
+class TestRenderedPixels(MorphTestCase):
+
+    def test_command_line_style_render_shows_the_animated_deformation(self):
+        """The pixels, not the data: a tapering cylinder seen by an orthographic camera
+        covers much less of the image's upper band at the end of the taper."""
+        scene = self.scene
+        obj = add_cylinder(vertices=32, depth=2.0)
+        obj.scale = (1.5, 1.5, 1.0)
+        bpy.ops.object.transform_apply(location=False, rotation=False, scale=True)
+        d = add_deformer('TAPER', end_scale=1.0)
+        obj.keyframe_insert(path(d, "end_scale"), frame=1)
+        d.end_scale = 0.0
+        obj.keyframe_insert(path(d, "end_scale"), frame=10)
+        bpy.ops.object.camera_add(location=(0, -10, 0), rotation=(math.pi / 2, 0, 0))
+        camera = bpy.context.object
+        camera.data.type = 'ORTHO'
+        camera.data.ortho_scale = 4.0
+        scene.camera = camera
+        scene.render.engine = 'BLENDER_WORKBENCH'
+        scene.render.resolution_x = scene.render.resolution_y = 32
+        scene.render.film_transparent = True
+        tmp = tempfile.mkdtemp()
+        scene.render.filepath = os.path.join(tmp, "f_")
+        scene.frame_start, scene.frame_end, scene.frame_step = 1, 10, 9
+        scene.frame_set(5)
+        filepath = os.path.join(tmp, "pixels.blend")
+        bpy.ops.wm.save_as_mainfile(filepath=filepath)
+        script = textwrap.dedent(f"""
+            import bpy, os
+            bpy.ops.preferences.addon_enable(module={ADDON_MODULE!r})
+            bpy.ops.wm.open_mainfile(filepath={filepath!r})
+            bpy.ops.render.render(animation=True)
+            os._exit(0)
+        """)
+        proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                              timeout=600)
+        self.assertEqual(proc.returncode, 0, proc.stderr[-2000:])
+
+        def upper_band_coverage(name):
+            image = bpy.data.images.load(os.path.join(tmp, name))
+            pixels = np.array(image.pixels[:]).reshape(32, 32, 4)
+            return float(pixels[22:24, :, 3].sum())
+
+        wide, narrow = upper_band_coverage("f_0001.png"), upper_band_coverage("f_0010.png")
+        self.assertGreater(wide, 20.0)
+        self.assertLess(narrow, 0.5 * wide, f"frame 1: {wide}, frame 10: {narrow}")
 
 
 class TestUndo(MorphTestCase):

@@ -584,6 +584,9 @@ def evaluate_frame(scene, depsgraph):
     """Frame-change entry: writes here are evaluated by the frame update itself."""
     global _in_frame_change
     _in_frame_change = True
+    # Tagged updates are evaluated by the frame change without a depsgraph_update_post:
+    # a mark left by an earlier write would hide the next genuine edit.
+    _own_writes.clear()
     try:
         evaluate_all(scene, depsgraph)
     finally:

@@ -1,6 +1,8 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """Operators that edit a Morph stack: add, remove, move, duplicate, bind, refresh."""
 
+import re
+
 import bpy
 from bpy.props import EnumProperty
 
@@ -110,15 +112,19 @@ class MORPH_OT_add_deformer(bpy.types.Operator):
         return {'FINISHED'}
 
 
-class MORPH_OT_remove_deformer(bpy.types.Operator):
-    """Remove the active deformer from the Morph stack (its keyframes go with it)"""
-    bl_idname = "morph.remove_deformer"
-    bl_label = "Remove Morph Deformer"
+class _ActiveDeformerOperator:
+    """Mix-in: an undoable operator on the active deformer of the active mesh object."""
     bl_options = {'REGISTER', 'UNDO'}
 
     @classmethod
     def poll(cls, context):
         return editable_mesh_object(cls, context, need_deformer=True)
+
+
+class MORPH_OT_remove_deformer(_ActiveDeformerOperator, bpy.types.Operator):
+    """Remove the active deformer from the Morph stack (its keyframes go with it)"""
+    bl_idname = "morph.remove_deformer"
+    bl_label = "Remove Morph Deformer"
 
     def execute(self, context):
         obj = context.object
@@ -127,20 +133,15 @@ class MORPH_OT_remove_deformer(bpy.types.Operator):
         return {'FINISHED'}
 
 
-class MORPH_OT_move_deformer(bpy.types.Operator):
+class MORPH_OT_move_deformer(_ActiveDeformerOperator, bpy.types.Operator):
     """Move the active deformer up or down the stack (its keyframes follow it)"""
     bl_idname = "morph.move_deformer"
     bl_label = "Move Morph Deformer"
-    bl_options = {'REGISTER', 'UNDO'}
 
     direction: EnumProperty(
         name="Direction", description="Where to move the deformer",
         items=(('UP', "Up", "Evaluate it earlier"), ('DOWN', "Down", "Evaluate it later")),
     )
-
-    @classmethod
-    def poll(cls, context):
-        return editable_mesh_object(cls, context, need_deformer=True)
 
     def execute(self, context):
         obj = context.object
@@ -158,15 +159,10 @@ class MORPH_OT_move_deformer(bpy.types.Operator):
         return {'FINISHED'}
 
 
-class MORPH_OT_duplicate_deformer(bpy.types.Operator):
+class MORPH_OT_duplicate_deformer(_ActiveDeformerOperator, bpy.types.Operator):
     """Duplicate the active deformer below itself, with the same settings"""
     bl_idname = "morph.duplicate_deformer"
     bl_label = "Duplicate Morph Deformer"
-    bl_options = {'REGISTER', 'UNDO'}
-
-    @classmethod
-    def poll(cls, context):
-        return editable_mesh_object(cls, context, need_deformer=True)
 
     def execute(self, context):
         obj = context.object
@@ -177,9 +173,7 @@ class MORPH_OT_duplicate_deformer(bpy.types.Operator):
         with live.suspended():
             copy_settings(source, d)
         d.new_uid()
-        d.name = unique_name(stack, source.name.rsplit(".", 1)[0]
-                             if source.name[-4:-3] == "." and source.name[-3:].isdigit()
-                             else source.name)
+        d.name = unique_name(stack, re.sub(r"\.\d{3}$", "", source.name))
         animpaths.remap_deformer_paths(obj, animpaths.insert_mapping(len(stack.deformers) - 1,
                                                                      index + 1))
         stack.deformers.move(len(stack.deformers) - 1, index + 1)

@@ -787,11 +787,11 @@ def _args_demo(parser: argparse.ArgumentParser) -> None:
     _add_python_overrides(parser)
 
 
-@command("build the zip and run demo/make_demo.py with bpy " + DEFAULT_BLENDER, _args_demo)
-def cmd_demo(args: argparse.Namespace) -> int:
-    script = REPO / "demo" / "make_demo.py"
+def _run_with_addon(args: argparse.Namespace, script: Path, extra: list[str]) -> int:
+    """Build the zip with bpy DEFAULT_BLENDER and run ``script`` in that venv with the zip
+    in MORPH_ZIP and a throw-away Blender user folder (nothing reaches the real one)."""
     if not script.is_file():
-        say(f"error: {script.relative_to(REPO)} does not exist yet; there is no demo to make.")
+        say(f"error: {script.relative_to(REPO)} does not exist.")
         return 1
     target = MATRIX[DEFAULT_BLENDER]
     try:
@@ -800,10 +800,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
     except DevError as ex:
         say(f"error: {ex}")
         return 1
-    extra = args.demo_args[1:] if args.demo_args[:1] == ["--"] else args.demo_args
-    # The demo gets the zip in MORPH_ZIP and a throw-away Blender user folder, so an
-    # install it makes never reaches the real user's Blender.
-    user_dir = tempfile.mkdtemp(prefix="morph-demo-user-")
+    extra = extra[1:] if extra[:1] == ["--"] else extra
+    user_dir = tempfile.mkdtemp(prefix="morph-user-")
     try:
         env = blender_env(user_dir)
         env["MORPH_ZIP"] = str(zip_path)
@@ -812,8 +810,25 @@ def cmd_demo(args: argparse.Namespace) -> int:
         shutil.rmtree(user_dir, ignore_errors=True)
     say(f"Zip: {zip_path}")
     if rc != 0:
-        say(f"error: demo/make_demo.py exited with code {rc}")
+        say(f"error: {script.relative_to(REPO)} exited with code {rc}")
     return 1 if rc else 0
+
+
+@command("build the zip and run demo/make_demo.py with bpy " + DEFAULT_BLENDER, _args_demo)
+def cmd_demo(args: argparse.Namespace) -> int:
+    return _run_with_addon(args, REPO / "demo" / "make_demo.py", args.demo_args)
+
+
+def _args_bench(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("bench_args", nargs=argparse.REMAINDER,
+                        help="arguments for bench/bench_ffd.py after --, e.g. -- --sizes 16,262")
+    _add_python_overrides(parser)
+
+
+@command("benchmark Morph against Blender's own modifiers (writes docs/benchmarks.md)",
+         _args_bench)
+def cmd_bench(args: argparse.Namespace) -> int:
+    return _run_with_addon(args, REPO / "bench" / "bench_ffd.py", args.bench_args)
 
 
 # ----------------------------------------------------------------------------

@@ -11,12 +11,15 @@ so it runs and is tested outside Blender. Every function takes arrays and return
   Barr's bend and arbitrary matrix fields;
 * :mod:`.warp` - pulling seed vertices with attenuated displacement (section 1): the falloff
   ``S(i)``, hop/geodesic/Euclidean distances and the pull itself;
-* :mod:`.expr` - a safe (no ``eval``) compiler for user-written matrix-field expressions.
+* :mod:`.expr` - a safe (no ``eval``) compiler for user-written matrix-field expressions;
+* :mod:`.ffd` - free-form deformation (section 5): local coordinates in a parallelepiped,
+  the trivariate Bernstein map, cached bindings, continuity, hierarchy, drag-a-point,
+  degree change and spring-simulated control points.
 
 Internal imports are relative, because the package is imported both as ``morph_addon`` and
 as ``bl_ext.<repository>.<extension>.morph_addon`` inside Blender.
 """
 
-from . import expr, global_deform, warp
+from . import expr, ffd, global_deform, warp
 
-__all__ = ["expr", "global_deform", "warp"]
+__all__ = ["expr", "ffd", "global_deform", "warp"]

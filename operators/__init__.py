@@ -7,6 +7,7 @@ _modules = (
     "props",
     "stack_ops",
     "warp_ops",
+    "ffd_ops",
     "bake_ops",
     "handlers",
 )

@@ -11,7 +11,7 @@ object, a changed mesh); file load, undo and redo start from fresh caches.
 import bpy
 from bpy.app.handlers import persistent
 
-from . import live
+from . import ffd_ops, live
 
 
 @persistent
@@ -24,10 +24,15 @@ def on_depsgraph_update(scene, depsgraph):
     if live._busy:
         return
     changed = set()
+    lattices = set()
     for update in depsgraph.updates:
+        data = getattr(update.id, "original", update.id)
+        if isinstance(data, bpy.types.Object) and data.type == 'LATTICE':
+            lattices.add(data)
+        elif isinstance(data, bpy.types.Lattice):
+            lattices.update(o for o in scene.objects if o.data == data)
         if not update.is_updated_geometry:
             continue
-        data = getattr(update.id, "original", update.id)
         if isinstance(data, bpy.types.Object):
             if data.type == 'MESH':
                 changed.add(data)
@@ -37,10 +42,26 @@ def on_depsgraph_update(scene, depsgraph):
     # One batch reports the object, its mesh and its key: touch each object once.
     for obj in changed:
         live.touch(obj)
+    if lattices:
+        keep_continuity(scene, lattices)
     # Parameters edited in the UI evaluate through their update callbacks; moved frame
     # objects, mode switches and mesh edits are picked up here. Unchanged stacks are
     # skipped by their signature, so this is cheap.
     live.evaluate_all(scene, depsgraph)
+
+
+def keep_continuity(scene, edited):
+    """Joined lattices stay C0/C1 while either is edited (see ffd_ops.enforce)."""
+    for a in scene.objects:
+        partner = a.morph.continuity_partner if a.type == 'LATTICE' else None
+        if partner is None or not a.morph.continuity_live:
+            continue
+        if a in edited or partner in edited:
+            with live.suspended():
+                try:
+                    ffd_ops.enforce(a)
+                except (ValueError, ffd_ops.lattices.LatticeError) as exc:
+                    print(f"Morph: continuity of '{a.name}' and '{partner.name}': {exc}")
 
 
 @persistent

@@ -9,7 +9,8 @@ technique means adding one class here and listing it in ``KINDS``.
 
 import numpy as np
 
-from ..morph_addon import expr, global_deform, warp
+from ..morph_addon import expr, ffd, global_deform, warp
+from . import lattice as lattices
 
 AXIS_INDEX = {'X': 0, 'Y': 1, 'Z': 2}
 MATRIX_ENTRIES = tuple(f"m{r}{c}" for r in range(3) for c in range(3))
@@ -29,6 +30,8 @@ class Kind:
     params = ()
     #: True when the result depends on a binding to the rest mesh (vertex count)
     needs_binding = False
+    #: False: the kind works in the object's local space and ignores the frame object
+    uses_frame = True
 
     def signature(self, d, ctx):
         """Everything the result depends on besides the input points (hashable)."""
@@ -146,7 +149,102 @@ class Warp(Kind):
         return co + factor[:, None] * disp
 
 
-KINDS = {k.id: k for k in (Taper(), Twist(), Bend(), MatrixField(), Warp())}
+class FreeForm(Kind):
+    id = 'FFD'
+    label = "FFD"
+    icon = 'LATTICEDATA'
+    description = ("Sederberg-Parry free-form deformation: a trivariate Bernstein (Bezier) "
+                   "map controlled by a Blender Lattice object (SPEC 5)")
+    params = ('ffd_outside', 'ffd_falloff')
+    uses_frame = False
+
+    def signature(self, d, ctx):
+        sig = super().signature(d, ctx)
+        tool = d.lattice_object
+        if tool is None:
+            return sig + (None,)
+        parts = [sig, tool.name]
+        for lat in (tool, d.ffd_final):
+            if lat is None:
+                parts.append(None)
+                continue
+            matrix, points, data = lattices.state(lat, ctx.depsgraph)
+            parts.append((matrix.tobytes(), points.tobytes(), lattices.resolution(data)))
+        parts.append(np.asarray(ctx.world, dtype=np.float64).tobytes())
+        parts.append(d.ffd_parent.name if d.ffd_parent else None)
+        return tuple(parts)
+
+    def tool(self, d, depsgraph):
+        """(P0, S, T, U, control points in world space (l+1, m+1, n+1, 3)) of the
+        deformer's lattice as ``depsgraph`` evaluates it (None: the original data)."""
+        tool = d.lattice_object
+        if tool is None or tool.type != 'LATTICE':
+            raise DeformerError(f"{d.name}: no lattice (pick a Lattice object, or use Add FFD)")
+        if not tool.users_scene:
+            raise DeformerError(f"{d.name}: lattice '{tool.name}' is in no scene (deleted?)")
+        matrix, points, data = lattices.state(tool, depsgraph)
+        try:
+            lattices.check_resolution(data, tool.name)
+            origin, s, t, u = lattices.frame(matrix, data)
+            if d.ffd_final is not None:
+                # A deformation tool from two lattices: the final one's deformation,
+                # carried over onto the initial one's box.
+                _, final_points, final_data = lattices.state(d.ffd_final, depsgraph)
+                if lattices.resolution(final_data) != lattices.resolution(data):
+                    raise DeformerError(
+                        f"{d.name}: final lattice '{d.ffd_final.name}' has resolution "
+                        f"{lattices.resolution(final_data)}, the initial one "
+                        f"{lattices.resolution(data)}")
+                points = final_points
+            control = lattices.to_world(matrix, points)
+        except lattices.LatticeError as exc:
+            raise DeformerError(f"{d.name}: {exc}") from None
+        return origin, s, t, u, control
+
+    def deform(self, d, co, ctx):
+        self.check_hierarchy(d, ctx)
+        origin, s, t, u, control = self.tool(d, ctx.depsgraph)
+        if not np.all(np.isfinite(control)):
+            last = ctx.cache.ffd_last_good.get(d.uid)
+            if last is None or last.shape != control.shape:
+                raise DeformerError(f"{d.name}: the lattice has non-finite control points")
+            ctx.warn(d, "The lattice has non-finite control points: keeping the last good ones")
+            control = last
+        else:
+            ctx.cache.ffd_last_good[d.uid] = control
+        world = np.asarray(ctx.world, dtype=np.float64)
+        key = (origin.tobytes(), s.tobytes(), t.tobytes(), u.tobytes(), world.tobytes(),
+               control.shape, d.ffd_outside, d.ffd_falloff)
+
+        def bind():
+            points_world = co @ world[:3, :3].T + world[:3, 3]
+            return _core(ffd.FFD, points_world, origin, s, t, u, tuple(n - 1 for n in control.shape[:3]),
+                         outside=d.ffd_outside, falloff=d.ffd_falloff)
+
+        binding = ctx.cache.ffd_binding(d.uid, co, key, bind)
+        if not binding.inside.any() and d.ffd_outside == 'KEEP':
+            ctx.warn(d, "No vertex is inside the lattice: nothing to deform")
+        out_world = _core(binding.deform, control)
+        inv = np.linalg.inv(world)
+        return out_world @ inv[:3, :3].T + inv[:3, 3]
+
+    @staticmethod
+    def check_hierarchy(d, ctx):
+        """A child FFD (fine) runs before its parent (coarse): v' = parent(child(v))."""
+        parent = d.ffd_parent
+        if parent is None:
+            return
+        if parent == d.lattice_object:
+            raise DeformerError(f"{d.name}: a lattice cannot be its own parent")
+        order = [x for x in ctx.deformers]
+        index = order.index(d) if d in order else -1
+        later = [x.lattice_object for x in order[index + 1:] if x.kind == 'FFD']
+        if parent not in later:
+            raise DeformerError(f"{d.name}: its parent lattice '{parent.name}' needs an FFD "
+                                "deformer further down the stack (the parent acts after the child)")
+
+
+KINDS = {k.id: k for k in (Taper(), Twist(), Bend(), MatrixField(), Warp(), FreeForm())}
 
 
 def enum_items():

@@ -68,11 +68,25 @@ class ObjectCache:
         self.warp_distance = {}     # (uid, group, metric, rest version) -> float64 (N,)
         self.warp_weights = {}      # uid -> ((distance key, n, k), float64 (N,))
         self.live_pointer = None    # the live key's address, to follow a rename
+        self.ffd = {}               # uid -> (key, input points, ffd.FFD binding)
+        self.ffd_last_good = {}     # uid -> last finite world control points
 
     def drop_bindings(self):
         self.edges = None
+        self.ffd.clear()
         self.drop_weights()
         self.signature = None
+
+    def ffd_binding(self, uid, co, key, bind):
+        """The FFD binding of deformer ``uid`` for input points ``co``; rebuilt only when
+        the lattice box, the object's placement or the input points change."""
+        entry = self.ffd.get(uid)
+        if entry is not None and entry[0] == key and (
+                entry[1] is co or (entry[1].shape == co.shape and np.array_equal(entry[1], co))):
+            return entry[2]
+        binding = bind()
+        self.ffd[uid] = (key, co, binding)
+        return binding
 
     def drop_weights(self):
         """Vertex-group weights (masks, seeds) and what was derived from them."""
@@ -114,10 +128,28 @@ class ObjectCache:
 
 
 class EvalContext:
-    def __init__(self, obj, cache, time):
+    """What a kind may read while deforming: the object, its cache, the scene time,
+    the depsgraph (for evaluated lattices), the object's world matrix and the stack."""
+
+    def __init__(self, obj, cache, time, depsgraph=None, world=None, deformers=()):
         self.obj = obj
         self.cache = cache
         self.time = time
+        self._depsgraph = depsgraph
+        self.world = obj.matrix_world if world is None else world
+        self.deformers = list(deformers)
+        self.warnings = {}
+
+    @property
+    def depsgraph(self):
+        """Fetched on first use: only lattices need it (asking may evaluate the scene)."""
+        if self._depsgraph is None:
+            self._depsgraph = _context_depsgraph()
+        return self._depsgraph
+
+    def warn(self, d, message):
+        """A non-fatal message for deformer ``d`` (it still applies)."""
+        self.warnings[d.uid] = message
 
 
 # -- reading ---------------------------------------------------------------------
@@ -378,7 +410,7 @@ def _apply(obj, d, co, ctx):
     kind = kinds.KINDS.get(d.kind)
     if kind is None:
         raise kinds.DeformerError(f"{d.name}: unknown kind '{d.kind}' (newer Morph version?)")
-    matrix = frame_matrix(obj, d)
+    matrix = frame_matrix(obj, d) if kind.uses_frame else None
     if matrix is None:
         out = kind.deform(d, co, ctx)
     else:
@@ -421,6 +453,7 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
     if obj.type != 'MESH':
         return
     stack = obj.morph
+    graph = depsgraph
     # During an animation render only the render depsgraph's copy carries the animated
     # values (nothing is flushed back to the original); in the viewport the original
     # has them and is never stale, so it is what we read there.
@@ -487,7 +520,7 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
         cache.rest, cache.reference = rest, ref
         cache.touched = False
 
-    ctx = EvalContext(obj, cache, scene_time(scene))
+    ctx = EvalContext(obj, cache, scene_time(scene), graph, source.matrix_world, deformers)
     sig = _signature(source, deformers, render, ctx, user_keys, n)
     kb = live_key(obj)
     if (not force and sig == cache.signature and kb is not None
@@ -519,8 +552,17 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
             co = _apply(source, d, co, ctx)
         except kinds.DeformerError as exc:
             _set_status(okey, d.uid, str(exc))
+        else:
+            _set_status(okey, d.uid, ctx.warnings.get(d.uid))
     _write(obj, cache.reference + (co - cache.rest))
     cache.signature = sig
+
+
+def _context_depsgraph():
+    try:
+        return bpy.context.evaluated_depsgraph_get()
+    except (AttributeError, RuntimeError):
+        return None
 
 
 def read_only_reason(obj):

@@ -44,6 +44,10 @@ def _frame_object_poll(self, obj):
     return obj is not self.id_data
 
 
+def _lattice_poll(self, obj):
+    return obj.type == 'LATTICE'
+
+
 def _matrix_entry(row, col):
     return StringProperty(
         name=f"M{row}{col}", default="1" if row == col else "0", update=_reevaluate,
@@ -206,6 +210,35 @@ class MorphDeformer(bpy.types.PropertyGroup):
         ),
         default='HOPS', update=_rebind_and_reevaluate,
     )
+    # --- FFD: a Blender Lattice object is the control lattice ---
+    lattice_object: PointerProperty(
+        type=bpy.types.Object, name="Lattice", poll=_lattice_poll, update=_reevaluate,
+        description=("Control lattice: its box (object transform, shear included) is the "
+                     "undeformed parallelepiped, its points' deformed positions the control points"),
+    )
+    ffd_final: PointerProperty(
+        type=bpy.types.Object, name="Final Lattice", poll=_lattice_poll, update=_reevaluate,
+        description=("Optional deformation tool from two lattices: the Lattice above is the "
+                     "initial box, this one's deformed points (same resolution) are applied to it"),
+    )
+    ffd_parent: PointerProperty(
+        type=bpy.types.Object, name="Parent Lattice", poll=_lattice_poll, update=_reevaluate,
+        description=("Hierarchical FFD: the coarse lattice this fine one lives in. The parent's "
+                     "FFD must come later in the stack (v' = parent(child(v)))"),
+    )
+    ffd_outside: EnumProperty(
+        name="Outside", description="What happens to vertices outside the lattice box",
+        items=(('KEEP', "Unchanged", "Vertices outside the box do not move"),
+               ('FALLOFF', "Falloff",
+                "Vertices outside follow the box surface's displacement, fading to zero at "
+                "the falloff distance (like Maya's lattice falloff)")),
+        default='KEEP', update=_rebind_and_reevaluate,
+    )
+    ffd_falloff: FloatProperty(
+        name="Falloff Distance", description="Distance outside the box over which the effect fades",
+        default=0.5, min=0.0, soft_max=10.0, subtype='DISTANCE', update=_rebind_and_reevaluate,
+    )
+
     bound_vertex_count: IntProperty(
         name="Bound Vertex Count",
         description="Vertex count when this deformer was bound (0: not bound)",
@@ -247,6 +280,34 @@ class MorphStack(bpy.types.PropertyGroup):
     bake_keys: StringProperty(
         name="Baked Keys", description="Names of the baked shape keys (internal)",
         default="", options={'HIDDEN'},
+    )
+
+    # --- on Lattice objects: continuity with an adjacent lattice (SPEC 5) ---
+    continuity_partner: PointerProperty(
+        type=bpy.types.Object, name="Joined Lattice", poll=_lattice_poll,
+        description="Adjacent lattice whose common face is kept continuous with this one",
+    )
+    continuity_order: EnumProperty(
+        name="Continuity", description="Continuity class kept across the common face",
+        items=(('C0', "C0", "The shared face's control points coincide"),
+               ('C1', "C1", "C0, and the first derivatives across the face match")),
+        default='C1',
+    )
+    continuity_axis: EnumProperty(
+        name="Axis", items=AXES, default='X',
+        description="Lattice axis across which the partner follows this lattice",
+    )
+    sim_source_action: StringProperty(
+        name="Simulation Source", options={'HIDDEN'},
+        description="Action the lattice's simulated points were computed from (kept unchanged)",
+    )
+    sim_result_action: StringProperty(
+        name="Simulation Result", options={'HIDDEN'},
+        description="Action holding the baked simulation of the lattice's points",
+    )
+    continuity_live: BoolProperty(
+        name="Keep Enforcing", default=True,
+        description="Re-enforce the continuity whenever either lattice is edited",
     )
 
     @property

@@ -229,6 +229,9 @@ class MORPH_MT_add_deformer(bpy.types.Menu):
     def draw(self, _context):
         layout = self.layout
         for kind in kinds.KINDS.values():
+            if kind.id == 'FFD':   # an FFD comes with its lattice
+                layout.operator("morph.add_ffd", text=kind.label, icon=kind.icon)
+                continue
             layout.operator(MORPH_OT_add_deformer.bl_idname, text=kind.label,
                             icon=kind.icon).kind = kind.id
 

@@ -3,6 +3,6 @@
 
 import bpy
 
-_modules = ("sidebar", "menus")
+_modules = ("sidebar", "menus", "ffd_overlay")
 
 register, unregister = bpy.utils.register_submodule_factory(__name__, _modules)

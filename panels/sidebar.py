@@ -66,6 +66,20 @@ def draw_warp(layout, obj, d):
     layout.prop(d, "metric")
 
 
+def draw_ffd(layout, _obj, d):
+    layout.prop(d, "lattice_object")
+    layout.prop(d, "ffd_final")
+    layout.prop(d, "ffd_parent")
+    layout.prop(d, "ffd_outside")
+    row = layout.row()
+    row.active = d.ffd_outside == 'FALLOFF'
+    row.prop(d, "ffd_falloff")
+    col = layout.column(align=True)
+    col.operator("morph.ffd_set_resolution", icon='LATTICEDATA')
+    col.operator("morph.ffd_drag_points", icon='RESTRICT_SELECT_OFF')
+    col.operator("morph.ffd_simulate", icon='PHYSICS')
+
+
 #: kind id -> function drawing that kind's settings
 DRAW_SETTINGS = {
     'TAPER': draw_taper,
@@ -73,6 +87,7 @@ DRAW_SETTINGS = {
     'BEND': draw_bend,
     'MATRIX_FIELD': draw_matrix_field,
     'WARP': draw_warp,
+    'FFD': draw_ffd,
 }
 
 
@@ -102,6 +117,32 @@ class _MorphPanel:
     def poll(cls, context):
         obj = context.object
         return obj is not None and obj.type == 'MESH'
+
+
+class MORPH_PT_lattice(bpy.types.Panel):
+    """Morph settings of a control lattice: continuity with an adjacent lattice"""
+    bl_space_type = 'VIEW_3D'
+    bl_region_type = 'UI'
+    bl_category = "Morph"
+    bl_label = "FFD Lattice"
+    bl_idname = "MORPH_PT_lattice"
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.object
+        return obj is not None and obj.type == 'LATTICE'
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        settings = context.object.morph
+        layout.prop(settings, "continuity_partner")
+        col = layout.column()
+        col.active = settings.continuity_partner is not None
+        col.prop(settings, "continuity_order", expand=True)
+        col.prop(settings, "continuity_axis", expand=True)
+        col.prop(settings, "continuity_live")
+        layout.operator("morph.ffd_join_lattices", icon='LINKED')
 
 
 class MORPH_PT_stack(_MorphPanel, bpy.types.Panel):
@@ -213,6 +254,7 @@ class MORPH_PT_tools(_MorphPanel, bpy.types.Panel):
 
 classes = (
     MORPH_UL_deformers,
+    MORPH_PT_lattice,
     MORPH_PT_stack,
     MORPH_PT_deformer,
     MORPH_PT_deformer_mask,

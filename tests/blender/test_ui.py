@@ -144,7 +144,9 @@ class TestSidebar(MorphTestCase):
         stack_ops = addon_module("operators.stack_ops")
         log = []
         stack_ops.MORPH_MT_add_deformer.draw(Drawer(log), None)
-        self.assertEqual(sum(1 for e in log if e[0] == "operator"), 5)
+        kinds = addon_module("operators.kinds")
+        self.assertEqual(sum(1 for e in log if e[0] == "operator"), len(kinds.KINDS))
+        self.assertIn(("operator", "morph.add_ffd"), log)
 
     def test_every_operator_and_property_has_a_tooltip(self):
         props = addon_module("operators.props")

@@ -451,8 +451,12 @@ class TestPackage(unittest.TestCase):
                 del sys.modules[key]
 
     def test_all_and_docstrings(self):
-        self.assertEqual(sorted(morph_addon.__all__), ["expr", "global_deform", "warp"])
+        self.assertEqual(sorted(morph_addon.__all__), ["expr", "ffd", "global_deform", "warp"])
         public = {
+            morph_addon.ffd: ["local_coords", "lattice_points", "bernstein", "deform",
+                              "derivative", "FFD", "enforce_continuity", "continuity_jump",
+                              "deform_hierarchy", "drag_points", "resample",
+                              "simulate_springs"],
             gd: ["taper", "twist", "bend", "matrix_field"],
             warp: ["falloff", "pull_weights", "hop_distance", "edge_length_distance",
                    "euclidean_distance", "mean_edge_length", "distance", "pull"],

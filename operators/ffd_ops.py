@@ -1,0 +1,536 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""FFD operators (SPEC 5): add a control lattice, change its degree, drag a point of
+the deformed mesh, simulate jiggling control points, join two lattices with C0/C1
+continuity."""
+
+import bpy
+import numpy as np
+from bpy.props import (
+    BoolProperty,
+    CollectionProperty,
+    EnumProperty,
+    FloatProperty,
+    FloatVectorProperty,
+    IntProperty,
+    IntVectorProperty,
+)
+from mathutils import Matrix, Vector
+
+from ..morph_addon import ffd
+from . import animpaths, kinds, live
+from . import lattice as lattices
+from .stack_ops import add_deformer, editable_mesh_object
+
+
+def active_ffd(context):
+    obj = context.object
+    d = obj.morph.active if obj is not None and obj.type == 'MESH' else None
+    return d if d is not None and d.kind == 'FFD' else None
+
+
+def _ffd_poll(cls, context, need_lattice=True):
+    if not editable_mesh_object(cls, context, need_deformer=True):
+        return False
+    d = active_ffd(context)
+    if d is None:
+        cls.poll_message_set("The active Morph deformer is not an FFD")
+        return False
+    if need_lattice and (d.lattice_object is None or d.lattice_object.type != 'LATTICE'):
+        cls.poll_message_set("The FFD has no lattice: pick one in its Lattice field")
+        return False
+    if need_lattice and (d.lattice_object.library is not None
+                         or d.lattice_object.data.library is not None):
+        cls.poll_message_set("The lattice is linked from a library (read-only)")
+        return False
+    return True
+
+
+def lattice_animated(lattice_obj):
+    """True when the lattice's points are keyframed/driven or it has shape keys."""
+    data = lattice_obj.data
+    if data.shape_keys is not None:
+        return True
+    return any(fc.data_path.startswith("points[")
+               for fcs in animpaths.fcurve_collections(data) for fc in fcs)
+
+
+def vertex_bounds(obj, selected_only):
+    mesh = obj.data
+    n = len(mesh.vertices)
+    co = live.read_positions(mesh).astype(np.float64)
+    if selected_only:
+        sel = np.zeros(n, dtype=bool)
+        mesh.vertices.foreach_get("select", sel)
+        co = co[sel]
+    if co.shape[0] == 0:
+        return None
+    return co.min(axis=0), co.max(axis=0)
+
+
+def new_lattice(name, resolution, box_world, collection):
+    """A new lattice object whose rest box is ``box_world`` applied to the unit box
+    [-0.5, 0.5]^3 (whatever spacing Blender gives the new lattice's rest grid)."""
+    data = bpy.data.lattices.new(name)
+    data.points_u, data.points_v, data.points_w = resolution
+    lat = bpy.data.objects.new(name, data)
+    collection.objects.link(lat)
+    unit_to_rest = Matrix(lattices.box_matrix(data).tolist())
+    lat.matrix_world = box_world @ unit_to_rest.inverted()
+    return lat
+
+
+class MORPH_OT_add_ffd(bpy.types.Operator):
+    """Add a free-form deformation: a new Lattice object fitted to the object (or, in Edit Mode, to the selected vertices) and an FFD deformer bound to it"""
+    bl_idname = "morph.add_ffd"
+    bl_label = "Add FFD"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    resolution: IntVectorProperty(
+        name="Points", size=3, default=(4, 4, 4), min=2, max=ffd.MAX_DEGREE + 1,
+        description="Control points per axis (degree + 1): 4 is a cubic Bezier per axis",
+    )
+    fit: EnumProperty(
+        name="Fit", description="What the lattice box encloses",
+        items=(('OBJECT', "Object", "All vertices of the object"),
+               ('SELECTION', "Selection", "The selected vertices (Edit Mode)")),
+        default='OBJECT',
+    )
+    margin: FloatProperty(
+        name="Margin", description="Extra size around the fitted box, relative to its size",
+        default=0.02, min=0.0, soft_max=0.5,
+    )
+
+    @classmethod
+    def poll(cls, context):
+        return editable_mesh_object(cls, context)
+
+    def invoke(self, context, event):
+        if context.object.mode == 'EDIT':
+            self.fit = 'SELECTION'
+        return self.execute(context)
+
+    def execute(self, context):
+        obj = context.object
+        if obj.mode == 'EDIT':
+            obj.update_from_editmode()
+        bounds = vertex_bounds(obj, self.fit == 'SELECTION')
+        if bounds is None:
+            self.report({'ERROR'}, "Nothing to fit: the mesh has no vertices" if self.fit == 'OBJECT'
+                        else "Select the vertices the lattice should enclose")
+            return {'CANCELLED'}
+        lo, hi = bounds
+        size = hi - lo
+        # A flat object still needs a box with volume.
+        thin = max(float(size.max()) * 0.05, 1e-3)
+        size = np.maximum(size, thin) * (1.0 + self.margin)
+        centre = (lo + hi) / 2.0
+        local = Matrix.Translation(Vector(centre)) @ Matrix.Diagonal(Vector((*size, 1.0)))
+        collection = obj.users_collection[0] if obj.users_collection else context.scene.collection
+        lat = new_lattice(f"{obj.name} FFD", tuple(self.resolution), obj.matrix_world @ local,
+                          collection)
+        d = add_deformer(obj, 'FFD')
+        d.lattice_object = lat
+        live.evaluate_object(obj, force=True)
+        self.report({'INFO'}, f"Added {d.name} with lattice '{lat.name}'")
+        return {'FINISHED'}
+
+
+class MORPH_OT_ffd_set_resolution(bpy.types.Operator):
+    """Change the FFD lattice's points per axis; the current deformation is resampled (exact when raising the degree), not lost"""
+    bl_idname = "morph.ffd_set_resolution"
+    bl_label = "Set FFD Resolution"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    resolution: IntVectorProperty(
+        name="Points", size=3, default=(4, 4, 4), min=2, max=ffd.MAX_DEGREE + 1,
+        description="New control points per axis (degree + 1)",
+    )
+
+    @classmethod
+    def poll(cls, context):
+        return _ffd_poll(cls, context)
+
+    def invoke(self, context, event):
+        self.resolution = lattices.resolution(active_ffd(context).lattice_object.data)
+        return context.window_manager.invoke_props_dialog(self)
+
+    def execute(self, context):
+        lat = active_ffd(context).lattice_object
+        if lattice_animated(lat):
+            self.report({'ERROR'}, f"'{lat.name}' has keyframed points or shape keys: changing its "
+                                   "resolution would renumber them; remove them first")
+            return {'CANCELLED'}
+        data = lat.data
+        try:
+            lattices.check_resolution(data, lat.name)
+            grid = ffd.resample(lattices.control_points_local(data),
+                                tuple(n - 1 for n in self.resolution))
+        except (lattices.LatticeError, ValueError) as exc:
+            self.report({'ERROR'}, str(exc))
+            return {'CANCELLED'}
+        before = lattices.box_matrix(data)
+        data.points_u, data.points_v, data.points_w = self.resolution
+        after = lattices.box_matrix(data)
+        if not np.allclose(before, after):
+            # Blender respaced the rest grid: keep the box where it was in the world.
+            keep = before @ np.linalg.inv(after)
+            lat.matrix_basis = lat.matrix_basis @ Matrix(keep.tolist())
+            grid = grid @ np.linalg.inv(keep)[:3, :3].T + np.linalg.inv(keep)[:3, 3]
+        lattices.write_control_points_local(data, grid)
+        live.evaluate_object(context.object, force=True)
+        return {'FINISHED'}
+
+
+class MorphDragTarget(bpy.types.PropertyGroup):
+    index: IntProperty(name="Vertex", min=0, description="Index of the mesh vertex to move")
+    target: FloatVectorProperty(name="Target", size=3, subtype='TRANSLATION',
+                                description="Where the vertex should go (world space)")
+
+
+def ffd_binding(obj, d):
+    """(binding, world control points) of an FFD deformer after a fresh evaluation."""
+    live.evaluate_object(obj, force=True)
+    if live.status(obj, d) and not live.status(obj, d).startswith("No vertex"):
+        raise kinds.DeformerError(live.status(obj, d))
+    cache = live._caches.get(live.object_key(obj))
+    entry = cache.ffd.get(d.uid) if cache is not None else None
+    if entry is None:
+        raise kinds.DeformerError(f"{d.name} did not evaluate (is it enabled?)")
+    return entry[2], cache.ffd_last_good[d.uid]
+
+
+def write_world_control_points(d, control_world):
+    """Store world-space control points back into the lattice the FFD reads them from."""
+    tool = d.lattice_object
+    target = d.ffd_final if d.ffd_final is not None else tool
+    local = lattices.to_local(np.array(tool.matrix_world), control_world)
+    lattices.write_control_points_local(target.data, local)
+
+
+def drag(obj, d, indices, targets_world):
+    """Move the FFD's control points by the minimum-norm change that puts vertices
+    ``indices`` of the FFD's output exactly at ``targets_world`` (Hsu et al. 1992)."""
+    binding, control = ffd_binding(obj, d)
+    moved = ffd.drag_points(binding, np.asarray(indices), np.asarray(targets_world, dtype=np.float64),
+                            control)
+    write_world_control_points(d, moved)
+    live.evaluate_object(obj, force=True)
+    return moved
+
+
+class MORPH_OT_ffd_drag_points(bpy.types.Operator):
+    """Put points of the deformed mesh exactly where you want them: the lattice's control points move by the smallest change that does it. Interactive: click a vertex and drag; Esc cancels"""
+    bl_idname = "morph.ffd_drag_points"
+    bl_label = "Drag Mesh Points (FFD)"
+    bl_options = {'REGISTER', 'UNDO', 'BLOCKING'}
+
+    targets: CollectionProperty(type=MorphDragTarget, name="Targets",
+                                description="Vertices and where they should go (world space)")
+
+    @classmethod
+    def poll(cls, context):
+        return _ffd_poll(cls, context)
+
+    def execute(self, context):
+        obj = context.object
+        d = active_ffd(context)
+        if not self.targets:
+            self.report({'ERROR'}, "No targets given")
+            return {'CANCELLED'}
+        indices = [t.index for t in self.targets]
+        if max(indices) >= len(obj.data.vertices):
+            self.report({'ERROR'}, f"Vertex {max(indices)} does not exist "
+                                   f"(the mesh has {len(obj.data.vertices)})")
+            return {'CANCELLED'}
+        try:
+            drag(obj, d, indices, [tuple(t.target) for t in self.targets])
+        except (ValueError, kinds.DeformerError, lattices.LatticeError) as exc:
+            self.report({'ERROR'}, str(exc))
+            return {'CANCELLED'}
+        return {'FINISHED'}
+
+    # -- interactive: pick the vertex nearest the mouse, then drag it -----------------
+    def invoke(self, context, event):
+        if context.region_data is None:
+            return self.execute(context)
+        from bpy_extras import view3d_utils
+        obj = context.object
+        d = active_ffd(context)
+        try:
+            self._binding, self._control = ffd_binding(obj, d)
+        except kinds.DeformerError as exc:
+            self.report({'ERROR'}, str(exc))
+            return {'CANCELLED'}
+        self._lattice_before = lattices.control_points_local(
+            (d.ffd_final or d.lattice_object).data)
+        depsgraph = context.evaluated_depsgraph_get()
+        shown = obj.evaluated_get(depsgraph).data
+        world = obj.matrix_world
+        mouse = Vector((event.mouse_region_x, event.mouse_region_y))
+        best, best_dist = None, 30.0
+        for v in shown.vertices:
+            p = view3d_utils.location_3d_to_region_2d(context.region, context.region_data,
+                                                      world @ v.co)
+            if p is not None and (p - mouse).length < best_dist:
+                best, best_dist = v.index, (p - mouse).length
+        if best is None or best >= len(obj.data.vertices):
+            self.report({'WARNING'}, "Click near a vertex of the deformed mesh")
+            return {'CANCELLED'}
+        self._index = best
+        self._depth = world @ shown.vertices[best].co
+        context.window_manager.modal_handler_add(self)
+        context.area.header_text_set("Drag: move the vertex   Click/Enter: confirm   "
+                                     "Right-click/Esc: cancel")
+        return {'RUNNING_MODAL'}
+
+    def modal(self, context, event):
+        from bpy_extras import view3d_utils
+        obj = context.object
+        d = active_ffd(context)
+        if event.type == 'MOUSEMOVE':
+            target = view3d_utils.region_2d_to_location_3d(
+                context.region, context.region_data,
+                (event.mouse_region_x, event.mouse_region_y), self._depth)
+            moved = ffd.drag_points(self._binding, np.array([self._index]),
+                                    np.array([tuple(target)]), self._control)
+            write_world_control_points(d, moved)
+            live.evaluate_object(obj, force=True)
+            return {'RUNNING_MODAL'}
+        if event.type in {'LEFTMOUSE', 'RET', 'NUMPAD_ENTER'} and event.value == 'PRESS':
+            context.area.header_text_set(None)
+            return {'FINISHED'}
+        if event.type in {'RIGHTMOUSE', 'ESC'} and event.value == 'PRESS':
+            lattices.write_control_points_local((d.ffd_final or d.lattice_object).data,
+                                                self._lattice_before)
+            live.evaluate_object(obj, force=True)
+            context.area.header_text_set(None)
+            return {'CANCELLED'}
+        return {'RUNNING_MODAL'}
+
+
+def _fcurves_for_point(data, point_index):
+    path = f"points[{point_index}].co_deform"
+    curves = [animpaths.find_fcurve(data, path, c) for c in range(3)]
+    if any(fc is None for fc in curves):
+        data.keyframe_insert(path, frame=bpy.context.scene.frame_current)
+        curves = [animpaths.find_fcurve(data, path, c) for c in range(3)]
+    return curves
+
+
+def bake_control_points(lattice_obj, frames, local_points):
+    """Keyframe co_deform of every point at ``frames`` with ``local_points``
+    (F, u, v, w, 3) in lattice space, replacing the points' earlier keys."""
+    data = lattice_obj.data
+    u, v, w = lattices.resolution(data)
+    flat = np.asarray(local_points).transpose(0, 3, 2, 1, 4).reshape(len(frames), -1, 3)
+    frames = np.asarray(frames, dtype=np.float64)
+    for p in range(flat.shape[1]):
+        for c, fc in enumerate(_fcurves_for_point(data, p)):
+            fc.keyframe_points.clear()
+            fc.keyframe_points.add(len(frames))
+            co = np.empty(len(frames) * 2, dtype=np.float64)
+            co[0::2] = frames
+            co[1::2] = flat[:, p, c]
+            fc.keyframe_points.foreach_set("co", co)
+            for point in fc.keyframe_points:
+                point.interpolation = 'LINEAR'
+            fc.update()
+
+
+def _assign_action(data, action):
+    if data.animation_data is None:
+        if action is None:
+            return
+        data.animation_data_create()
+    data.animation_data.action = action
+
+
+def _result_action(lat):
+    name = lat.morph.sim_result_action
+    return bpy.data.actions.get(name) if name else None
+
+
+def simulation_source(lat):
+    """The action the simulation reads its targets from: the user's own, never an
+    earlier simulation's result (re-simulating does not compound)."""
+    anim = lat.data.animation_data
+    current = anim.action if anim is not None else None
+    result = _result_action(lat)
+    if result is not None and current == result:
+        name = lat.morph.sim_source_action
+        source = bpy.data.actions.get(name) if name else None
+        if source is not None:
+            return source
+    if current is not None:
+        return current
+    # Unanimated points: capture them as a one-key action first, since the baked
+    # result will overwrite their static values.
+    frame = bpy.context.scene.frame_current
+    bake_control_points(lat, [frame], lattices.control_points_local(lat.data)[None])
+    source = lat.data.animation_data.action
+    source.name = f"{lat.data.name} (before simulation)"
+    return source
+
+
+def store_simulation(lat, source, frames, local):
+    """Bake the simulated points into a new action; the source action is kept as is."""
+    old = _result_action(lat)
+    result = source.copy() if source is not None else None
+    _assign_action(lat.data, result)
+    if old is not None and old != source and old.users == 0:
+        bpy.data.actions.remove(old)     # the previous run's result
+    bake_control_points(lat, frames, local)
+    result = lat.data.animation_data.action
+    result.name = f"{lat.data.name} (simulated)"
+    if source is not None:
+        source.use_fake_user = True
+    lat.morph.sim_source_action = source.name if source is not None else ""
+    lat.morph.sim_result_action = result.name
+
+
+class MORPH_OT_ffd_simulate(bpy.types.Operator):
+    """Simulate the FFD lattice's control points as damped springs pulled toward their keyframed positions (they lag and jiggle when the lattice moves), and bake the result to keyframes"""
+    bl_idname = "morph.ffd_simulate"
+    bl_label = "Simulate FFD Lattice"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    frame_start: IntProperty(name="Start", default=-1,
+                             description="First frame (default: scene start)")
+    frame_end: IntProperty(name="End", default=-1, description="Last frame (default: scene end)")
+    mass: FloatProperty(name="Mass", default=1.0, min=1e-4, description="Mass of each control point")
+    stiffness: FloatProperty(name="Stiffness", default=60.0, min=0.0,
+                             description="Spring constant pulling a point toward its target")
+    damping: FloatProperty(name="Damping", default=4.0, min=0.0,
+                           description="Damping of the point's velocity relative to its target")
+    gravity: FloatVectorProperty(name="Gravity", size=3, default=(0.0, 0.0, 0.0),
+                                 subtype='ACCELERATION', description="Constant acceleration")
+    substeps: IntProperty(name="Substeps", default=8, min=1, max=100,
+                          description="Integration steps per frame")
+
+    @classmethod
+    def poll(cls, context):
+        return _ffd_poll(cls, context)
+
+    def _frames(self, scene):
+        start = scene.frame_start if self.frame_start < 0 else self.frame_start
+        end = scene.frame_end if self.frame_end < 0 else self.frame_end
+        return list(range(start, end + 1))
+
+    def execute(self, context):
+        scene = context.scene
+        frames = self._frames(scene)
+        if len(frames) < 2:
+            self.report({'ERROR'}, "Simulate needs at least two frames")
+            return {'CANCELLED'}
+        lat = active_ffd(context).lattice_object
+        current = scene.frame_current
+        source = simulation_source(lat)
+        _assign_action(lat.data, source)    # targets come from the user's own keys
+        wm = context.window_manager
+        wm.progress_begin(0, len(frames))
+        matrices, targets = [], []
+        try:
+            for i, frame in enumerate(frames):
+                scene.frame_set(frame)
+                matrix, points, _data = lattices.state(lat, context.evaluated_depsgraph_get())
+                matrices.append(matrix)
+                targets.append(lattices.to_world(matrix, points))
+                wm.progress_update(i)
+            shape = targets[0].shape
+            fps = scene.render.fps / scene.render.fps_base
+            sim = ffd.simulate_springs(np.array([t.reshape(-1, 3) for t in targets]), 1.0 / fps,
+                                       mass=self.mass, stiffness=self.stiffness,
+                                       damping=self.damping, gravity=tuple(self.gravity),
+                                       substeps=self.substeps)
+        except (ValueError, lattices.LatticeError) as exc:
+            wm.progress_end()
+            _assign_action(lat.data, _result_action(lat) or source)
+            scene.frame_set(current)
+            self.report({'ERROR'}, str(exc))
+            return {'CANCELLED'}
+        wm.progress_end()
+        local = np.array([lattices.to_local(m, s.reshape(shape)) for m, s in zip(matrices, sim)])
+        store_simulation(lat, source, frames, local)
+        scene.frame_set(current)
+        self.report({'INFO'}, f"Simulated {len(frames)} frames of '{lat.name}'")
+        return {'FINISHED'}
+
+
+class MORPH_OT_ffd_join_lattices(bpy.types.Operator):
+    """Join the selected lattice to the active one across their common face with C0 or C1 continuity (the selected one follows the active one)"""
+    bl_idname = "morph.ffd_join_lattices"
+    bl_label = "Join Lattices (Continuity)"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    order: EnumProperty(
+        name="Continuity", default='C1', description="Continuity class across the common face",
+        items=(('C0', "C0", "The shared face's control points coincide"),
+               ('C1', "C1", "C0, and first derivatives across the face match")),
+    )
+    axis: EnumProperty(name="Axis", default='X', description="Axis of the common face",
+                       items=(('X', "X", ""), ('Y', "Y", ""), ('Z', "Z", "")))
+    keep_enforcing: BoolProperty(name="Keep Enforcing", default=True,
+                                 description="Re-enforce whenever either lattice is edited")
+
+    @classmethod
+    def poll(cls, context):
+        lats = [o for o in context.selected_objects if o.type == 'LATTICE']
+        if context.object is None or context.object.type != 'LATTICE' or len(lats) != 2:
+            cls.poll_message_set("Select two lattices, the one to follow last (active)")
+            return False
+        return True
+
+    def execute(self, context):
+        a = context.object
+        b = next(o for o in context.selected_objects if o.type == 'LATTICE' and o != a)
+        a.morph.continuity_partner = b
+        a.morph.continuity_order = self.order
+        a.morph.continuity_axis = self.axis
+        a.morph.continuity_live = self.keep_enforcing
+        try:
+            enforce(a)
+        except (ValueError, lattices.LatticeError) as exc:
+            a.morph.continuity_partner = None
+            self.report({'ERROR'}, str(exc))
+            return {'CANCELLED'}
+        return {'FINISHED'}
+
+
+AXIS_INDEX = {'X': 0, 'Y': 1, 'Z': 2}
+
+
+def enforce(a, depsgraph=None):
+    """Make ``a``'s partner continuous with ``a`` across their common face."""
+    b = a.morph.continuity_partner
+    if b is None:
+        return
+    axis = AXIS_INDEX[a.morph.continuity_axis]
+    ma, pa, da = lattices.state(a, depsgraph)
+    mb, pb, db = lattices.state(b, depsgraph)
+    fa, fb = lattices.frame(ma, da), lattices.frame(mb, db)
+    edge_a, edge_b = fa[1 + axis], fb[1 + axis]
+    # A's far face must be B's near face.
+    far_a = fa[0] + edge_a
+    size = max(np.linalg.norm(edge_a), np.linalg.norm(edge_b))
+    if np.linalg.norm(far_a - fb[0]) > 1e-4 * size:
+        raise ValueError(f"'{a.name}' and '{b.name}' do not share a face along "
+                         f"{a.morph.continuity_axis}: place '{b.name}' after '{a.name}' on that axis")
+    wa, wb = lattices.to_world(ma, pa), lattices.to_world(mb, pb)
+    order = 0 if a.morph.continuity_order == 'C0' else 1
+    _, wb2 = ffd.enforce_continuity(wa, wb, axis, order, keep="A",
+                                    lengths=(float(np.linalg.norm(edge_a)),
+                                             float(np.linalg.norm(edge_b))))
+    if not np.allclose(wb2, wb, rtol=0, atol=1e-9 * size):
+        lattices.write_control_points_local(b.data, lattices.to_local(mb, wb2))
+
+
+classes = (
+    MorphDragTarget,
+    MORPH_OT_add_ffd,
+    MORPH_OT_ffd_set_resolution,
+    MORPH_OT_ffd_drag_points,
+    MORPH_OT_ffd_simulate,
+    MORPH_OT_ffd_join_lattices,
+)
+
+register, unregister = bpy.utils.register_classes_factory(classes)

@@ -416,44 +416,100 @@ class MORPH_OT_ffd_simulate(bpy.types.Operator):
         end = scene.frame_end if self.frame_end < 0 else self.frame_end
         return list(range(start, end + 1))
 
-    def execute(self, context):
+    # The work in steps, shared by execute (scripts) and the modal run (UI: progress
+    # in the status bar, Esc cancels and leaves everything as it was).
+    def _start(self, context):
         scene = context.scene
-        frames = self._frames(scene)
-        if len(frames) < 2:
+        self._frames_list = self._frames(scene)
+        if len(self._frames_list) < 2:
             self.report({'ERROR'}, "Simulate needs at least two frames")
-            return {'CANCELLED'}
-        lat = active_ffd(context).lattice_object
-        current = scene.frame_current
-        source = simulation_source(lat)
-        _assign_action(lat.data, source)    # targets come from the user's own keys
-        wm = context.window_manager
-        wm.progress_begin(0, len(frames))
-        matrices, targets = [], []
+            return False
+        self._lattice = active_ffd(context).lattice_object
+        self._previous = (self._lattice.data.animation_data.action
+                          if self._lattice.data.animation_data else None)
+        self._current = scene.frame_current
+        self._source = simulation_source(self._lattice)
+        _assign_action(self._lattice.data, self._source)  # targets: the user's own keys
+        self._matrices, self._targets = [], []
+        context.window_manager.progress_begin(0, len(self._frames_list))
+        return True
+
+    def _step(self, context):
+        i = len(self._targets)
+        context.scene.frame_set(self._frames_list[i])
+        matrix, points, _data = lattices.state(self._lattice, context.evaluated_depsgraph_get())
+        self._matrices.append(matrix)
+        self._targets.append(lattices.to_world(matrix, points))
+        context.window_manager.progress_update(i + 1)
+        return len(self._targets) == len(self._frames_list)
+
+    def _abort(self, context, message=None):
+        context.window_manager.progress_end()
+        _assign_action(self._lattice.data, self._previous)
+        context.scene.frame_set(self._current)
+        if message:
+            self.report({'ERROR'}, message)
+        return {'CANCELLED'}
+
+    def _finish(self, context):
+        scene = context.scene
+        context.window_manager.progress_end()
+        shape = self._targets[0].shape
+        fps = scene.render.fps / scene.render.fps_base
         try:
-            for i, frame in enumerate(frames):
-                scene.frame_set(frame)
-                matrix, points, _data = lattices.state(lat, context.evaluated_depsgraph_get())
-                matrices.append(matrix)
-                targets.append(lattices.to_world(matrix, points))
-                wm.progress_update(i)
-            shape = targets[0].shape
-            fps = scene.render.fps / scene.render.fps_base
-            sim = ffd.simulate_springs(np.array([t.reshape(-1, 3) for t in targets]), 1.0 / fps,
-                                       mass=self.mass, stiffness=self.stiffness,
+            sim = ffd.simulate_springs(np.array([t.reshape(-1, 3) for t in self._targets]),
+                                       1.0 / fps, mass=self.mass, stiffness=self.stiffness,
                                        damping=self.damping, gravity=tuple(self.gravity),
                                        substeps=self.substeps)
-        except (ValueError, lattices.LatticeError) as exc:
-            wm.progress_end()
-            _assign_action(lat.data, _result_action(lat) or source)
-            scene.frame_set(current)
-            self.report({'ERROR'}, str(exc))
-            return {'CANCELLED'}
-        wm.progress_end()
-        local = np.array([lattices.to_local(m, s.reshape(shape)) for m, s in zip(matrices, sim)])
-        store_simulation(lat, source, frames, local)
-        scene.frame_set(current)
-        self.report({'INFO'}, f"Simulated {len(frames)} frames of '{lat.name}'")
+        except ValueError as exc:
+            return self._abort(context, str(exc))
+        local = np.array([lattices.to_local(m, x.reshape(shape))
+                          for m, x in zip(self._matrices, sim)])
+        store_simulation(self._lattice, self._source, self._frames_list, local)
+        scene.frame_set(self._current)
+        self.report({'INFO'}, f"Simulated {len(self._frames_list)} frames of "
+                              f"'{self._lattice.name}'")
         return {'FINISHED'}
+
+    def execute(self, context):
+        if not self._start(context):
+            return {'CANCELLED'}
+        try:
+            while not self._step(context):
+                pass
+        except lattices.LatticeError as exc:
+            return self._abort(context, str(exc))
+        return self._finish(context)
+
+    def invoke(self, context, event):
+        if not self._start(context):
+            return {'CANCELLED'}
+        wm = context.window_manager
+        self._timer = wm.event_timer_add(0.001, window=context.window)
+        wm.modal_handler_add(self)
+        context.workspace.status_text_set("Simulating the lattice... Esc: cancel")
+        return {'RUNNING_MODAL'}
+
+    def modal(self, context, event):
+        if event.type == 'ESC':
+            self._end_modal(context)
+            self.report({'WARNING'}, "Simulation cancelled: nothing was changed")
+            return self._abort(context)
+        if event.type != 'TIMER':
+            return {'RUNNING_MODAL'}
+        try:
+            for _ in range(4):
+                if self._step(context):
+                    self._end_modal(context)
+                    return self._finish(context)
+        except lattices.LatticeError as exc:
+            self._end_modal(context)
+            return self._abort(context, str(exc))
+        return {'RUNNING_MODAL'}
+
+    def _end_modal(self, context):
+        context.window_manager.event_timer_remove(self._timer)
+        context.workspace.status_text_set(None)
 
 
 class MORPH_OT_ffd_join_lattices(bpy.types.Operator):

@@ -167,6 +167,27 @@ class TestAddAndKeyframes(FFDTestCase):
         self.assertClose(got, expected_ffd(obj, rest, lat))
         self.assertLess(got[:, 2].max(), rest[:, 2].max() * 0.8, "the shape key squashes")
 
+    def test_sheared_lattice_from_parenting(self):
+        """A non-uniformly scaled parent and a rotated lattice give a sheared, non-orthogonal
+        box; the deformation follows the seed's non-orthogonal local coordinates."""
+        obj = add_column(depth=2.0, cuts=4)
+        rest = rest_positions(obj)
+        d, lat = self.add_ffd(obj, resolution=(3, 3, 3))
+        bpy.ops.object.empty_add()
+        parent = bpy.context.object
+        parent.scale = (1.0, 2.5, 1.0)
+        lat.parent = parent
+        lat.rotation_euler = (0.0, 0.0, math.radians(35))
+        lat.scale = tuple(x * 1.4 for x in lat.scale)
+        bpy.context.view_layer.update()
+        m = np.array(lat.matrix_world)[:3, :3]
+        self.assertGreater(abs(float(np.dot(m[:, 0], m[:, 1]))), 0.1, "the box is sheared")
+        set_point(lat, 2, 1, 1, (0.8, 0.1, 0.0))
+        settle()
+        got = evaluated_positions(obj)
+        self.assertClose(got, expected_ffd(obj, rest, lat))
+        self.assertNotClose(got, rest)
+
     def test_save_reopen_keeps_everything(self):
         obj = add_cylinder(vertices=12, name="Keep")
         d, lat = self.add_ffd(obj)
@@ -263,6 +284,35 @@ class TestThreeWaysToAnimate(FFDTestCase):
 
 
 
+class TestSimulationCancel(FFDTestCase):
+
+    def test_escape_during_the_modal_run_changes_nothing(self):
+        import types
+        obj = add_cylinder(vertices=12)
+        d, lat = self.add_ffd(obj, resolution=(2, 2, 2))
+        lat.keyframe_insert("location", frame=1)
+        lat.location.z += 1.0
+        lat.keyframe_insert("location", frame=10)
+        activate(obj)
+        self.scene.frame_set(4)
+        before = lattice_grid(lat).copy()
+        cls = bpy.types.MORPH_OT_ffd_simulate
+        op = types.SimpleNamespace(frame_start=1, frame_end=30, mass=1.0, stiffness=60.0,
+                                   damping=4.0, gravity=(0.0, 0.0, 0.0), substeps=8,
+                                   report=lambda *a: None)
+        for name in ("_frames", "_start", "_step", "_abort", "_finish"):
+            setattr(op, name, types.MethodType(getattr(cls, name), op))
+        op._end_modal = lambda context: None
+        self.assertTrue(op._start(bpy.context))
+        for _ in range(3):
+            op._step(bpy.context)
+        event = types.SimpleNamespace(type='ESC', value='PRESS')
+        self.assertEqual(cls.modal(op, bpy.context, event), {'CANCELLED'})
+        self.assertEqual(self.scene.frame_current, 4)
+        self.assertFalse(any(a.name.endswith("(simulated)") for a in bpy.data.actions))
+        self.assertClose(lattice_grid(lat), before)
+
+
 class TestDragAndResolution(FFDTestCase):
 
     def test_drag_a_point_lands_exactly(self):
@@ -277,7 +327,7 @@ class TestDragAndResolution(FFDTestCase):
         self.assertEqual(result, {'FINISHED'})
         settle()
         got = world(np.array(obj.matrix_world), evaluated_positions(obj))
-        self.assertLess(np.linalg.norm(got[5] - target), 1e-6 * 10)  # float32 shape keys
+        self.assertLess(np.linalg.norm(got[5] - target), 1e-6)
         self.assertLess(np.linalg.norm(got[17] - np.array(obj.matrix_world @ obj.data.vertices[17].co)), 1e-5)
 
     def test_resolution_change_keeps_the_deformation(self):

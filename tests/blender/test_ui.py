@@ -6,8 +6,11 @@ layout is a recording stand-in)."""
 import unittest
 
 import bpy
+import numpy as np
 
-from tests.blender.support import MorphTestCase, add_cylinder, add_deformer, addon_module
+from tests.blender.support import (
+    MorphTestCase, activate, add_cylinder, add_deformer, addon_module,
+)
 
 
 class _OperatorProps:
@@ -125,6 +128,33 @@ class TestSidebar(MorphTestCase):
         log = draw_panel(sidebar.MORPH_PT_bake, ctx)
         self.assertIn(("operator", "morph.bake_stack"), log)
         self.assertFalse(sidebar.MORPH_PT_tools.poll(ctx))
+
+    def test_lattice_panel_and_ffd_cage_overlay(self):
+        sidebar = addon_module("panels.sidebar")
+        overlay = addon_module("panels.ffd_overlay")
+        lattice = addon_module("operators.lattice")
+        obj = add_cylinder()
+        self.assertEqual(bpy.ops.morph.add_ffd(resolution=(4, 4, 4)), {'FINISHED'})
+        lat = obj.morph.deformers[0].lattice_object
+        # The cage: 3 directions x 16 grid lines, each sampled; undeformed = the box grid.
+        segments = overlay.cage_segments(bpy.context)
+        self.assertEqual(len(segments), 1)
+        pairs, _color = segments[0]
+        self.assertEqual(pairs.shape, (48 * 15 * 2, 3))
+        m = np.array(lat.matrix_world)
+        inside = (pairs - m[:3, 3]) @ np.linalg.inv(m[:3, :3]).T
+        rest = np.array([p.co[:] for p in lat.data.points])
+        self.assertTrue(np.all(inside >= rest.min(0) - 1e-5) and np.all(inside <= rest.max(0) + 1e-5))
+        lat.data.points[0].co_deform = (-3.0, -3.0, -3.0)
+        bpy.context.view_layer.update()
+        moved = overlay.cage_segments(bpy.context)[0][0]
+        self.assertGreater(float(np.abs(moved - pairs).max()), 0.1)
+        self.assertEqual(lattice.cage_lines(np.zeros((2, 3, 4, 3)), samples=5).shape,
+                         (3 * 4 + 2 * 4 + 2 * 3, 5, 3))
+        activate(lat)
+        log = draw_panel(sidebar.MORPH_PT_lattice, FakeContext(lat))
+        self.assertIn(("operator", "morph.ffd_join_lattices"), log)
+        self.assertIn(("prop", "continuity_order"), log)
 
     def test_panel_hidden_for_non_mesh(self):
         sidebar = addon_module("panels.sidebar")

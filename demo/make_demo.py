@@ -138,6 +138,26 @@ def build_scene():
     d = deformer('MATRIX_FIELD', m00="1 + 0.4*sin(3*z + 4*t)", m11="1 + 0.4*sin(3*z + 4*t)")
     label("M(p) p", (4.5, 0, -0.4))
 
+    # FFD (SPEC 5): a bulging lattice tool travelling up a column (animation way a).
+    obj = column(7.5, depth=3.0)
+    obj.name = "FFD"
+    bpy.ops.morph.add_ffd(resolution=(3, 3, 3))
+    tool = obj.morph.deformers[0].lattice_object
+    rest = [p.co[:] for p in tool.data.points]
+    lo = [min(c[i] for c in rest) for i in range(3)]
+    hi = [max(c[i] for c in rest) for i in range(3)]
+    for p in tool.data.points:   # push the middle layer's ring outwards: a bulge
+        x, y, z = ((p.co[i] - lo[i]) / (hi[i] - lo[i]) - 0.5 for i in range(3))
+        if abs(z) < 1e-6 and (abs(x) > 1e-6 or abs(y) > 1e-6):
+            p.co_deform = tuple(lo[i] + (c * 1.8 + 0.5) * (hi[i] - lo[i])
+                                for i, c in enumerate((x, y, z)))
+    tool.scale.z *= 0.35
+    tool.location.z = -0.6
+    tool.keyframe_insert("location", frame=FRAMES[0])
+    tool.location.z = 2.6
+    tool.keyframe_insert("location", frame=FRAMES[1])
+    label("FFD tool moving", (7.5, 0, -0.4))
+
     # Row 2: seed-vertex warp with elastic, linear and rigid falloff (SPEC 1).
     for x, k in ((-3.0, -2), (0.0, 0), (3.0, 2)):
         warp_sheet(x, k, f"Warp k{k:+d}")
@@ -154,7 +174,7 @@ def build_scene():
     keyframes(obj, d, "bend_rate", [0.0, 0.8, 0.0])
     label("Stack: twist, taper, bend", (0.0, -3.5, -0.4))
 
-    bpy.ops.object.camera_add(location=(0.0, -17.0, 9.0), rotation=(math.radians(62), 0, 0))
+    bpy.ops.object.camera_add(location=(1.5, -19.0, 9.5), rotation=(math.radians(62), 0, 0))
     scene.camera = bpy.context.object
     bpy.ops.object.light_add(type='SUN', rotation=(0.6, 0.2, 0.4))
     scene.render.engine = 'BLENDER_WORKBENCH'

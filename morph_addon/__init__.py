@@ -14,12 +14,16 @@ so it runs and is tested outside Blender. Every function takes arrays and return
 * :mod:`.expr` - a safe (no ``eval``) compiler for user-written matrix-field expressions;
 * :mod:`.ffd` - free-form deformation (section 5): local coordinates in a parallelepiped,
   the trivariate Bernstein map, cached bindings, continuity, hierarchy, drag-a-point,
-  degree change and spring-simulated control points.
+  degree change and spring-simulated control points;
+* :mod:`.grid2d` - two-dimensional grid deformation (section 2): rest grid, binding to
+  cells and in-cell coordinates, bilinear (and optional Catmull-Rom bicubic) reconstruction;
+* :mod:`.polyline` - polyline deformation (section 3): boundary lines, binding to segment,
+  signed distance and ratio, reconstruction from a moved polyline.
 
 Internal imports are relative, because the package is imported both as ``morph_addon`` and
 as ``bl_ext.<repository>.<extension>.morph_addon`` inside Blender.
 """
 
-from . import expr, ffd, global_deform, warp
+from . import expr, ffd, global_deform, grid2d, polyline, warp
 
-__all__ = ["expr", "ffd", "global_deform", "warp"]
+__all__ = ["expr", "ffd", "global_deform", "grid2d", "polyline", "warp"]

@@ -8,6 +8,7 @@ _modules = (
     "stack_ops",
     "warp_ops",
     "ffd_ops",
+    "planar_ops",
     "bake_ops",
     "handlers",
 )

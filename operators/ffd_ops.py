@@ -45,6 +45,22 @@ def _ffd_poll(cls, context, need_lattice=True):
     return True
 
 
+def _writable_points_poll(cls, context):
+    """Operators that write control points: the lattice must show what they write."""
+    if not _ffd_poll(cls, context):
+        return False
+    d = active_ffd(context)
+    target = d.ffd_final or d.lattice_object
+    if target.data.shape_keys is not None:
+        cls.poll_message_set(f"'{target.name}' has shape keys, which override its points: "
+                             "remove them first")
+        return False
+    if not d.enabled:
+        cls.poll_message_set("The FFD is disabled")
+        return False
+    return True
+
+
 def lattice_animated(lattice_obj):
     """True when the lattice's points are keyframed/driven or it has shape keys."""
     data = lattice_obj.data
@@ -71,9 +87,10 @@ def new_lattice(name, resolution, box_world, collection):
     """A new lattice object whose rest box is ``box_world`` applied to the unit box
     [-0.5, 0.5]^3 (whatever spacing Blender gives the new lattice's rest grid)."""
     data = bpy.data.lattices.new(name)
-    data.points_u, data.points_v, data.points_w = resolution
     lat = bpy.data.objects.new(name, data)
     collection.objects.link(lat)
+    # With an object, Blender spaces the rest grid in the unit box (as Add > Lattice does).
+    data.points_u, data.points_v, data.points_w = resolution
     unit_to_rest = Matrix(lattices.box_matrix(data).tolist())
     lat.matrix_world = box_world @ unit_to_rest.inverted()
     return lat
@@ -155,7 +172,12 @@ class MORPH_OT_ffd_set_resolution(bpy.types.Operator):
         return context.window_manager.invoke_props_dialog(self)
 
     def execute(self, context):
-        lat = active_ffd(context).lattice_object
+        d = active_ffd(context)
+        lat = d.lattice_object
+        if d.ffd_final is not None:
+            self.report({'ERROR'}, "This FFD uses a final lattice too: both must keep the same "
+                                   "resolution (clear Final Lattice first)")
+            return {'CANCELLED'}
         if lattice_animated(lat):
             self.report({'ERROR'}, f"'{lat.name}' has keyframed points or shape keys: changing its "
                                    "resolution would renumber them; remove them first")
@@ -188,7 +210,11 @@ class MorphDragTarget(bpy.types.PropertyGroup):
 
 
 def ffd_binding(obj, d):
-    """(binding, world control points) of an FFD deformer after a fresh evaluation."""
+    """(core binding, control points in its space, matrix from that space to world) of an
+    FFD deformer after a fresh evaluation."""
+    if d.strength != 1.0 or d.vertex_group:
+        raise kinds.DeformerError(f"{d.name}: dragging needs Strength 1 and no vertex group mask "
+                                  "(they scale the FFD's effect)")
     live.evaluate_object(obj, force=True)
     if live.status(obj, d) and not live.status(obj, d).startswith("No vertex"):
         raise kinds.DeformerError(live.status(obj, d))
@@ -196,7 +222,10 @@ def ffd_binding(obj, d):
     entry = cache.ffd.get(d.uid) if cache is not None else None
     if entry is None:
         raise kinds.DeformerError(f"{d.name} did not evaluate (is it enabled?)")
-    return entry[2], cache.ffd_last_good[d.uid]
+    world = np.array(obj.matrix_world, dtype=np.float64)
+    control, binding = kinds.FreeForm.binding_control(entry[2], cache.ffd_last_good[d.uid], world)
+    space = np.identity(4) if binding is not entry[2] else world
+    return binding, control, space
 
 
 def write_world_control_points(d, control_world):
@@ -207,12 +236,17 @@ def write_world_control_points(d, control_world):
     lattices.write_control_points_local(target.data, local)
 
 
+def solve_drag(binding, control, space, indices, targets_world):
+    """World control points after the minimum-norm change (Hsu, Hughes and Kaufman 1992)
+    that puts vertices ``indices`` of the FFD's output at ``targets_world``."""
+    targets = lattices.to_local(space, np.asarray(targets_world, dtype=np.float64))
+    moved = ffd.drag_points(binding, np.asarray(indices), targets, control)
+    return lattices.to_world(space, moved)
+
+
 def drag(obj, d, indices, targets_world):
-    """Move the FFD's control points by the minimum-norm change that puts vertices
-    ``indices`` of the FFD's output exactly at ``targets_world`` (Hsu et al. 1992)."""
-    binding, control = ffd_binding(obj, d)
-    moved = ffd.drag_points(binding, np.asarray(indices), np.asarray(targets_world, dtype=np.float64),
-                            control)
+    """Drag vertices of the FFD's output to world targets, exactly."""
+    moved = solve_drag(*ffd_binding(obj, d), indices, targets_world)
     write_world_control_points(d, moved)
     live.evaluate_object(obj, force=True)
     return moved
@@ -229,7 +263,7 @@ class MORPH_OT_ffd_drag_points(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        return _ffd_poll(cls, context)
+        return _writable_points_poll(cls, context)
 
     def execute(self, context):
         obj = context.object
@@ -257,7 +291,7 @@ class MORPH_OT_ffd_drag_points(bpy.types.Operator):
         obj = context.object
         d = active_ffd(context)
         try:
-            self._binding, self._control = ffd_binding(obj, d)
+            self._solver = ffd_binding(obj, d)
         except kinds.DeformerError as exc:
             self.report({'ERROR'}, str(exc))
             return {'CANCELLED'}
@@ -291,8 +325,11 @@ class MORPH_OT_ffd_drag_points(bpy.types.Operator):
             target = view3d_utils.region_2d_to_location_3d(
                 context.region, context.region_data,
                 (event.mouse_region_x, event.mouse_region_y), self._depth)
-            moved = ffd.drag_points(self._binding, np.array([self._index]),
-                                    np.array([tuple(target)]), self._control)
+            try:
+                moved = solve_drag(*self._solver, [self._index], [tuple(target)])
+            except (ValueError, lattices.LatticeError) as exc:
+                context.area.header_text_set(f"Drag: {exc}")
+                return {'RUNNING_MODAL'}
             write_world_control_points(d, moved)
             live.evaluate_object(obj, force=True)
             return {'RUNNING_MODAL'}
@@ -309,17 +346,20 @@ class MORPH_OT_ffd_drag_points(bpy.types.Operator):
 
 
 def _fcurves_for_point(data, point_index):
+    """The three F-Curves of a point's co_deform in the data's own assigned action (never
+    an NLA strip's), created there if missing."""
+    action = data.animation_data.action
     path = f"points[{point_index}].co_deform"
-    curves = [animpaths.find_fcurve(data, path, c) for c in range(3)]
-    if any(fc is None for fc in curves):
-        data.keyframe_insert(path, frame=bpy.context.scene.frame_current)
-        curves = [animpaths.find_fcurve(data, path, c) for c in range(3)]
-    return curves
+    if hasattr(action, "fcurve_ensure_for_datablock"):       # layered actions (4.4+)
+        return [action.fcurve_ensure_for_datablock(data, path, index=c) for c in range(3)]
+    return [action.fcurves.find(path, index=c) or action.fcurves.new(path, index=c)
+            for c in range(3)]
 
 
 def bake_control_points(lattice_obj, frames, local_points):
     """Keyframe co_deform of every point at ``frames`` with ``local_points``
-    (F, u, v, w, 3) in lattice space, replacing the points' earlier keys."""
+    (F, u, v, w, 3) in lattice space, replacing the points' earlier keys, in the action
+    assigned to the lattice data."""
     data = lattice_obj.data
     u, v, w = lattices.resolution(data)
     flat = np.asarray(local_points).transpose(0, 3, 2, 1, 4).reshape(len(frames), -1, 3)
@@ -345,6 +385,13 @@ def _assign_action(data, action):
     data.animation_data.action = action
 
 
+def _new_data_action(data, name):
+    """A new action of the lattice data's own, assigned to it (never the object's)."""
+    action = bpy.data.actions.new(name)
+    _assign_action(data, action)
+    return action
+
+
 def _result_action(lat):
     name = lat.morph.sim_result_action
     return bpy.data.actions.get(name) if name else None
@@ -361,22 +408,24 @@ def simulation_source(lat):
         source = bpy.data.actions.get(name) if name else None
         if source is not None:
             return source
-    if current is not None:
-        return current
-    # Unanimated points: capture them as a one-key action first, since the baked
-    # result will overwrite their static values.
-    frame = bpy.context.scene.frame_current
-    bake_control_points(lat, [frame], lattices.control_points_local(lat.data)[None])
-    source = lat.data.animation_data.action
-    source.name = f"{lat.data.name} (before simulation)"
-    return source
+    return current
+
+
+def capture_static(lat, points_local):
+    """Unanimated points: keep them as a one-key action before the baked result takes
+    over their static values, so that re-simulating starts from them again."""
+    _new_data_action(lat.data, f"{lat.data.name} (before simulation)")
+    bake_control_points(lat, [bpy.context.scene.frame_current], points_local[None])
+    return lat.data.animation_data.action
 
 
 def store_simulation(lat, source, frames, local):
     """Bake the simulated points into a new action; the source action is kept as is."""
     old = _result_action(lat)
-    result = source.copy() if source is not None else None
-    _assign_action(lat.data, result)
+    if source is not None:
+        _assign_action(lat.data, source.copy())
+    else:
+        _new_data_action(lat.data, "")
     if old is not None and old != source and old.users == 0:
         bpy.data.actions.remove(old)     # the previous run's result
     bake_control_points(lat, frames, local)
@@ -409,7 +458,7 @@ class MORPH_OT_ffd_simulate(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        return _ffd_poll(cls, context)
+        return _writable_points_poll(cls, context)
 
     def _frames(self, scene):
         start = scene.frame_start if self.frame_start < 0 else self.frame_start
@@ -428,6 +477,7 @@ class MORPH_OT_ffd_simulate(bpy.types.Operator):
         self._previous = (self._lattice.data.animation_data.action
                           if self._lattice.data.animation_data else None)
         self._current = scene.frame_current
+        self._static = lattices.control_points_local(self._lattice.data)
         self._source = simulation_source(self._lattice)
         _assign_action(self._lattice.data, self._source)  # targets: the user's own keys
         self._matrices, self._targets = [], []
@@ -436,7 +486,8 @@ class MORPH_OT_ffd_simulate(bpy.types.Operator):
 
     def _step(self, context):
         i = len(self._targets)
-        context.scene.frame_set(self._frames_list[i])
+        with live.suspended():   # only the lattice is needed: no stack evaluates meanwhile
+            context.scene.frame_set(self._frames_list[i])
         matrix, points, _data = lattices.state(self._lattice, context.evaluated_depsgraph_get())
         self._matrices.append(matrix)
         self._targets.append(lattices.to_world(matrix, points))
@@ -465,7 +516,8 @@ class MORPH_OT_ffd_simulate(bpy.types.Operator):
             return self._abort(context, str(exc))
         local = np.array([lattices.to_local(m, x.reshape(shape))
                           for m, x in zip(self._matrices, sim)])
-        store_simulation(self._lattice, self._source, self._frames_list, local)
+        source = self._source or capture_static(self._lattice, self._static)
+        store_simulation(self._lattice, source, self._frames_list, local)
         scene.frame_set(self._current)
         self.report({'INFO'}, f"Simulated {len(self._frames_list)} frames of "
                               f"'{self._lattice.name}'")
@@ -539,6 +591,10 @@ class MORPH_OT_ffd_join_lattices(bpy.types.Operator):
     def execute(self, context):
         a = context.object
         b = next(o for o in context.selected_objects if o.type == 'LATTICE' and o != a)
+        for lat in (a, b):
+            if lat.library is not None or lat.data.library is not None:
+                self.report({'ERROR'}, f"'{lat.name}' is linked from a library (read-only)")
+                return {'CANCELLED'}
         a.morph.continuity_partner = b
         a.morph.continuity_order = self.order
         a.morph.continuity_axis = self.axis
@@ -553,6 +609,8 @@ class MORPH_OT_ffd_join_lattices(bpy.types.Operator):
 
 
 AXIS_INDEX = {'X': 0, 'Y': 1, 'Z': 2}
+#: lattice name -> why its continuity cannot be kept right now (the panel shows it)
+continuity_problems = {}
 
 
 def enforce(a, depsgraph=None):
@@ -571,6 +629,14 @@ def enforce(a, depsgraph=None):
     if np.linalg.norm(far_a - fb[0]) > 1e-4 * size:
         raise ValueError(f"'{a.name}' and '{b.name}' do not share a face along "
                          f"{a.morph.continuity_axis}: place '{b.name}' after '{a.name}' on that axis")
+    others = [e for i, e in enumerate(fa[1:]) if i != axis]
+    others_b = [e for i, e in enumerate(fb[1:]) if i != axis]
+    corners_a = [far_a, far_a + others[0], far_a + others[1], far_a + others[0] + others[1]]
+    corners_b = [fb[0], fb[0] + others_b[0], fb[0] + others_b[1],
+                 fb[0] + others_b[0] + others_b[1]]
+    if any(np.linalg.norm(p - q) > 1e-4 * size for p, q in zip(corners_a, corners_b)):
+        raise ValueError(f"'{a.name}' and '{b.name}' do not share a face along "
+                         f"{a.morph.continuity_axis}: their faces differ in size or orientation")
     wa, wb = lattices.to_world(ma, pa), lattices.to_world(mb, pb)
     order = 0 if a.morph.continuity_order == 'C0' else 1
     _, wb2 = ffd.enforce_continuity(wa, wb, axis, order, keep="A",

@@ -60,8 +60,9 @@ def keep_continuity(scene, edited):
             with live.suspended():
                 try:
                     ffd_ops.enforce(a)
+                    ffd_ops.continuity_problems.pop(a.name, None)
                 except (ValueError, ffd_ops.lattices.LatticeError) as exc:
-                    print(f"Morph: continuity of '{a.name}' and '{partner.name}': {exc}")
+                    ffd_ops.continuity_problems[a.name] = str(exc)   # shown in the panel
 
 
 @persistent

@@ -9,7 +9,8 @@ technique means adding one class here and listing it in ``KINDS``.
 
 import numpy as np
 
-from ..morph_addon import expr, ffd, global_deform, warp
+from ..morph_addon import expr, ffd, global_deform, grid2d, polyline, warp
+from . import curves
 from . import lattice as lattices
 
 AXIS_INDEX = {'X': 0, 'Y': 1, 'Z': 2}
@@ -32,6 +33,8 @@ class Kind:
     needs_binding = False
     #: False: the kind works in the object's local space and ignores the frame object
     uses_frame = True
+    #: operator that adds this kind together with its control object (menus use it)
+    add_operator = None
 
     def signature(self, d, ctx):
         """Everything the result depends on besides the input points (hashable)."""
@@ -40,8 +43,26 @@ class Kind:
     def deform(self, d, co, ctx):
         raise NotImplementedError
 
+    def on_bind(self, obj, d):
+        """Record what the kind binds to (called by the Bind operator)."""
+
     def limits(self, d):
         return (d.limit_min, d.limit_max) if d.use_limits else None
+
+
+def in_scene(obj):
+    """Is the object (or, for a depsgraph copy, its original) linked into a scene?
+    Deleting an object in the UI keeps it alive while a deformer still points to it."""
+    return bool(getattr(obj, "original", obj).users_scene)
+
+
+def control_object(obj, kind_type, what, d):
+    """The deformer's control object, checked: right type, still in a scene."""
+    if obj is None or obj.type != kind_type:
+        raise DeformerError(f"{d.name}: no {what}")
+    if not in_scene(obj):
+        raise DeformerError(f"{d.name}: {what} '{obj.name}' is in no scene (deleted?)")
+    return obj
 
 
 def _plain(value):
@@ -157,19 +178,21 @@ class FreeForm(Kind):
                    "map controlled by a Blender Lattice object (SPEC 5)")
     params = ('ffd_outside', 'ffd_falloff')
     uses_frame = False
+    add_operator = "morph.add_ffd"
 
     def signature(self, d, ctx):
         sig = super().signature(d, ctx)
         tool = d.lattice_object
-        if tool is None:
+        if tool is None or tool.type != 'LATTICE':
             return sig + (None,)
-        parts = [sig, tool.name]
+        parts = [sig, tool.name, in_scene(tool)]
         for lat in (tool, d.ffd_final):
-            if lat is None:
+            if lat is None or lat.type != 'LATTICE':
                 parts.append(None)
                 continue
             matrix, points, data = lattices.state(lat, ctx.depsgraph)
-            parts.append((matrix.tobytes(), points.tobytes(), lattices.resolution(data)))
+            parts.append((matrix.tobytes(), points.tobytes(), lattices.resolution(data),
+                          lattices.rest_box_local(data)[1].tobytes()))
         parts.append(np.asarray(ctx.world, dtype=np.float64).tobytes())
         parts.append(d.ffd_parent.name if d.ffd_parent else None)
         return tuple(parts)
@@ -177,11 +200,8 @@ class FreeForm(Kind):
     def tool(self, d, depsgraph):
         """(P0, S, T, U, control points in world space (l+1, m+1, n+1, 3)) of the
         deformer's lattice as ``depsgraph`` evaluates it (None: the original data)."""
-        tool = d.lattice_object
-        if tool is None or tool.type != 'LATTICE':
-            raise DeformerError(f"{d.name}: no lattice (pick a Lattice object, or use Add FFD)")
-        if not tool.users_scene:
-            raise DeformerError(f"{d.name}: lattice '{tool.name}' is in no scene (deleted?)")
+        tool = control_object(d.lattice_object, 'LATTICE',
+                              "lattice (pick a Lattice object, or use Add FFD)", d)
         matrix, points, data = lattices.state(tool, depsgraph)
         try:
             lattices.check_resolution(data, tool.name)
@@ -213,20 +233,40 @@ class FreeForm(Kind):
         else:
             ctx.cache.ffd_last_good[d.uid] = control
         world = np.asarray(ctx.world, dtype=np.float64)
-        key = (origin.tobytes(), s.tobytes(), t.tobytes(), u.tobytes(), world.tobytes(),
-               control.shape, d.ffd_outside, d.ffd_falloff)
+        _check_invertible(world, f"{d.name}: the object")
+        # Bind in the object's own space: the Bernstein map is affine-invariant, so the box
+        # and control points are carried there; only their placement relative to the
+        # object decides the binding (a lattice parented to a moving object never rebinds).
+        inv = np.linalg.inv(world)
+        origin_l = inv[:3, :3] @ origin + inv[:3, 3]
+        s_l, t_l, u_l = (inv[:3, :3] @ e for e in (s, t, u))
+        control_l = control @ inv[:3, :3].T + inv[:3, 3]
+        key = (origin_l.round(12).tobytes(), np.array([s_l, t_l, u_l]).round(12).tobytes(),
+               control.shape, d.ffd_outside, d.ffd_falloff,
+               None if d.ffd_outside == 'KEEP' else world.tobytes())
 
         def bind():
-            points_world = co @ world[:3, :3].T + world[:3, 3]
-            return _core(ffd.FFD, points_world, origin, s, t, u, tuple(n - 1 for n in control.shape[:3]),
-                         outside=d.ffd_outside, falloff=d.ffd_falloff)
+            if d.ffd_outside == 'KEEP':
+                return _core(ffd.FFD, co, origin_l, s_l, t_l, u_l,
+                             tuple(n - 1 for n in control.shape[:3]))
+            # The falloff distance is a world distance: bind in world space.
+            return _WorldBinding(world, _core(
+                ffd.FFD, co @ world[:3, :3].T + world[:3, 3], origin, s, t, u,
+                tuple(n - 1 for n in control.shape[:3]), outside=d.ffd_outside,
+                falloff=d.ffd_falloff))
 
         binding = ctx.cache.ffd_binding(d.uid, co, key, bind)
         if not binding.inside.any() and d.ffd_outside == 'KEEP':
             ctx.warn(d, "No vertex is inside the lattice: nothing to deform")
-        out_world = _core(binding.deform, control)
-        inv = np.linalg.inv(world)
-        return out_world @ inv[:3, :3].T + inv[:3, 3]
+        return _core(binding.deform, control_l)
+
+    @staticmethod
+    def binding_control(binding, control_world, world):
+        """Control points in the space ``binding`` expects (for drag-a-point)."""
+        if isinstance(binding, _WorldBinding):
+            return control_world, binding.binding
+        inv = np.linalg.inv(np.asarray(world, dtype=np.float64))
+        return control_world @ inv[:3, :3].T + inv[:3, 3], binding
 
     @staticmethod
     def check_hierarchy(d, ctx):
@@ -244,7 +284,147 @@ class FreeForm(Kind):
                                 "deformer further down the stack (the parent acts after the child)")
 
 
-KINDS = {k.id: k for k in (Taper(), Twist(), Bend(), MatrixField(), Warp(), FreeForm())}
+class _WorldBinding:
+    """An FFD binding made in world space (falloff outside the box), used from object space."""
+
+    def __init__(self, world, binding):
+        self.world = world
+        self.binding = binding
+        self.inside = binding.inside
+
+    def deform(self, control_local):
+        control = control_local @ self.world[:3, :3].T + self.world[:3, 3]
+        out = self.binding.deform(control)
+        inv = np.linalg.inv(self.world)
+        return out @ inv[:3, :3].T + inv[:3, 3]
+
+
+def _planar(co, ctx, matrix, deform_xy):
+    """Run a 2D deformation in the XY plane of the space given by ``matrix`` (world):
+    object points go there, x and y are deformed, the normal coordinate is carried."""
+    world = np.asarray(ctx.world, dtype=np.float64)
+    to_plane = np.linalg.inv(matrix) @ world
+    q = co @ to_plane[:3, :3].T + to_plane[:3, 3]
+    xy = deform_xy(q[:, :2])
+    out = np.concatenate([xy, q[:, 2:3]], axis=1)
+    back = np.linalg.inv(to_plane)
+    return out @ back[:3, :3].T + back[:3, 3]
+
+
+def _check_invertible(matrix, what):
+    if abs(np.linalg.det(matrix[:3, :3])) < 1e-12:
+        raise DeformerError(f"{what} has zero scale")
+
+
+class Grid2D(Kind):
+    id = 'GRID2D'
+    label = "2D Grid"
+    icon = 'MESH_GRID'
+    description = ("Bilinear deformation by a grid of cells (a flat Blender Lattice, "
+                   "points W = 1) in its local XY plane (SPEC 2)")
+    params = ()
+    uses_frame = False
+    add_operator = "morph.add_grid2d"
+
+    def signature(self, d, ctx):
+        grid = d.grid_object
+        if grid is None or grid.type != 'LATTICE':
+            return (None,)
+        matrix, points, data = lattices.state(grid, ctx.depsgraph)
+        return (grid.name, in_scene(grid), matrix.tobytes(), points.tobytes(),
+                lattices.resolution(data), lattices.rest_box_local(data)[1].tobytes(),
+                np.asarray(ctx.world, dtype=np.float64).tobytes())
+
+    def deform(self, d, co, ctx):
+        grid = control_object(d.grid_object, 'LATTICE',
+                              "grid (pick a flat Lattice, or use Add 2D Grid)", d)
+        matrix, points, data = lattices.state(grid, ctx.depsgraph)
+        u, v, w = lattices.resolution(data)
+        if w != 1 or u < 2 or v < 2:
+            raise DeformerError(f"{d.name}: '{grid.name}' must be a flat lattice with at least "
+                                f"2 x 2 x 1 points (it has {u} x {v} x {w})")
+        _check_invertible(matrix, f"{d.name}: grid '{grid.name}'")
+        rest = lattices.rest_points_local(data)[:, :, 0, :2]
+        origin = rest[0, 0]
+        cell = (rest[-1, -1] - rest[0, 0]) / (u - 1, v - 1)
+        control = points[:, :, 0, :2]
+        world = np.asarray(ctx.world, dtype=np.float64)
+        key = ("grid", matrix.tobytes(), world.tobytes(), rest.tobytes())
+
+        def deform_xy(xy):
+            binding = ctx.cache.planar_binding(
+                d.uid, xy, key, lambda: _core(grid2d.bind, xy, origin, cell, (u - 1, v - 1)))
+            return _core(grid2d.deform, binding, control)
+
+        return _planar(co, ctx, matrix, deform_xy)
+
+
+class Polyline(Kind):
+    id = 'POLYLINE'
+    label = "Polyline"
+    icon = 'IPO_LINEAR'
+    description = ("Vertices keep their position relative to a polyline's segments "
+                   "(a Poly curve) as it is edited (SPEC 3)")
+    params = ()
+    uses_frame = False
+    needs_binding = True
+    add_operator = "morph.add_polyline"
+
+    def signature(self, d, ctx):
+        curve = d.curve_object
+        if curve is None or curve.type != 'CURVE':
+            return (None,)
+        try:
+            points = curves.points_local(curve, ctx.depsgraph)
+        except curves.CurveError:
+            points = None
+        return (curve.name, in_scene(curve), np.array(curve.matrix_world).tobytes(),
+                None if points is None else points.tobytes(), self.rest(d).tobytes(),
+                np.asarray(ctx.world, dtype=np.float64).tobytes())
+
+    @staticmethod
+    def rest(d):
+        return np.array([p.co[:] for p in d.polyline_rest], dtype=np.float64).reshape(-1, 3)
+
+    def on_bind(self, obj, d):
+        d.polyline_rest.clear()
+        if d.curve_object is None:
+            return
+        try:
+            points = curves.points_local(d.curve_object)
+        except curves.CurveError:
+            return
+        for p in points:
+            d.polyline_rest.add().co = tuple(p)
+
+    def deform(self, d, co, ctx):
+        curve = control_object(d.curve_object, 'CURVE',
+                               "polyline (pick a Curve, or use Add Polyline)", d)
+        try:
+            points = curves.points_local(curve, ctx.depsgraph)
+        except curves.CurveError as exc:
+            raise DeformerError(f"{d.name}: {exc}") from None
+        rest = self.rest(d)
+        if len(rest) < 2:
+            raise DeformerError(f"{d.name}: not bound yet: press Bind")
+        if len(rest) != len(points):
+            raise DeformerError(f"{d.name}: needs rebind: the polyline has {len(points)} points, "
+                                f"it was bound with {len(rest)}")
+        matrix = np.array(curve.matrix_world, dtype=np.float64)
+        _check_invertible(matrix, f"{d.name}: curve '{curve.name}'")
+        world = np.asarray(ctx.world, dtype=np.float64)
+        key = ("polyline", matrix.tobytes(), world.tobytes(), rest.tobytes())
+
+        def deform_xy(xy):
+            binding = ctx.cache.planar_binding(
+                d.uid, xy, key, lambda: _core(polyline.bind, xy, rest[:, :2]))
+            return _core(polyline.deform, binding, points[:, :2])
+
+        return _planar(co, ctx, matrix, deform_xy)
+
+
+KINDS = {k.id: k for k in (Taper(), Twist(), Bend(), MatrixField(), Warp(), FreeForm(),
+                           Grid2D(), Polyline())}
 
 
 def enum_items():

@@ -55,9 +55,28 @@ def write_control_points_local(lattice_data, grid):
     lattice_data.update_tag()
 
 
+#: (lattice data pointer, resolution) -> rest grid, read while not in Edit Mode: in Edit
+#: Mode Blender reports points[].co against the wrong array (garbage values).
+_rest_grids = {}
+
+
+def rest_points_local(lattice_data):
+    """co (the undeformed grid) as (u, v, w, 3) in lattice space."""
+    key = (lattice_data.as_pointer(), resolution(lattice_data))
+    if getattr(lattice_data, "is_editmode", False):
+        grid = _rest_grids.get(key)
+        if grid is None:
+            raise LatticeError(f"lattice '{lattice_data.name}' was never seen outside Edit Mode: "
+                               "leave Edit Mode once so Morph can read its rest grid")
+        return grid
+    grid = _points(lattice_data, "co")
+    _rest_grids[key] = grid
+    return grid
+
+
 def rest_box_local(lattice_data):
     """(min corner, edge lengths) of the undeformed grid in lattice space."""
-    rest = _points(lattice_data, "co").reshape(-1, 3)
+    rest = rest_points_local(lattice_data).reshape(-1, 3)
     lo, hi = rest.min(axis=0), rest.max(axis=0)
     return lo, hi - lo
 

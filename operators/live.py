@@ -77,6 +77,10 @@ class ObjectCache:
         self.drop_weights()
         self.signature = None
 
+    def planar_binding(self, uid, co, key, bind):
+        """Binding of a 2D deformer (grid, polyline) for in-plane points ``co``."""
+        return self.ffd_binding(uid, co, key, bind)
+
     def ffd_binding(self, uid, co, key, bind):
         """The FFD binding of deformer ``uid`` for input points ``co``; rebuilt only when
         the lattice box, the object's placement or the input points change."""
@@ -251,7 +255,7 @@ def frame_matrix(obj, d):
     frame = d.frame_object
     if frame is None:
         return None
-    if not frame.users_scene:
+    if not kinds.in_scene(frame):
         raise kinds.DeformerError(f"{d.name}: frame object '{frame.name}' is in no scene "
                                   "(deleted?): pick another frame or clear it")
     return np.array(frame.matrix_world.inverted_safe() @ obj.matrix_world, dtype=np.float64)
@@ -443,7 +447,7 @@ def _signature(obj, deformers, render, ctx, user_keys, n):
             d.uid, d.kind, d.strength, d.vertex_group, d.invert_vertex_group,
             d.bound_vertex_count,
             None if frame is None else (frame.name, tuple(map(tuple, frame.matrix_world)),
-                                        world, bool(frame.users_scene)),
+                                        world, kinds.in_scene(frame)),
             kind.signature(d, ctx) if kind is not None else None,
         ))
     return tuple(parts)
@@ -606,6 +610,17 @@ def _is_rendering(depsgraph=None):
     return depsgraph is not None and getattr(depsgraph, "mode", 'VIEWPORT') == 'RENDER'
 
 
+def _evaluate_guarded(obj, render, force, scene, depsgraph=None):
+    """One object's evaluation; an unexpected error is reported on that object and the
+    rest of the scene still evaluates (a handler must never stop on one object)."""
+    try:
+        _evaluate(obj, render, force, scene, depsgraph)
+    except (ValueError, ArithmeticError, np.linalg.LinAlgError, RuntimeError) as exc:
+        _set_status(object_key(obj), "", f"Morph could not evaluate this object: {exc}")
+        import traceback
+        traceback.print_exc()
+
+
 def evaluate_object(obj, render=None, force=False, scene=None):
     """Evaluate one object's stack now (no-op when unchanged unless ``force``)."""
     global _busy
@@ -613,8 +628,8 @@ def evaluate_object(obj, render=None, force=False, scene=None):
         return
     _busy = True
     try:
-        _evaluate(obj, _is_rendering() if render is None else render, force,
-                  scene or bpy.context.scene)
+        _evaluate_guarded(obj, _is_rendering() if render is None else render, force,
+                          scene or bpy.context.scene)
     finally:
         _busy = False
 
@@ -664,7 +679,7 @@ def evaluate_all(scene=None, depsgraph=None, force=False):
         current = scene or bpy.context.scene
         for obj in objects:
             if has_stack(obj):
-                _evaluate(obj, render, force, current, depsgraph)
+                _evaluate_guarded(obj, render, force, current, depsgraph)
     finally:
         _busy = False
 

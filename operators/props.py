@@ -48,6 +48,16 @@ def _lattice_poll(self, obj):
     return obj.type == 'LATTICE'
 
 
+def _curve_poll(self, obj):
+    return obj.type == 'CURVE'
+
+
+class MorphPoint(bpy.types.PropertyGroup):
+    """A stored point (e.g. the polyline as it was when the deformer was bound)."""
+    co: FloatVectorProperty(name="Position", size=3, subtype='TRANSLATION',
+                            description="Position in the curve's local space")
+
+
 def _matrix_entry(row, col):
     return StringProperty(
         name=f"M{row}{col}", default="1" if row == col else "0", update=_reevaluate,
@@ -239,6 +249,24 @@ class MorphDeformer(bpy.types.PropertyGroup):
         default=0.5, min=0.0, soft_max=10.0, subtype='DISTANCE', update=_rebind_and_reevaluate,
     )
 
+    # --- GRID2D: a flat Blender Lattice (points W = 1) is the grid ---
+    grid_object: PointerProperty(
+        type=bpy.types.Object, name="Grid", poll=_lattice_poll, update=_rebind_and_reevaluate,
+        description=("Control grid: a flat Lattice (points W = 1); vertices are bound in its "
+                     "local XY plane, the coordinate normal to it is carried unchanged"),
+    )
+
+    # --- POLYLINE: a Curve with one Poly spline ---
+    curve_object: PointerProperty(
+        type=bpy.types.Object, name="Polyline", poll=_curve_poll, update=_rebind_and_reevaluate,
+        description=("Control polyline: the first (Poly) spline of this curve, in its local XY "
+                     "plane; press Bind after changing it"),
+    )
+    polyline_rest: CollectionProperty(
+        type=MorphPoint, name="Bound Polyline",
+        description="The polyline's points when the deformer was bound (internal)",
+    )
+
     bound_vertex_count: IntProperty(
         name="Bound Vertex Count",
         description="Vertex count when this deformer was bound (0: not bound)",
@@ -318,6 +346,7 @@ class MorphStack(bpy.types.PropertyGroup):
 
 
 classes = (
+    MorphPoint,
     MorphDeformer,
     MorphStack,
 )

@@ -43,6 +43,9 @@ def unique_name(stack, base):
 def bind(obj, d):
     """Record the mesh the deformer is bound to and drop cached bindings."""
     d.bound_vertex_count = len(obj.data.vertices)
+    kind = kinds.KINDS.get(d.kind)
+    if kind is not None:
+        kind.on_bind(obj, d)
     live.invalidate(obj)
 
 
@@ -229,8 +232,8 @@ class MORPH_MT_add_deformer(bpy.types.Menu):
     def draw(self, _context):
         layout = self.layout
         for kind in kinds.KINDS.values():
-            if kind.id == 'FFD':   # an FFD comes with its lattice
-                layout.operator("morph.add_ffd", text=kind.label, icon=kind.icon)
+            if kind.add_operator:   # comes with its control object (lattice, curve)
+                layout.operator(kind.add_operator, text=kind.label, icon=kind.icon)
                 continue
             layout.operator(MORPH_OT_add_deformer.bl_idname, text=kind.label,
                             icon=kind.icon).kind = kind.id

@@ -3,7 +3,7 @@
 
 import bpy
 
-from ..operators import kinds, live
+from ..operators import ffd_ops, kinds, live
 
 
 def _frame(layout, d):
@@ -80,6 +80,22 @@ def draw_ffd(layout, _obj, d):
     col.operator("morph.ffd_simulate", icon='PHYSICS')
 
 
+def draw_grid2d(layout, _obj, d):
+    layout.prop(d, "grid_object")
+    if d.grid_object is not None and d.grid_object.type == 'LATTICE':
+        data = d.grid_object.data
+        layout.label(text=f"{data.points_u - 1} x {data.points_v - 1} cells, "
+                          "edit the grid in Edit Mode", icon='MESH_GRID')
+
+
+def draw_polyline(layout, _obj, d):
+    layout.prop(d, "curve_object")
+    bound = len(d.polyline_rest)
+    layout.label(text=f"Bound to {bound} polyline points" if bound else "Not bound",
+                 icon='LINKED' if bound else 'UNLINKED')
+    layout.operator("morph.bind_deformer", icon='FILE_REFRESH', text="Bind")
+
+
 #: kind id -> function drawing that kind's settings
 DRAW_SETTINGS = {
     'TAPER': draw_taper,
@@ -88,6 +104,8 @@ DRAW_SETTINGS = {
     'MATRIX_FIELD': draw_matrix_field,
     'WARP': draw_warp,
     'FFD': draw_ffd,
+    'GRID2D': draw_grid2d,
+    'POLYLINE': draw_polyline,
 }
 
 
@@ -136,6 +154,9 @@ class MORPH_PT_lattice(bpy.types.Panel):
         layout = self.layout
         layout.use_property_split = True
         settings = context.object.morph
+        problem = ffd_ops.continuity_problems.get(context.object.name)
+        if problem and settings.continuity_partner is not None:
+            layout.label(text=problem, icon='ERROR')
         layout.prop(settings, "continuity_partner")
         col = layout.column()
         col.active = settings.continuity_partner is not None

@@ -83,6 +83,11 @@ def set_point(lat_obj, i, j, k, value):
     data.points[i + j * u + k * u * v].co_deform = unit_to_lattice(lat_obj, value)
 
 
+def point_index(lat_obj, i, j, k):
+    data = lat_obj.data
+    return i + j * data.points_u + k * data.points_u * data.points_v
+
+
 def point_path(lat_obj, i, j, k):
     data = lat_obj.data
     return f"points[{i + j * data.points_u + k * data.points_u * data.points_v}].co_deform"
@@ -446,6 +451,80 @@ class TestContinuity(FFDTestCase):
         self.assertIn("do not share a face", str(caught.exception))
 
 
+class TestRenderAndEditMode(FFDTestCase):
+
+    def test_animation_render_of_a_reopened_file_applies_the_ffd(self):
+        import json
+        import subprocess
+        import sys
+        import textwrap
+        obj = add_column(depth=2.0, cuts=6, name="Pillar")
+        rest = rest_positions(obj)
+        d, lat = self.add_ffd(obj, resolution=(3, 3, 3))
+        path = point_path(lat, 2, 1, 2)
+        lat.data.keyframe_insert(path, frame=1)
+        set_point(lat, 2, 1, 2, (0.9, 0.0, 0.6))
+        lat.data.keyframe_insert(path, frame=13)
+        expected = {}
+        for frame in (1, 7, 13):
+            self.scene.frame_set(frame)
+            expected[frame] = expected_ffd(obj, rest, lat)
+        tmp = tempfile.mkdtemp()
+        scene = self.scene
+        bpy.ops.object.camera_add(location=(0, -8, 0), rotation=(math.pi / 2, 0, 0))
+        scene.camera = bpy.context.object
+        scene.render.engine = 'BLENDER_WORKBENCH'
+        scene.render.resolution_x = scene.render.resolution_y = 16
+        scene.render.filepath = os.path.join(tmp, "f_")
+        scene.frame_start, scene.frame_end, scene.frame_step = 1, 13, 6
+        scene.frame_set(4)
+        blend = os.path.join(tmp, "ffd_render.blend")
+        bpy.ops.wm.save_as_mainfile(filepath=blend)
+        out = os.path.join(tmp, "seen.json")
+        script = textwrap.dedent(f"""
+            import bpy, json, os, numpy as np
+            bpy.ops.preferences.addon_enable(module="bl_ext.user_default.morph")
+            bpy.ops.wm.open_mainfile(filepath={blend!r})
+            seen = {{}}
+            def grab(scene, depsgraph=None):
+                obj = bpy.data.objects["Pillar"]
+                kb = obj.data.shape_keys.key_blocks[obj.morph.live_key]
+                co = np.empty(len(kb.points) * 3, np.float32)
+                kb.points.foreach_get("co", co)
+                seen[str(scene.frame_current)] = co.tolist()
+            bpy.app.handlers.render_post.append(grab)
+            bpy.ops.render.render(animation=True)
+            json.dump(seen, open({out!r}, "w"))
+            os._exit(0)
+        """)
+        proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                              timeout=600)
+        self.assertEqual(proc.returncode, 0, proc.stderr[-2000:])
+        seen = json.load(open(out))
+        for frame in (1, 7, 13):
+            got = np.array(seen[str(frame)]).reshape(-1, 3)
+            self.assertClose(got, expected[frame], msg=f"rendered frame {frame}")
+        self.assertNotClose(expected[13], expected[1])
+
+    def test_editing_the_lattice_in_edit_mode(self):
+        obj = add_column(depth=2.0, cuts=4)
+        rest = rest_positions(obj)
+        d, lat = self.add_ffd(obj, resolution=(3, 3, 3))
+        settle()
+        activate(lat)
+        bpy.ops.object.mode_set(mode='EDIT')
+        for p in lat.data.points:
+            p.select = False
+        lat.data.points[point_index(lat, 2, 1, 1)].select = True
+        bpy.ops.transform.translate(value=(0.6, 0.0, 0.0))
+        settle()
+        self.assertIsNone(live().status(obj, d))
+        self.assertNotClose(evaluated_positions(obj), rest, msg="the mesh follows the edit")
+        bpy.ops.object.mode_set(mode='OBJECT')
+        settle()
+        self.assertClose(evaluated_positions(obj), expected_ffd(obj, rest, lat))
+
+
 class TestFFDBadInput(FFDTestCase):
 
     def test_deleted_lattice(self):
@@ -454,10 +533,44 @@ class TestFFDBadInput(FFDTestCase):
         d, lat = self.add_ffd(obj)
         set_point(lat, 0, 0, 0, (-2.0, -2.0, -2.0))
         settle()
-        bpy.data.objects.remove(lat)
+        activate(lat)
+        bpy.ops.object.delete()        # as in the UI: the deformer still holds it
+        settle()
+        self.assertIn("in no scene", live().status(obj, d))
+        self.assertClose(evaluated_positions(obj), rest)
+        bpy.data.objects.remove(d.lattice_object)
         settle()
         self.assertIn("no lattice", live().status(obj, d))
-        self.assertClose(evaluated_positions(obj), rest)
+
+    def test_drag_refused_with_strength_or_shape_keys(self):
+        obj = add_cylinder()
+        d, lat = self.add_ffd(obj)
+        d.strength = 0.5
+        settle()
+        activate(obj)
+        with self.assertRaises(RuntimeError) as caught:
+            bpy.ops.morph.ffd_drag_points(targets=[{"name": "", "index": 0, "target": (0, 0, 0)}])
+        self.assertIn("Strength 1", str(caught.exception))
+        d.strength = 1.0
+        lat.shape_key_add(name="Basis", from_mix=False)
+        self.assertFalse(bpy.ops.morph.ffd_drag_points.poll())
+        self.assertFalse(bpy.ops.morph.ffd_simulate.poll())
+
+    def test_simulation_keeps_the_objects_own_action_and_nla(self):
+        obj = add_cylinder()
+        d, lat = self.add_ffd(obj, resolution=(2, 2, 2))
+        lat.keyframe_insert("location", frame=1)
+        lat.location.z += 1.0
+        lat.keyframe_insert("location", frame=8)
+        object_action = lat.animation_data.action
+        name = object_action.name
+        activate(obj)
+        self.assertEqual(bpy.ops.morph.ffd_simulate(frame_start=1, frame_end=12), {'FINISHED'})
+        self.assertEqual(object_action.name, name, "the lattice object's action is untouched")
+        self.assertNotEqual(lat.data.animation_data.action, object_action)
+        curves = [fc for fcs in addon_module("operators.animpaths").fcurve_collections(lat)
+                  for fc in fcs if fc.data_path == "location"]
+        self.assertEqual({len(fc.keyframe_points) for fc in curves}, {2})
 
     def test_zero_size_axis_and_nan_points(self):
         obj = add_cylinder()

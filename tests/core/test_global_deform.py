@@ -451,7 +451,8 @@ class TestPackage(unittest.TestCase):
                 del sys.modules[key]
 
     def test_all_and_docstrings(self):
-        self.assertEqual(sorted(morph_addon.__all__), ["expr", "ffd", "global_deform", "warp"])
+        self.assertEqual(sorted(morph_addon.__all__),
+                         ["expr", "ffd", "global_deform", "grid2d", "polyline", "warp"])
         public = {
             morph_addon.ffd: ["local_coords", "lattice_points", "bernstein", "deform",
                               "derivative", "FFD", "enforce_continuity", "continuity_jump",
@@ -461,6 +462,8 @@ class TestPackage(unittest.TestCase):
             warp: ["falloff", "pull_weights", "hop_distance", "edge_length_distance",
                    "euclidean_distance", "mean_edge_length", "distance", "pull"],
             expr: ["compile_expression", "compile_matrix"],
+            morph_addon.grid2d: ["GridBinding", "rest_grid", "bind", "deform"],
+            morph_addon.polyline: ["PolylineBinding", "boundary_slopes", "bind", "deform"],
         }
         for module, names in public.items():
             for name in names:

@@ -1,0 +1,206 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""2D grid (a flat Blender Lattice) and polyline (a Poly curve) deformers: the evaluated
+mesh equals the numpy core's bilinear grid map and polyline reconstruction, in the control
+object's local XY plane, with the normal coordinate carried unchanged (SPEC 2 and 3)."""
+
+import math
+import os
+import tempfile
+import unittest
+
+import bpy
+import numpy as np
+
+from tests.blender.support import (
+    MorphTestCase, activate, add_cylinder, add_grid, core, evaluated_positions, live,
+    rest_positions, run_undoable, select_only, settle,
+)
+
+
+def to_space(matrix_from, matrix_to, points):
+    m = np.linalg.inv(np.array(matrix_to)) @ np.array(matrix_from)
+    return points @ m[:3, :3].T + m[:3, 3]
+
+
+def planar_expected(obj, rest, control_obj, deform_xy):
+    q = to_space(obj.matrix_world, control_obj.matrix_world, rest)
+    out = q.copy()
+    out[:, :2] = deform_xy(q[:, :2])
+    return to_space(control_obj.matrix_world, obj.matrix_world, out)
+
+
+def grid_points(lat, attr):
+    d = lat.data
+    flat = np.array([getattr(p, attr)[:] for p in d.points])
+    return flat.reshape(d.points_v, d.points_u, 3).transpose(1, 0, 2)
+
+
+def expected_grid(obj, rest, lat):
+    grid2d = core("grid2d")
+    rest_grid = grid_points(lat, "co")[:, :, :2]
+    u, v = rest_grid.shape[:2]
+    origin = rest_grid[0, 0]
+    cell = (rest_grid[-1, -1] - origin) / (u - 1, v - 1)
+    control = grid_points(lat, "co_deform")[:, :, :2]
+    return planar_expected(obj, rest, lat, lambda xy: grid2d.deform(
+        grid2d.bind(xy, origin, cell, (u - 1, v - 1)), control))
+
+
+def curve_points(curve_obj):
+    return np.array([p.co[:3] for p in curve_obj.data.splines[0].points])
+
+
+def expected_polyline(obj, rest, curve_obj, bound):
+    polyline = core("polyline")
+    now = curve_points(curve_obj)
+    return planar_expected(obj, rest, curve_obj, lambda xy: polyline.deform(
+        polyline.bind(xy, bound[:, :2]), now[:, :2]))
+
+
+class TestGrid2D(MorphTestCase):
+
+    def add(self, obj, **kw):
+        activate(obj)
+        self.assertEqual(bpy.ops.morph.add_grid2d(**kw), {'FINISHED'})
+        d = obj.morph.deformers[obj.morph.active_index]
+        return d, d.grid_object
+
+    def test_flat_lattice_grid_keyframed_points(self):
+        obj = add_grid(x=12, y=9, size=2.0)
+        rest = rest_positions(obj)
+        d, lat = self.add(obj, cells=(3, 2), plane='XY')
+        self.assertEqual((lat.data.points_u, lat.data.points_v, lat.data.points_w), (4, 3, 1))
+        self.assertClose(evaluated_positions(obj), rest, atol=1e-5)
+        point = lat.data.points[1 + 1 * 4]           # an interior grid point
+        path = "points[5].co_deform"
+        lat.data.keyframe_insert(path, frame=1)
+        point.co_deform = (point.co[0] + 0.3, point.co[1] - 0.2, point.co[2])
+        lat.data.keyframe_insert(path, frame=9)
+        seen = []
+        for frame in (1, 5, 9):
+            self.scene.frame_set(frame)
+            got = evaluated_positions(obj)
+            self.assertClose(got, expected_grid(obj, rest, lat), msg=f"frame {frame}")
+            seen.append(got)
+        self.assertNotClose(seen[0], seen[2])
+
+    def test_plane_xz_carries_the_normal_coordinate(self):
+        obj = add_cylinder(vertices=16, depth=2.0)
+        rest = rest_positions(obj)
+        d, lat = self.add(obj, cells=(2, 4), plane='XZ')
+        lat.data.points[4].co_deform = tuple(np.array(lat.data.points[4].co) + (0.4, 0.3, 0.0))
+        settle()
+        got = evaluated_positions(obj)
+        self.assertClose(got, expected_grid(obj, rest, lat))
+        self.assertNotClose(got, rest)
+        self.assertClose(got[:, 1], rest[:, 1], msg="Y (normal to XZ) unchanged")
+
+    def test_deleted_grid_and_save_reopen(self):
+        obj = add_grid(x=6, y=6, name="Sheet")
+        rest = rest_positions(obj)
+        d, lat = self.add(obj, cells=(2, 2))
+        lat.data.points[4].co_deform = (0.5, 0.5, 0.0)
+        settle()
+        before = evaluated_positions(obj)
+        path = os.path.join(tempfile.mkdtemp(), "grid.blend")
+        bpy.ops.wm.save_as_mainfile(filepath=path)
+        bpy.ops.wm.open_mainfile(filepath=path)
+        obj = bpy.data.objects["Sheet"]
+        self.assertClose(evaluated_positions(obj), before)
+        bpy.data.objects.remove(obj.morph.deformers[0].grid_object)
+        settle()
+        self.assertIn("no grid", live().status(obj, obj.morph.deformers[0]))
+        self.assertClose(evaluated_positions(obj), rest)
+
+    def test_undo_add_grid(self):
+        obj = add_grid(name="U")
+        bpy.ops.ed.undo_push(message="start")
+        run_undoable("add_grid2d", cells=(2, 2))
+        self.assertEqual(len(bpy.data.objects["U"].morph.deformers), 1)
+        bpy.ops.ed.undo()
+        self.assertEqual(len(bpy.data.objects["U"].morph.deformers), 0)
+        self.assertFalse(any(o.type == 'LATTICE' for o in bpy.data.objects))
+
+
+class TestPolyline(MorphTestCase):
+
+    def add(self, obj, **kw):
+        activate(obj)
+        self.assertEqual(bpy.ops.morph.add_polyline(**kw), {'FINISHED'})
+        d = obj.morph.deformers[obj.morph.active_index]
+        return d, d.curve_object
+
+    def strip(self):
+        obj = add_grid(x=40, y=6, size=2.0)
+        obj.scale = (4.0, 0.5, 1.0)
+        bpy.ops.object.transform_apply(location=False, rotation=False, scale=True)
+        return obj
+
+    def test_straight_line_keyframed_points_bend_the_strip(self):
+        obj = self.strip()
+        rest = rest_positions(obj)
+        d, curve = self.add(obj, source='LINE', points=3)
+        self.assertEqual(len(curve.data.splines[0].points), 3)
+        bound = curve_points(curve)
+        self.assertClose(evaluated_positions(obj), rest, atol=1e-5)
+        end = curve.data.splines[0].points[2]
+        end.keyframe_insert("co", frame=1)
+        x = end.co[0]
+        end.co = (x * math.cos(0.6), x * math.sin(0.6), 0.0, 1.0)   # swing the end up
+        end.keyframe_insert("co", frame=11)
+        for frame in (1, 6, 11):
+            self.scene.frame_set(frame)
+            got = evaluated_positions(obj)
+            self.assertClose(got, expected_polyline(obj, rest, curve, bound), msg=f"frame {frame}")
+        self.assertNotClose(got, rest)
+
+    def test_from_selected_edges(self):
+        obj = add_grid(x=6, y=6, size=2.0)
+        mesh = obj.data
+        y0 = mesh.vertices[0].co.y
+        row = [v.index for v in mesh.vertices if abs(v.co.y - y0) < 1e-6]
+        select_only(obj, row)
+        for e in mesh.edges:
+            e.select = all(i in row for i in e.vertices)
+        bpy.ops.object.mode_set(mode='EDIT')
+        d, curve = self.add(obj, source='EDGES')
+        bpy.ops.object.mode_set(mode='OBJECT')
+        self.assertEqual(len(curve.data.splines[0].points), len(row))
+        self.assertEqual(len(d.polyline_rest), len(row))
+        self.assertClose(evaluated_positions(obj), rest_positions(obj), atol=1e-5)
+
+    def test_rebind_needed_when_points_change_and_bad_curves(self):
+        obj = self.strip()
+        rest = rest_positions(obj)
+        d, curve = self.add(obj, points=4)
+        curve.data.splines[0].points.add(1)
+        settle()
+        self.assertIn("rebind", live().status(obj, d).lower())
+        self.assertClose(evaluated_positions(obj), rest)
+        activate(obj)
+        self.assertEqual(bpy.ops.morph.bind_deformer(), {'FINISHED'})
+        self.assertEqual(len(d.polyline_rest), 5)
+        curve.data.splines[0].type = 'BEZIER'
+        settle()
+        self.assertIn("Poly spline", live().status(obj, d))
+
+    def test_curve_shape_keys_animate(self):
+        obj = self.strip()
+        rest = rest_positions(obj)
+        d, curve = self.add(obj, points=3)
+        bound = curve_points(curve)
+        curve.shape_key_add(name="Basis", from_mix=False)
+        key = curve.shape_key_add(name="Up", from_mix=False)
+        key.data[2].co = (key.data[2].co[0], 1.5, 0.0)
+        key.value = 1.0
+        settle()
+        polyline = core("polyline")
+        now = bound.copy()
+        now[2, 1] = 1.5
+        expected = planar_expected(obj, rest, curve, lambda xy: polyline.deform(
+            polyline.bind(xy, bound[:, :2]), now[:, :2]))
+        self.assertClose(evaluated_positions(obj), expected)
+
+
+if __name__ == "__main__":
+    unittest.main()

@@ -16,6 +16,8 @@ from . import ffd_ops, live
 
 @persistent
 def on_frame_change(scene, depsgraph=None):
+    # Joined lattices first: an animated lattice drags its partner along every frame.
+    keep_continuity(scene, None)
     live.evaluate_frame(scene, depsgraph)
 
 
@@ -51,12 +53,13 @@ def on_depsgraph_update(scene, depsgraph):
 
 
 def keep_continuity(scene, edited):
-    """Joined lattices stay C0/C1 while either is edited (see ffd_ops.enforce)."""
+    """Joined lattices stay C0/C1 while either is edited or animated (see
+    ffd_ops.enforce); ``edited`` None: every joined pair (a frame change)."""
     for a in scene.objects:
         partner = a.morph.continuity_partner if a.type == 'LATTICE' else None
         if partner is None or not a.morph.continuity_live:
             continue
-        if a in edited or partner in edited:
+        if edited is None or a in edited or partner in edited:
             with live.suspended():
                 try:
                     ffd_ops.enforce(a)

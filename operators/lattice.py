@@ -115,9 +115,14 @@ def to_local(matrix_world, points_world):
 
 def state(lattice_obj, depsgraph):
     """(matrix_world, control points (u,v,w,3) in lattice space, lattice data) as the
-    depsgraph evaluates them: lattice shape keys, keyframes and drivers included."""
+    depsgraph evaluates them: lattice shape keys, keyframes and drivers included.
+
+    In the viewport, a lattice without shape keys is read from its original data, which
+    keyframes, drivers and edits reach at once (the depsgraph's copy may lag behind an
+    edit made in the same update); renders and shape-keyed lattices use the copy."""
     source = lattice_obj
-    if depsgraph is not None:
+    rendering = getattr(depsgraph, "mode", 'VIEWPORT') == 'RENDER'
+    if depsgraph is not None and (rendering or lattice_obj.data.shape_keys is not None):
         try:
             source = lattice_obj.evaluated_get(depsgraph)
         except (RuntimeError, ReferenceError):

@@ -439,6 +439,40 @@ class TestContinuity(FFDTestCase):
         self.assertLess(pos, 1e-6)
         self.assertLess(der, 1e-5)
 
+    def test_kept_while_the_followed_lattice_is_animated(self):
+        ffd = core("ffd")
+        ffd_ops = addon_module("operators.ffd_ops")
+        a = ffd_ops.new_lattice("A", (3, 3, 3), Matrix.Identity(4), self.scene.collection)
+        b = ffd_ops.new_lattice("B", (3, 3, 3), Matrix.Translation((1.0, 0, 0)),
+                                self.scene.collection)
+        for o in self.scene.objects:
+            o.select_set(True)
+        bpy.context.view_layer.objects.active = a
+        self.assertEqual(bpy.ops.morph.ffd_join_lattices(order='C1', axis='X'), {'FINISHED'})
+        path = point_path(a, 1, 1, 1)
+        a.data.keyframe_insert(path, frame=1)
+        set_point(a, 1, 1, 1, (0.3, 0.2, 0.1))
+        a.data.keyframe_insert(path, frame=10)
+        for frame in (5, 10):
+            self.scene.frame_set(frame)
+            wa = world(np.array(a.matrix_world), lattice_grid(a))
+            wb = world(np.array(b.matrix_world), lattice_grid(b))
+            pos, der = ffd.continuity_jump(wa, wb, 0)
+            self.assertLess(pos, 1e-6, f"frame {frame}")
+            self.assertLess(der, 1e-5, f"frame {frame}")
+
+    def test_mismatched_faces_are_refused(self):
+        ffd_ops = addon_module("operators.ffd_ops")
+        a = ffd_ops.new_lattice("A", (3, 3, 3), Matrix.Identity(4), self.scene.collection)
+        b = ffd_ops.new_lattice("B", (3, 3, 3), Matrix.Translation((1.5, 0, 0))
+                                @ Matrix.Diagonal((2, 2, 2, 1)), self.scene.collection)
+        for o in self.scene.objects:
+            o.select_set(True)
+        bpy.context.view_layer.objects.active = a
+        with self.assertRaises(RuntimeError) as caught:
+            bpy.ops.morph.ffd_join_lattices(order='C0', axis='X')
+        self.assertIn("do not share a face", str(caught.exception))
+
     def test_not_adjacent_is_refused(self):
         ffd_ops = addon_module("operators.ffd_ops")
         a = ffd_ops.new_lattice("A", (3, 3, 3), Matrix.Identity(4), self.scene.collection)

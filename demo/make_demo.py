@@ -162,6 +162,37 @@ def build_scene():
     for x, k in ((-3.0, -2), (0.0, 0), (3.0, 2)):
         warp_sheet(x, k, f"Warp k{k:+d}")
 
+    # 2D grid (SPEC 2): a sheet whose grid's middle column sways.
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=30, y_subdivisions=30, size=2.0,
+                                    location=(-3.8, -4.0, 0.0))
+    sheet = bpy.context.object
+    sheet.name = "2D Grid"
+    bpy.ops.morph.add_grid2d(cells=(2, 2), plane='XY')
+    grid = sheet.morph.deformers[0].grid_object
+    middle = grid.data.points[4]            # the centre point of the 3 x 3 grid
+    path = "points[4].co_deform"
+    rest = middle.co[:]
+    for frame, dx in ((FRAMES[0], 0.0), ((FRAMES[0] + FRAMES[1]) // 2, 0.6), (FRAMES[1], 0.0)):
+        middle.co_deform = (rest[0] + dx * 0.5, rest[1] + dx * 0.3, rest[2])
+        grid.data.keyframe_insert(path, frame=frame)
+    label("2D grid", (-3.8, -4.0, -0.9))
+
+    # Polyline (SPEC 3): a strip following a polyline whose end swings up.
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=60, y_subdivisions=6, size=2.0,
+                                    location=(4.5, -4.0, 0.0))
+    strip = bpy.context.object
+    strip.name = "Polyline"
+    strip.scale = (1.5, 0.25, 1.0)
+    bpy.ops.object.transform_apply(location=False, rotation=False, scale=True)
+    bpy.ops.morph.add_polyline(source='LINE', points=4)
+    curve = strip.morph.deformers[0].curve_object
+    end = curve.data.splines[0].points[3]
+    x = end.co[0]
+    for frame, angle in ((FRAMES[0], 0.0), ((FRAMES[0] + FRAMES[1]) // 2, 1.0), (FRAMES[1], 0.0)):
+        end.co = (x * math.cos(angle), x * math.sin(angle), 0.0, 1.0)
+        end.keyframe_insert("co", frame=frame)
+    label("Polyline", (4.5, -4.0, -0.9))
+
     # A stack of three on one object: twist, then taper, then bend.
     obj = column(0.0, y=-3.5, depth=3.0)
     obj.name = "Stack"

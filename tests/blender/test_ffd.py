@@ -205,8 +205,37 @@ class TestAddAndKeyframes(FFDTestCase):
         bpy.ops.wm.save_as_mainfile(filepath=path)
         bpy.ops.wm.open_mainfile(filepath=path)
         obj = bpy.data.objects["Keep"]
-        self.assertEqual(obj.morph.deformers[0].lattice_object.name, lattice_name)
+        lat = obj.morph.deformers[0].lattice_object
+        self.assertEqual(lat.name, lattice_name)
         self.assertClose(evaluated_positions(obj), before)
+        # Still live after loading: an edit re-evaluates.
+        set_point(lat, 0, 0, 0, (-0.9, -0.9, -0.9))
+        settle()
+        self.assertClose(evaluated_positions(obj), expected_ffd(obj, rest_positions(obj), lat))
+        self.assertNotClose(evaluated_positions(obj), before)
+
+    def test_falloff_outside_the_box(self):
+        ffd = core("ffd")
+        obj = add_column(depth=4.0, cuts=10)
+        rest = rest_positions(obj)
+        d, lat = self.add_ffd(obj, resolution=(3, 3, 3))
+        lat.scale.z *= 0.4                  # the column sticks out above and below
+        set_point(lat, 1, 1, 2, (0.0, 0.0, 0.9))
+        set_point(lat, 2, 1, 2, (0.9, 0.0, 0.9))
+        d.ffd_outside = 'FALLOFF'
+        d.ffd_falloff = 0.8
+        settle()
+        w = np.array(obj.matrix_world)
+        m = np.array(lat.matrix_world)
+        control = world(m, lattice_grid(lat))
+        expected_world = ffd.apply(world(w, rest), *lattice_frame(lat), control,
+                                   outside='FALLOFF', falloff=0.8)
+        expected = world(np.linalg.inv(w), expected_world)
+        got = evaluated_positions(obj)
+        self.assertClose(got, expected)
+        outside = np.abs(rest[:, 2]) > 0.45 * 4.0 * 0.4 * 1.05
+        self.assertTrue(np.any(np.linalg.norm(got[outside] - rest[outside], axis=1) > 1e-3),
+                        "vertices just outside follow the box surface")
 
 
 class TestThreeWaysToAnimate(FFDTestCase):

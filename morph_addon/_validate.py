@@ -19,6 +19,7 @@ __all__ = [
     "as_array",
     "points",
     "as_f64",
+    "working",
     "finite_array",
     "finite_scalar",
     "count",
@@ -77,6 +78,12 @@ def points(co, func, name="co", dim=3):
         arr = arr.astype(np.float64)
     _check_finite(arr, func, name)
     return arr
+
+
+def working(arr):
+    """The dtype to compute in: float32 input stays float32 (its trigonometry is an order
+    of magnitude faster and the result is float32 anyway), anything else float64."""
+    return np.asarray(arr, dtype=np.float32 if arr.dtype == np.float32 else np.float64)
 
 
 def as_f64(arr):

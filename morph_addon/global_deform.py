@@ -49,8 +49,8 @@ def taper(co, axis=2, start_scale=1.0, end_scale=0.0, limits=None):
     s0 = _validate.finite_scalar(start_scale, func, "start_scale")
     s1 = _validate.finite_scalar(end_scale, func, "end_scale")
     lim = _validate.interval(limits, func)
-    out = arr.astype(np.float64)
-    z = out[:, ax].copy()
+    out = _validate.working(arr).copy()
+    z = out[:, ax].astype(np.float64)
     if lim is None:
         if z.size == 0:
             return out.astype(arr.dtype, copy=False)
@@ -92,7 +92,7 @@ def twist(co, k, axis=2, limits=None):
     k = _validate.finite_scalar(k, func, "k")
     ax = _validate.axis_index(axis, func)
     lim = _validate.interval(limits, func, allow_infinite=True)
-    p = _validate.as_f64(arr)
+    p = _validate.working(arr)
     z = p[:, ax]
     if lim is not None:
         z = np.clip(z, lim[0], lim[1])
@@ -147,7 +147,7 @@ def bend(co, k, center=0.0, limits=None, axis=2, direction=0):
     dr = _validate.axis_index(direction, func, "direction")
     if dr == ax:
         _validate.fail(func, f"direction must differ from axis (both are {ax})")
-    p = _validate.as_f64(arr)
+    p = _validate.working(arr)
     y = p[:, ax]
     z = p[:, dr]
     y_hat = y if lim is None else np.clip(y, lim[0], lim[1])

@@ -56,6 +56,8 @@ class ObjectCache:
 
     def __init__(self):
         self.rest = None            # float64 (N, 3): the rest shape the stack deforms
+        self.rest32 = None          # the same in float32: what the stack runs on
+        self.rest_is_reference = False  # no user shape key offsets: live key = result
         self.reference = None       # float32 (N, 3): the reference key / mesh positions
         self.signature = None       # inputs of the last written result
         self.touched = True         # the mesh may have changed: re-read the rest shape
@@ -522,6 +524,10 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
             cache.rest_version += 1
             cache.signature = None
         cache.rest, cache.reference = rest, ref
+        # The stack runs in float32 like Blender's own modifiers (the result is float32
+        # anyway, and float32 trigonometry is many times faster).
+        cache.rest32 = rest.astype(np.float32)
+        cache.rest_is_reference = bool(np.array_equal(cache.rest32, ref))
         cache.touched = False
 
     ctx = EvalContext(obj, cache, scene_time(scene), graph, source.matrix_world, deformers)
@@ -546,7 +552,7 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
         return
     _set_status(okey, "", notice)
 
-    co = cache.rest
+    co = cache.rest32
     for d in deformers:
         kind = kinds.KINDS.get(d.kind)
         if kind is not None and kind.needs_binding and d.bound_vertex_count == 0:
@@ -558,7 +564,7 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
             _set_status(okey, d.uid, str(exc))
         else:
             _set_status(okey, d.uid, ctx.warnings.get(d.uid))
-    _write(obj, cache.reference + (co - cache.rest))
+    _write(obj, co if cache.rest_is_reference else cache.reference + (co - cache.rest))
     cache.signature = sig
 
 

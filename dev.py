@@ -821,14 +821,14 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 def _args_bench(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("bench_args", nargs=argparse.REMAINDER,
-                        help="arguments for bench/bench_ffd.py after --, e.g. -- --sizes 16,262")
+                        help="arguments for bench/bench.py after --, e.g. -- --sizes 16,262")
     _add_python_overrides(parser)
 
 
 @command("benchmark Morph against Blender's own modifiers (writes docs/benchmarks.md)",
          _args_bench)
 def cmd_bench(args: argparse.Namespace) -> int:
-    return _run_with_addon(args, REPO / "bench" / "bench_ffd.py", args.bench_args)
+    return _run_with_addon(args, REPO / "bench" / "bench.py", args.bench_args)
 
 
 # ----------------------------------------------------------------------------

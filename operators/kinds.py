@@ -190,9 +190,12 @@ class FreeForm(Kind):
             if lat is None or lat.type != 'LATTICE':
                 parts.append(None)
                 continue
-            matrix, points, data = lattices.state(lat, ctx.depsgraph)
-            parts.append((matrix.tobytes(), points.tobytes(), lattices.resolution(data),
-                          lattices.rest_box_local(data)[1].tobytes()))
+            try:
+                matrix, points, data = lattices.state(lat, ctx.depsgraph)
+                parts.append((matrix.tobytes(), points.tobytes(), lattices.resolution(data),
+                              lattices.rest_box_local(data)[1].tobytes()))
+            except lattices.LatticeError as exc:
+                parts.append(str(exc))
         parts.append(np.asarray(ctx.world, dtype=np.float64).tobytes())
         parts.append(d.ffd_parent.name if d.ffd_parent else None)
         return tuple(parts)
@@ -299,10 +302,18 @@ class _WorldBinding:
         return out @ inv[:3, :3].T + inv[:3, 3]
 
 
+def _relative(matrix, world):
+    """Placement of the object relative to a control object, as a cache key: bindings
+    depend on it only (a control object parented to a moving mesh never rebinds)."""
+    return (np.linalg.inv(matrix) @ world).round(12).tobytes()
+
+
 def _planar(co, ctx, matrix, deform_xy):
     """Run a 2D deformation in the XY plane of the space given by ``matrix`` (world):
     object points go there, x and y are deformed, the normal coordinate is carried."""
     world = np.asarray(ctx.world, dtype=np.float64)
+    _check_invertible(world, "the object")
+    _check_invertible(matrix, "the control object")
     to_plane = np.linalg.inv(matrix) @ world
     q = co @ to_plane[:3, :3].T + to_plane[:3, 3]
     xy = deform_xy(q[:, :2])
@@ -330,9 +341,13 @@ class Grid2D(Kind):
         grid = d.grid_object
         if grid is None or grid.type != 'LATTICE':
             return (None,)
-        matrix, points, data = lattices.state(grid, ctx.depsgraph)
+        try:
+            matrix, points, data = lattices.state(grid, ctx.depsgraph)
+            box = lattices.rest_box_local(data)[1].tobytes()
+        except lattices.LatticeError as exc:
+            return (grid.name, str(exc))
         return (grid.name, in_scene(grid), matrix.tobytes(), points.tobytes(),
-                lattices.resolution(data), lattices.rest_box_local(data)[1].tobytes(),
+                lattices.resolution(data), box,
                 np.asarray(ctx.world, dtype=np.float64).tobytes())
 
     def deform(self, d, co, ctx):
@@ -340,16 +355,20 @@ class Grid2D(Kind):
                               "grid (pick a flat Lattice, or use Add 2D Grid)", d)
         matrix, points, data = lattices.state(grid, ctx.depsgraph)
         u, v, w = lattices.resolution(data)
+        try:
+            rest_points = lattices.rest_points_local(data)
+        except lattices.LatticeError as exc:
+            raise DeformerError(f"{d.name}: {exc}") from None
         if w != 1 or u < 2 or v < 2:
             raise DeformerError(f"{d.name}: '{grid.name}' must be a flat lattice with at least "
                                 f"2 x 2 x 1 points (it has {u} x {v} x {w})")
         _check_invertible(matrix, f"{d.name}: grid '{grid.name}'")
-        rest = lattices.rest_points_local(data)[:, :, 0, :2]
+        rest = rest_points[:, :, 0, :2]
         origin = rest[0, 0]
         cell = (rest[-1, -1] - rest[0, 0]) / (u - 1, v - 1)
         control = points[:, :, 0, :2]
         world = np.asarray(ctx.world, dtype=np.float64)
-        key = ("grid", matrix.tobytes(), world.tobytes(), rest.tobytes())
+        key = ("grid", _relative(matrix, world), rest.tobytes())
 
         def deform_xy(xy):
             binding = ctx.cache.planar_binding(
@@ -357,6 +376,18 @@ class Grid2D(Kind):
             return _core(grid2d.deform, binding, control)
 
         return _planar(co, ctx, matrix, deform_xy)
+
+
+def orthonormal_frame(matrix):
+    """The rigid frame of a placement: its origin, its X axis, its XY plane (Gram-Schmidt);
+    scale and shear removed, so 2D maths done there are rigid in the world."""
+    m = np.asarray(matrix, dtype=np.float64)
+    x = m[:3, 0] / np.linalg.norm(m[:3, 0])
+    y = m[:3, 1] - np.dot(m[:3, 1], x) * x
+    y /= np.linalg.norm(y)
+    frame = np.identity(4)
+    frame[:3, 0], frame[:3, 1], frame[:3, 2], frame[:3, 3] = x, y, np.cross(x, y), m[:3, 3]
+    return frame
 
 
 class Polyline(Kind):
@@ -367,8 +398,9 @@ class Polyline(Kind):
                    "(a Poly curve) as it is edited (SPEC 3)")
     params = ()
     uses_frame = False
-    needs_binding = True
     add_operator = "morph.add_polyline"
+    # The mesh side of the binding is recomputed whenever the mesh's rest shape changes;
+    # Bind records the polyline's side (its rest points and plane).
 
     def signature(self, d, ctx):
         curve = d.curve_object
@@ -380,22 +412,41 @@ class Polyline(Kind):
             points = None
         return (curve.name, in_scene(curve), np.array(curve.matrix_world).tobytes(),
                 None if points is None else points.tobytes(), self.rest(d).tobytes(),
+                tuple(d.polyline_frame), d.polyline_curve,
                 np.asarray(ctx.world, dtype=np.float64).tobytes())
 
     @staticmethod
     def rest(d):
         return np.array([p.co[:] for p in d.polyline_rest], dtype=np.float64).reshape(-1, 3)
 
+    @staticmethod
+    def frame_world(d, world):
+        """The bind plane in world space: stored in the mesh object's space, so it moves
+        with the object; made orthonormal again in case the object's scale changed."""
+        frame_obj = np.array(d.polyline_frame, dtype=np.float64).reshape(4, 4)
+        return orthonormal_frame(np.asarray(world, dtype=np.float64) @ frame_obj)
+
     def on_bind(self, obj, d):
+        """Record the polyline as it is now, in a rigid frame of the curve's plane."""
         d.polyline_rest.clear()
-        if d.curve_object is None:
+        d.polyline_curve = ""
+        curve = d.curve_object
+        if curve is None or curve.type != 'CURVE':
             return
         try:
-            points = curves.points_local(d.curve_object)
+            points = curves.points_local(curve)
         except curves.CurveError:
             return
-        for p in points:
+        matrix = np.array(curve.matrix_world, dtype=np.float64)
+        world = np.array(obj.matrix_world, dtype=np.float64)
+        if abs(np.linalg.det(matrix[:3, :3])) < 1e-12 or abs(np.linalg.det(world[:3, :3])) < 1e-12:
+            return
+        frame = orthonormal_frame(matrix)
+        d.polyline_frame = tuple((np.linalg.inv(world) @ frame).ravel())   # row-major
+        in_frame = lattices.to_local(frame, lattices.to_world(matrix, points))
+        for p in in_frame:
             d.polyline_rest.add().co = tuple(p)
+        d.polyline_curve = curve.name
 
     def deform(self, d, co, ctx):
         curve = control_object(d.curve_object, 'CURVE',
@@ -405,22 +456,25 @@ class Polyline(Kind):
         except curves.CurveError as exc:
             raise DeformerError(f"{d.name}: {exc}") from None
         rest = self.rest(d)
-        if len(rest) < 2:
-            raise DeformerError(f"{d.name}: not bound yet: press Bind")
+        if len(rest) < 2 or d.polyline_curve != curve.name:
+            raise DeformerError(f"{d.name}: not bound to '{curve.name}' yet: press Bind")
         if len(rest) != len(points):
-            raise DeformerError(f"{d.name}: needs rebind: the polyline has {len(points)} points, "
+            raise DeformerError(f"{d.name}: needs Bind: the polyline has {len(points)} points, "
                                 f"it was bound with {len(rest)}")
         matrix = np.array(curve.matrix_world, dtype=np.float64)
         _check_invertible(matrix, f"{d.name}: curve '{curve.name}'")
         world = np.asarray(ctx.world, dtype=np.float64)
-        key = ("polyline", matrix.tobytes(), world.tobytes(), rest.tobytes())
+        _check_invertible(world, f"{d.name}: the object")
+        frame = self.frame_world(d, world)
+        now = lattices.to_local(frame, lattices.to_world(matrix, points))
+        key = ("polyline", _relative(frame, world), rest.tobytes())
 
         def deform_xy(xy):
             binding = ctx.cache.planar_binding(
                 d.uid, xy, key, lambda: _core(polyline.bind, xy, rest[:, :2]))
-            return _core(polyline.deform, binding, points[:, :2])
+            return _core(polyline.deform, binding, now[:, :2])
 
-        return _planar(co, ctx, matrix, deform_xy)
+        return _planar(co, ctx, frame, deform_xy)
 
 
 KINDS = {k.id: k for k in (Taper(), Twist(), Bend(), MatrixField(), Warp(), FreeForm(),

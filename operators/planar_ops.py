@@ -10,7 +10,7 @@ from mathutils import Matrix
 from . import lattice as lattices
 from . import live
 from .ffd_ops import vertex_bounds
-from .stack_ops import add_deformer, bind, editable_mesh_object
+from .stack_ops import add_deformer, editable_mesh_object
 
 PLANES = (
     ('XY', "XY", "The object's XY plane (Z is carried unchanged)"),
@@ -26,6 +26,14 @@ def plane_matrix(origin, e1, e2):
     m = np.identity(4)
     m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = e1, e2, normal, origin
     return m
+
+
+def follow(control, obj, local):
+    """Parent the control object to the mesh at ``local`` (object space): it moves with
+    the mesh, and shear from the mesh's own transform is kept exactly."""
+    control.parent = obj
+    control.matrix_parent_inverse = Matrix.Identity(4)
+    control.matrix_basis = Matrix(np.asarray(local, dtype=np.float64).tolist())
 
 
 def _collection(obj, context):
@@ -62,6 +70,9 @@ class MORPH_OT_add_grid2d(bpy.types.Operator):
         size = np.maximum(hi - lo, max(float((hi - lo).max()) * 0.05, 1e-3)) * (1 + self.margin)
         centre = (lo + hi) / 2.0
         data = bpy.data.lattices.new(f"{obj.name} Grid")
+        grid = bpy.data.objects.new(data.name, data)
+        _collection(obj, context).objects.link(grid)
+        # With an object, Blender keeps the rest grid in the unit box when resized later.
         data.points_u, data.points_v, data.points_w = self.cells[0] + 1, self.cells[1] + 1, 1
         rest = lattices.rest_points_local(data)[:, :, 0, :2].reshape(-1, 2)
         r_lo, r_size = rest.min(axis=0), rest.max(axis=0) - rest.min(axis=0)
@@ -70,9 +81,7 @@ class MORPH_OT_add_grid2d(bpy.types.Operator):
         local[:3, 0] *= size[a] / r_size[0]
         local[:3, 1] *= size[b] / r_size[1]
         local[:3, 3] -= local[:3, 0] * (r_lo[0] + r_size[0] / 2) + local[:3, 1] * (r_lo[1] + r_size[1] / 2)
-        grid = bpy.data.objects.new(data.name, data)
-        _collection(obj, context).objects.link(grid)
-        grid.matrix_world = obj.matrix_world @ Matrix(local.tolist())
+        follow(grid, obj, local)
         d = add_deformer(obj, 'GRID2D')
         d.grid_object = grid
         live.evaluate_object(obj, force=True)
@@ -124,8 +133,7 @@ class MORPH_OT_add_polyline(bpy.types.Operator):
         return editable_mesh_object(cls, context)
 
     def invoke(self, context, event):
-        if context.object.mode == 'EDIT':
-            self.source = 'EDGES'
+        self.source = 'EDGES' if context.object.mode == 'EDIT' else 'LINE'
         return self.execute(context)
 
     def execute(self, context):
@@ -161,6 +169,12 @@ class MORPH_OT_add_polyline(bpy.types.Operator):
             half = (hi - lo)[order[0]] / 2.0
             local = np.zeros((self.points, 3))
             local[:, 0] = np.linspace(-half, half, self.points)
+        steps = np.linalg.norm(np.diff(local, axis=0), axis=1)
+        if steps.min() <= 1e-9 * max(float(steps.max()), 1e-12):
+            self.report({'ERROR'}, "The polyline would have repeated points (zero-length "
+                                   "segments): select a chain without overlapping vertices, or "
+                                   "give the object some extent")
+            return {'CANCELLED'}
         curve = bpy.data.curves.new(f"{obj.name} Polyline", 'CURVE')
         curve.dimensions = '3D'
         spline = curve.splines.new('POLY')
@@ -168,10 +182,10 @@ class MORPH_OT_add_polyline(bpy.types.Operator):
         spline.points.foreach_set("co", np.column_stack([local, np.ones(len(local))]).ravel())
         curve_obj = bpy.data.objects.new(curve.name, curve)
         _collection(obj, context).objects.link(curve_obj)
-        curve_obj.matrix_world = obj.matrix_world @ Matrix(frame.tolist())
+        follow(curve_obj, obj, frame)
+        context.view_layer.update()          # world matrices for the binding
         d = add_deformer(obj, 'POLYLINE')
-        d.curve_object = curve_obj
-        bind(obj, d)
+        d.curve_object = curve_obj           # binds to the curve as it is now
         live.evaluate_object(obj, force=True)
         self.report({'INFO'}, f"Added {d.name} with polyline '{curve_obj.name}'")
         return {'FINISHED'}

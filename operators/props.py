@@ -44,6 +44,16 @@ def _frame_object_poll(self, obj):
     return obj is not self.id_data
 
 
+def _bind_and_reevaluate(self, context):
+    """The control object changed: bind to it as it is now (like picking a target)."""
+    obj = self.id_data
+    if isinstance(obj, bpy.types.Object):
+        kind = kinds.KINDS.get(self.kind)
+        if kind is not None:
+            kind.on_bind(obj, self)
+    _rebind_and_reevaluate(self, context)
+
+
 def _lattice_poll(self, obj):
     return obj.type == 'LATTICE'
 
@@ -258,13 +268,22 @@ class MorphDeformer(bpy.types.PropertyGroup):
 
     # --- POLYLINE: a Curve with one Poly spline ---
     curve_object: PointerProperty(
-        type=bpy.types.Object, name="Polyline", poll=_curve_poll, update=_rebind_and_reevaluate,
+        type=bpy.types.Object, name="Polyline", poll=_curve_poll, update=_bind_and_reevaluate,
         description=("Control polyline: the first (Poly) spline of this curve, in its local XY "
-                     "plane; press Bind after changing it"),
+                     "plane; picking a curve binds to it as it is now"),
     )
     polyline_rest: CollectionProperty(
         type=MorphPoint, name="Bound Polyline",
-        description="The polyline's points when the deformer was bound (internal)",
+        description="The polyline's points when the deformer was bound, in its plane (internal)",
+    )
+    polyline_frame: FloatVectorProperty(
+        name="Bound Plane", size=16, options={'HIDDEN'},
+        default=(1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1),
+        description="The polyline's plane when bound, in the object's space (internal)",
+    )
+    polyline_curve: StringProperty(
+        name="Bound Curve", options={'HIDDEN'},
+        description="Name of the curve the polyline binding was made with (internal)",
     )
 
     bound_vertex_count: IntProperty(

@@ -52,7 +52,15 @@ def bind(obj, d):
 def copy_settings(src, dst):
     for prop in src.bl_rna.properties:
         ident = prop.identifier
-        if ident in {"rna_type", "name", "uid"} or prop.is_readonly:
+        if ident in {"rna_type", "name", "uid"}:
+            continue
+        if prop.type == 'COLLECTION':        # e.g. the bound polyline's points
+            items = getattr(dst, ident)
+            items.clear()
+            for item in getattr(src, ident):
+                copy_settings(item, items.add())
+            continue
+        if prop.is_readonly:
             continue
         value = getattr(src, ident)
         if getattr(prop, "is_array", False):

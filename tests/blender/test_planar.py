@@ -50,11 +50,32 @@ def curve_points(curve_obj):
     return np.array([p.co[:3] for p in curve_obj.data.splines[0].points])
 
 
-def expected_polyline(obj, rest, curve_obj, bound):
+def world_points(matrix, points):
+    m = np.array(matrix)
+    return points @ m[:3, :3].T + m[:3, 3]
+
+
+def rigid_frame(matrix):
+    m = np.array(matrix)
+    x = m[:3, 0] / np.linalg.norm(m[:3, 0])
+    y = m[:3, 1] - np.dot(m[:3, 1], x) * x
+    y /= np.linalg.norm(y)
+    f = np.identity(4)
+    f[:3, 0], f[:3, 1], f[:3, 2], f[:3, 3] = x, y, np.cross(x, y), m[:3, 3]
+    return f
+
+
+def expected_polyline(obj, rest, curve_obj, bound_world, frame):
+    """The core's polyline map done in the rigid frame of the curve's bound plane, with
+    the bound and current polylines given in world space."""
     polyline = core("polyline")
-    now = curve_points(curve_obj)
-    return planar_expected(obj, rest, curve_obj, lambda xy: polyline.deform(
-        polyline.bind(xy, bound[:, :2]), now[:, :2]))
+    inv = np.linalg.inv(frame)
+    bound = world_points(inv, bound_world)
+    now = world_points(inv, world_points(curve_obj.matrix_world, curve_points(curve_obj)))
+    q = world_points(inv @ np.array(obj.matrix_world), rest)
+    out = q.copy()
+    out[:, :2] = polyline.deform(polyline.bind(q[:, :2], bound[:, :2]), now[:, :2])
+    return world_points(np.linalg.inv(np.array(obj.matrix_world)) @ frame, out)
 
 
 class TestGrid2D(MorphTestCase):
@@ -141,7 +162,8 @@ class TestPolyline(MorphTestCase):
         rest = rest_positions(obj)
         d, curve = self.add(obj, source='LINE', points=3)
         self.assertEqual(len(curve.data.splines[0].points), 3)
-        bound = curve_points(curve)
+        bound = world_points(curve.matrix_world, curve_points(curve))
+        plane = rigid_frame(curve.matrix_world)
         self.assertClose(evaluated_positions(obj), rest, atol=1e-5)
         end = curve.data.splines[0].points[2]
         end.keyframe_insert("co", frame=1)
@@ -151,7 +173,8 @@ class TestPolyline(MorphTestCase):
         for frame in (1, 6, 11):
             self.scene.frame_set(frame)
             got = evaluated_positions(obj)
-            self.assertClose(got, expected_polyline(obj, rest, curve, bound), msg=f"frame {frame}")
+            self.assertClose(got, expected_polyline(obj, rest, curve, bound, plane),
+                             msg=f"frame {frame}")
         self.assertNotClose(got, rest)
 
     def test_from_selected_edges(self):
@@ -175,7 +198,7 @@ class TestPolyline(MorphTestCase):
         d, curve = self.add(obj, points=4)
         curve.data.splines[0].points.add(1)
         settle()
-        self.assertIn("rebind", live().status(obj, d).lower())
+        self.assertIn("needs bind", live().status(obj, d).lower())
         self.assertClose(evaluated_positions(obj), rest)
         activate(obj)
         self.assertEqual(bpy.ops.morph.bind_deformer(), {'FINISHED'})
@@ -188,18 +211,120 @@ class TestPolyline(MorphTestCase):
         obj = self.strip()
         rest = rest_positions(obj)
         d, curve = self.add(obj, points=3)
-        bound = curve_points(curve)
+        bound = world_points(curve.matrix_world, curve_points(curve))
+        plane = rigid_frame(curve.matrix_world)
         curve.shape_key_add(name="Basis", from_mix=False)
         key = curve.shape_key_add(name="Up", from_mix=False)
         key.data[2].co = (key.data[2].co[0], 1.5, 0.0)
+        key.value = 0.0
+        key.keyframe_insert("value", frame=1)
         key.value = 1.0
-        settle()
+        key.keyframe_insert("value", frame=9)
         polyline = core("polyline")
-        now = bound.copy()
-        now[2, 1] = 1.5
-        expected = planar_expected(obj, rest, curve, lambda xy: polyline.deform(
-            polyline.bind(xy, bound[:, :2]), now[:, :2]))
-        self.assertClose(evaluated_positions(obj), expected)
+        for frame in (1, 5, 9):
+            self.scene.frame_set(frame)
+            local = curve_points(curve)
+            local[2, 1] = 1.5 * key.value
+            inv = np.linalg.inv(plane)
+            now = world_points(inv, world_points(curve.matrix_world, local))
+            q = world_points(inv @ np.array(obj.matrix_world), rest)
+            q[:, :2] = polyline.deform(polyline.bind(q[:, :2], world_points(inv, bound)[:, :2]),
+                                       now[:, :2])
+            expected = world_points(np.linalg.inv(np.array(obj.matrix_world)) @ plane, q)
+            self.assertClose(evaluated_positions(obj), expected, msg=f"frame {frame}")
+        self.assertNotClose(evaluated_positions(obj), rest)
+
+    def test_scaled_object_rigid_motion_and_edges_in_world(self):
+        """On a rotated, non-uniformly scaled object, rotating the polyline rigidly in its
+        plane moves the mesh rigidly in the world (SPEC 3: rigid-motion covariance)."""
+        obj = self.strip()
+        obj.scale = (1.0, 3.0, 1.0)
+        obj.rotation_euler = (0.3, 0.0, 0.4)
+        bpy.context.view_layer.update()
+        rest_world = world_points(obj.matrix_world, rest_positions(obj))
+        d, curve = self.add(obj, points=4)
+        bpy.context.view_layer.update()
+        normal = np.array(rigid_frame(curve.matrix_world))[:3, 2]
+        centre = np.array(curve.matrix_world)[:3, 3]
+        angle = 0.7
+        # Rotate every polyline point about the plane's normal through its centre.
+        from mathutils import Matrix, Vector
+        rot = np.array(Matrix.Rotation(angle, 4, Vector(normal)))[:3, :3]
+        inv = np.linalg.inv(np.array(curve.matrix_world))
+        for p in curve.data.splines[0].points:
+            w = world_points(curve.matrix_world, np.array([p.co[:3]]))[0]
+            moved = rot @ (w - centre) + centre
+            p.co = (*world_points(inv, np.array([moved]))[0], 1.0)
+        settle()
+        got = world_points(obj.matrix_world, evaluated_positions(obj))
+        expected = (rest_world - centre) @ rot.T + centre
+        self.assertClose(got, expected, atol=2e-4)
+
+    def test_rebinding_follows_curve_switch_topology_and_duplicate(self):
+        obj = self.strip()
+        d, curve = self.add(obj, points=4)
+        self.assertEqual(d.polyline_curve, curve.name)
+        other = curve.copy()
+        other.data = curve.data.copy()
+        self.scene.collection.objects.link(other)
+        other.location.y += 0.3
+        bpy.context.view_layer.update()
+        d.curve_object = other                  # picking a curve binds to it
+        self.assertEqual(d.polyline_curve, other.name)
+        settle()
+        self.assertIsNone(live().status(obj, d))
+        self.assertClose(evaluated_positions(obj), rest_positions(obj), atol=1e-5)
+        # Topology change: no rebind needed, the mesh side is rebound by itself.
+        bpy.ops.object.mode_set(mode='EDIT')
+        bpy.ops.mesh.select_all(action='SELECT')
+        bpy.ops.mesh.subdivide()
+        bpy.ops.object.mode_set(mode='OBJECT')
+        other.data.splines[0].points[3].co.y += 0.5
+        settle()
+        self.assertIsNone(live().status(obj, d))
+        self.assertNotClose(evaluated_positions(obj), rest_positions(obj))
+        activate(obj)
+        self.assertEqual(bpy.ops.morph.duplicate_deformer(), {'FINISHED'})
+        copy = obj.morph.deformers[1]
+        self.assertEqual(len(copy.polyline_rest), 4)
+        self.assertEqual(tuple(copy.polyline_frame), tuple(d.polyline_frame))
+
+    def test_deleted_curve_and_repeated_points(self):
+        obj = self.strip()
+        rest = rest_positions(obj)
+        d, curve = self.add(obj, points=3)
+        activate(curve)
+        bpy.ops.object.delete()
+        settle()
+        self.assertIn("in no scene", live().status(obj, d))
+        self.assertClose(evaluated_positions(obj), rest)
+        mesh = bpy.data.meshes.new("Dot")
+        mesh.from_pydata([(0, 0, 0)], [], [])
+        dot = bpy.data.objects.new("Dot", mesh)
+        self.scene.collection.objects.link(dot)
+        activate(dot)
+        with self.assertRaises(RuntimeError) as caught:
+            bpy.ops.morph.add_polyline(source='LINE')
+        self.assertIn("repeated points", str(caught.exception))
+
+
+class TestGridResolution(MorphTestCase):
+
+    def test_resolution_changed_by_hand_keeps_the_grid(self):
+        obj = add_grid(x=10, y=10, size=2.0)
+        activate(obj)
+        self.assertEqual(bpy.ops.morph.add_grid2d(cells=(2, 2)), {'FINISHED'})
+        d = obj.morph.deformers[0]
+        grid = d.grid_object
+        self.assertEqual(grid.parent, obj, "the grid follows its object")
+        before = world_points(grid.matrix_world, grid_points(grid, "co").reshape(-1, 3))
+        grid.data.points_u = 5
+        bpy.context.view_layer.update()
+        after = world_points(grid.matrix_world, grid_points(grid, "co").reshape(-1, 3))
+        self.assertClose(after.min(0), before.min(0), atol=1e-6)
+        self.assertClose(after.max(0), before.max(0), atol=1e-6)
+        settle()
+        self.assertClose(evaluated_positions(obj), rest_positions(obj), atol=1e-5)
 
 
 if __name__ == "__main__":

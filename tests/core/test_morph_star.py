@@ -1,0 +1,206 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Tests of morph_addon.morph.star and .sampling (SPEC.md section 6)."""
+
+import math
+import time
+import unittest
+
+import numpy as np
+
+from morph_addon import morph as M
+from morph_addon.morph import star
+
+from . import test_morph_meshes as meshes
+
+
+def _box(lo=(-1.0, -1.0, -1.0), hi=(1.0, 1.0, 1.0)):
+    """An axis-aligned box as 12 outward triangles."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
+    v = lo + corners * (hi - lo)
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    f = [(a, b, c) for a, b, c, d in quads] + [(a, c, d) for a, b, c, d in quads]
+    return v, np.array(f, dtype=np.int64)
+
+
+def _bumpy(level=4):
+    """A non-convex radial graph over an icosphere: star-shaped from the origin only."""
+    d, f = M.sphere_directions(level)
+    r = 1.0 + 0.35 * np.sin(5 * d[:, 0]) * np.cos(4 * d[:, 1]) + 0.2 * d[:, 2] ** 3
+    return d * r[:, None], f
+
+
+SPHERE = meshes.uv_sphere(40, 80, radius=1.0, centre=(0.3, -0.2, 0.5))
+ROUNDED = meshes.superellipsoid(6.0, 48, 96, scale=(1.0, 0.8, 1.3), rotation=0.4,
+                                centre=(-0.5, 0.2, 0.1))
+
+
+class TestSamplingHelpers(unittest.TestCase):
+    def test_point_triangle_distance_hand_values(self):
+        v = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]])
+        f = np.array([[0, 1, 2]])
+        pts = np.array([[0.2, 0.2, 0.5], [2.0, 0.0, 0.0], [-1.0, -1.0, 0.0], [1.0, 1.0, 1.0],
+                        [0.5, -0.5, 0.0]])
+        want = [0.5, 1.0, math.sqrt(2), math.sqrt(0.5 + 1.0), 0.5]
+        np.testing.assert_allclose(M.point_mesh_distance(pts, v, f), want, atol=1e-12)
+
+    def test_surface_distance_of_spheres(self):
+        a = meshes.uv_sphere(24, 48, radius=1.0)
+        b = meshes.uv_sphere(24, 48, radius=1.1)
+        self.assertAlmostEqual(M.surface_distance(*a, *b, samples=500), 0.1, delta=0.01)
+        self.assertLess(M.surface_distance(*a, *a, samples=500), 1e-9)
+        s = M.sample_surface(*a, 1000, seed=3)
+        self.assertEqual(s.shape, (1000, 3))
+        self.assertLess(np.abs(np.linalg.norm(s, axis=1) - 1).max(), 0.01)
+        self.assertAlmostEqual(M.triangle_areas(*a).sum(), 4 * math.pi, delta=0.05)
+
+
+class TestKernel(unittest.TestCase):
+    def test_box_centre(self):
+        v, f = _box((1.0, 2.0, 3.0), (3.0, 4.0, 5.0))
+        np.testing.assert_allclose(M.kernel_point(v, f), [2.0, 3.0, 4.0], atol=1e-9)
+        self.assertEqual(M.is_star_shaped(v, f, [2.0, 3.0, 4.0]), (True, 0))
+        ok, blocked = M.is_star_shaped(v, f, [0.0, 3.0, 4.0])   # outside the x = 1 side
+        self.assertFalse(ok)
+        self.assertEqual(blocked, 2)
+        # Inward-oriented faces are turned outward by the sign of the volume.
+        np.testing.assert_allclose(M.kernel_point(v, f[:, ::-1]), [2.0, 3.0, 4.0], atol=1e-9)
+
+    def test_nonconvex_star(self):
+        v, f = _bumpy()
+        c = M.kernel_point(v, f)
+        self.assertEqual(M.is_star_shaped(v, f, c), (True, 0))
+        self.assertEqual(M.is_star_shaped(v, f, [0.0, 0.0, 0.0]), (True, 0))
+        self.assertFalse(M.is_star_shaped(v, f, [0.7, 0.0, 0.0])[0])
+        r = M.ray_mesh_hits(v, f, c, M.sphere_directions(3)[0])
+        self.assertTrue((r > 0).all())
+
+    def test_u_not_star_shaped(self):
+        v, f = meshes.u_shape()
+        with self.assertRaisesRegex(ValueError, r"^kernel_point: not star-shaped: [1-9][0-9]* "
+                                                r"faces block visibility"):
+            M.kernel_point(v, f)
+        for centre in ([0.5, 0.5, 0.5], [1.5, 0.5, 0.5], [2.5, 2.5, 0.5]):
+            ok, blocked = M.is_star_shaped(v, f, centre)
+            self.assertFalse(ok)
+            self.assertGreater(blocked, 0)
+        with self.assertRaisesRegex(ValueError, r"^star_morph: mesh A: not star-shaped: "
+                                                r"[1-9][0-9]* faces block visibility"):
+            M.star_morph(v, f, *SPHERE, 0.5)
+
+    def test_refusals(self):
+        with self.assertRaisesRegex(ValueError, r"^kernel_point: mesh is open: 3 boundary"):
+            M.kernel_point(*meshes.open_sphere())
+        with self.assertRaisesRegex(ValueError, r"^star_morph: mesh B is open"):
+            M.star_morph(*SPHERE, *meshes.open_sphere(), 0.5)
+        v, f = meshes.uv_sphere(8, 16)
+        g = f.copy()
+        g[0] = g[0, ::-1]
+        with self.assertRaisesRegex(ValueError, r"^is_star_shaped: mesh is not consistently "
+                                                r"oriented"):
+            M.is_star_shaped(v, g, [0, 0, 0])
+        with self.assertRaisesRegex(ValueError, r"^star_morph: mesh B: not star-shaped from "
+                                                r"centre_b: [0-9]+ faces block visibility"):
+            M.star_morph(v, f, v, f, 0.5, centre_b=[0.0, 0.0, 1.5])
+        for kwargs, pattern in [({"subdivisions": 9}, r"subdivisions must be <= 7"),
+                                ({"subdivisions": -1}, r"subdivisions must be a non-negative"),
+                                ({"centre_a": [0, 0]}, r"centre_a must have shape \(3,\)"),
+                                ({"t": 2.0}, r"t must be in \[0, 1\]")]:
+            with self.subTest(kwargs=kwargs):
+                args = {"t": 0.5, **kwargs}
+                with self.assertRaisesRegex(ValueError, r"^star_morph: " + pattern):
+                    M.star_morph(v, f, v, f, **args)
+
+
+class TestRays(unittest.TestCase):
+    def test_sphere_directions(self):
+        for level in range(5):
+            d, t = M.sphere_directions(level)
+            self.assertEqual(d.shape, (10 * 4 ** level + 2, 3))
+            self.assertEqual(t.shape, (20 * 4 ** level, 3))
+            np.testing.assert_allclose(np.linalg.norm(d, axis=1), 1.0, atol=1e-15)
+            self.assertEqual(M.genus(d, t), 0)
+            normals = np.cross(d[t[:, 1]] - d[t[:, 0]], d[t[:, 2]] - d[t[:, 0]])
+            self.assertTrue((np.einsum("ij,ij->i", normals, d[t].mean(axis=1)) > 0).all())
+        # Uniform spread: nearest-neighbour spacing varies by less than a factor 1.5.
+        d, t = M.sphere_directions(4)
+        e = M.edges(t)
+        length = np.linalg.norm(d[e[:, 0]] - d[e[:, 1]], axis=1)
+        self.assertLess(length.max() / length.min(), 1.5)
+        with self.assertRaisesRegex(ValueError, r"^sphere_directions: subdivisions"):
+            M.sphere_directions(2.0)
+
+    def test_box_hand_values(self):
+        v, f = _box()
+        dirs = np.array([[1.0, 0, 0], [1, 1, 0], [1, 1, 1], [0, 0, -3], [1, 0.5, 0.25]])
+        want = [1.0, math.sqrt(2), math.sqrt(3), 1.0, math.sqrt(1 + 0.25 + 0.0625)]
+        np.testing.assert_allclose(M.ray_mesh_hits(v, f, [0, 0, 0], dirs), want, atol=1e-12)
+        # Farthest hit: from outside, the ray crosses the box twice.
+        np.testing.assert_allclose(M.ray_mesh_hits(v, f, [-3, 0, 0], [[1, 0, 0]]), [4.0])
+        with self.assertRaisesRegex(ValueError, r"^ray_mesh_hits: 1 of 2 rays miss the mesh "
+                                                r"\(first: ray 1"):
+            M.ray_mesh_hits(v, f, [-3, 0, 0], [[1, 0, 0], [-1, 0, 0]])
+        with self.assertRaisesRegex(ValueError, r"^ray_mesh_hits: dirs contains a zero"):
+            M.ray_mesh_hits(v, f, [0, 0, 0], [[0, 0, 0]])
+
+    def test_rays_through_vertices_hit(self):
+        # The level-2 icosphere's directions are vertices of the level-4 one.
+        d2, _ = M.sphere_directions(2)
+        v4, f4 = M.sphere_directions(4)
+        np.testing.assert_allclose(M.ray_mesh_hits(v4, f4, [0, 0, 0], d2), 1.0, atol=1e-12)
+
+
+class TestStarMorph(unittest.TestCase):
+    def test_endpoint_fidelity(self):
+        start = time.perf_counter()
+        results = {}
+        for name, (a, b) in {"sphere-rounded": (SPHERE, ROUNDED),
+                             "bumpy-sphere": (_bumpy(5), SPHERE)}.items():
+            for t, src in ((0.0, a), (1.0, b)):
+                v, f = M.star_morph(*a, *b, t)
+                rel = M.surface_distance(v, f, *src, samples=1500) / meshes.diagonal(src[0])
+                results[(name, t)] = rel
+                with self.subTest(pair=name, t=t):
+                    self.assertLess(rel, 0.01)
+        print(f"\n[star fidelity, relative to the bbox diagonal] "
+              + ", ".join(f"{k[0]} t={k[1]:g}: {r:.5f}" for k, r in results.items())
+              + f" ({time.perf_counter() - start:.2f} s)")
+
+    def test_intermediate_and_formula(self):
+        a, b = SPHERE, ROUNDED
+        pa, pb, tris = M.star_targets(*a, *b)
+        self.assertEqual(pa.shape, (2562, 3))
+        for t in (0.0, 0.3, 0.5, 1.0):
+            v, f = M.star_morph(*a, *b, t)
+            np.testing.assert_allclose(v, (1 - t) * pa + t * pb, atol=1e-12)
+            np.testing.assert_array_equal(f, tris)
+            area = meshes.triangle_areas(v, f)
+            self.assertGreater(area.min(), 1e-6 * meshes.diagonal(v) ** 2)
+            self.assertGreater(meshes.signed_volume(v, f), 0.0)       # still outward
+        # The intermediate points lie on rays from the interpolated centre.
+        ca, cb = M.kernel_point(*a), M.kernel_point(*b)
+        d, _ = M.sphere_directions(4)
+        c = 0.5 * (ca + cb)
+        v, _ = M.star_morph(*a, *b, 0.5)
+        np.testing.assert_allclose(np.cross(v - c, d), 0.0, atol=1e-12)
+
+    def test_given_centres_and_float32(self):
+        v, f = meshes.uv_sphere(16, 32)
+        out, _ = M.star_morph(v.astype(np.float32), f.astype(np.int32), 2 * v, f, 0.5,
+                              subdivisions=2, centre_a=[0.1, 0, 0], centre_b=[0, 0.2, 0])
+        self.assertEqual(out.dtype, np.float64)
+        self.assertEqual(out.shape, (162, 3))
+        before = v.copy()
+        M.star_morph(v, f, v, f, 0.5, subdivisions=1)
+        np.testing.assert_array_equal(v, before)
+
+    def test_speed(self):
+        start = time.perf_counter()
+        M.star_morph(*_bumpy(5), *ROUNDED, 0.5)
+        elapsed = time.perf_counter() - start
+        print(f"\n[star_morph 20480 + 9024 faces, 2562 rays] {elapsed:.2f} s")
+        self.assertLess(elapsed, 20.0)
+
+
+if __name__ == "__main__":
+    unittest.main()

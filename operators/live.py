@@ -621,7 +621,8 @@ def _evaluate_guarded(obj, render, force, scene, depsgraph=None):
     rest of the scene still evaluates (a handler must never stop on one object)."""
     try:
         _evaluate(obj, render, force, scene, depsgraph)
-    except (ValueError, ArithmeticError, np.linalg.LinAlgError, RuntimeError) as exc:
+    except (ValueError, ArithmeticError, np.linalg.LinAlgError, RuntimeError,
+            kinds.lattices.LatticeError, kinds.curves.CurveError) as exc:
         _set_status(object_key(obj), "", f"Morph could not evaluate this object: {exc}")
         import traceback
         traceback.print_exc()

@@ -18,12 +18,16 @@ so it runs and is tested outside Blender. Every function takes arrays and return
 * :mod:`.grid2d` - two-dimensional grid deformation (section 2): rest grid, binding to
   cells and in-cell coordinates, bilinear (and optional Catmull-Rom bicubic) reconstruction;
 * :mod:`.polyline` - polyline deformation (section 3): boundary lines, binding to segment,
-  signed distance and ratio, reconstruction from a moved polyline.
+  signed distance and ratio, reconstruction from a moved polyline;
+* :mod:`.morph` - interpolating 3D shapes (section 6), a sub-package: topology checks and
+  genus, same-topology interpolation, star-shaped morphing (kernel point by linear
+  programming, rays from a subdivided icosahedron), axial slices, and ``morph`` choosing
+  the method.
 
 Internal imports are relative, because the package is imported both as ``morph_addon`` and
 as ``bl_ext.<repository>.<extension>.morph_addon`` inside Blender.
 """
 
-from . import expr, ffd, global_deform, grid2d, polyline, warp
+from . import expr, ffd, global_deform, grid2d, morph, polyline, warp
 
-__all__ = ["expr", "ffd", "global_deform", "grid2d", "polyline", "warp"]
+__all__ = ["expr", "ffd", "global_deform", "grid2d", "morph", "polyline", "warp"]

@@ -228,14 +228,15 @@ def _bernstein(n, t):
     every step is a convex combination of non-negative numbers (relative error O(n eps)).
     """
     t = np.asarray(t, dtype=np.float64)
-    out = np.zeros(t.shape + (n + 1,), dtype=np.float64)
-    out[..., 0] = 1.0
+    # Rows per degree index, each contiguous over the points (fast vector operations);
+    # the result is the transposed view.
+    out = np.zeros((n + 1,) + t.shape, dtype=np.float64)
+    out[0] = 1.0
     s = 1.0 - t
-    tt, ss = t[..., None], s[..., None]
     for r in range(1, n + 1):
-        out[..., 1:r + 1] = ss * out[..., 1:r + 1] + tt * out[..., 0:r]
-        out[..., 0] *= s
-    return out
+        out[1:r + 1] = s * out[1:r + 1] + t * out[0:r]
+        out[0] *= s
+    return np.moveaxis(out, 0, -1)
 
 
 def _contract(bs, bt, bu, cp):
@@ -254,6 +255,37 @@ def _contract(bs, bt, bu, cp):
         y = (bu[a:b] @ pu).reshape(b - a, l1 * m1, 3)
         w = (bs[a:b, :, None].astype(np.float64) * bt[a:b, None, :]).reshape(b - a, 1, l1 * m1)
         np.matmul(w, y, out=out[a:b, None, :])
+    return out
+
+
+def _bernstein_rows(n, t):
+    """``B_k^n(t)`` as rows ``(n+1, N)`` in ``t``'s dtype, by the power form
+    ``C(n,k) t^k (1-t)^(n-k)`` (cheap: about 3n vector products; exact enough in [0, 1])."""
+    one = np.ones_like(t)
+    s = one - t
+    t_pow, s_pow = [one], [one]
+    for _ in range(n):
+        t_pow.append(t_pow[-1] * t)
+        s_pow.append(s_pow[-1] * s)
+    return np.stack([math.comb(n, k) * t_pow[k] * s_pow[n - k] for k in range(n + 1)])
+
+
+def _contract_cached(w2t, u, cp):
+    """``sum_(i,j) w2_ij sum_k B_k(u) cp_ijk`` per point (SPEC.md section 5), with the
+    (s, t) weights' outer product cached transposed, ``w2t = (B^l(s) (x) B^m(t))^T``:
+    one BLAS product ``P^T @ w2t`` gives the (s,t)-contracted points of every ``k`` layer as
+    contiguous rows, then the ``u`` weights combine them. Runs in the tables' dtype
+    (float32 by default: ~1e-7 relative precision, several times faster); float64 out."""
+    l1, m1, n1 = cp.shape[:3]
+    pk = np.ascontiguousarray(cp.reshape(l1 * m1, n1 * 3).T, dtype=w2t.dtype)
+    layers = pk @ w2t                                   # (n1 * 3, N)
+    bu = _bernstein_rows(n1 - 1, u)                     # (n1, N)
+    out = np.empty((w2t.shape[1], 3), dtype=np.float64)
+    for c in range(3):
+        acc = bu[0] * layers[c]
+        for k in range(1, n1):
+            acc += bu[k] * layers[3 * k + c]
+        out[:, c] = acc
     return out
 
 
@@ -492,10 +524,15 @@ class FFD:
         self._all_evaluated = bool(evaluated.all())
         self._evaluated = None if evaluated is inside or self._all_evaluated else evaluated
         self._kept = None if self._all_evaluated else p[~evaluated]
-        self._tables = tuple(
-            _bernstein(self._degrees[a], param[:, a]).astype(self._dtype, copy=False)
-            for a in range(3)
-        )
+        # Cached: the (s, t) weights' outer product (one BLAS product per frame) and the
+        # u parameter (its Bernstein values are cheap to recompute each frame); about
+        # 4 (l+1)(m+1) + 8 bytes per point in float32.
+        l1, m1 = self._degrees[0] + 1, self._degrees[1] + 1
+        bs = _bernstein(self._degrees[0], param[:, 0])
+        bt = _bernstein(self._degrees[1], param[:, 1])
+        self._w2t = np.ascontiguousarray(
+            (bs[:, :, None] * bt[:, None, :]).reshape(-1, l1 * m1).T, dtype=self._dtype)
+        self._param_u = np.ascontiguousarray(param[:, 2], dtype=self._dtype)
 
     # ---------------------------------------------------------------------- attributes
     @property
@@ -531,8 +568,8 @@ class FFD:
     @property
     def nbytes(self):
         """Bytes held by the cache (tables, stu, masks, kept points; SPEC.md section 5)."""
-        arrays = list(self._tables) + [self._stu, self._inside, self._evaluated, self._kept,
-                                       self._fall_sub, self._w, self._base]
+        arrays = [self._w2t, self._param_u, self._stu, self._inside, self._evaluated,
+                  self._kept, self._fall_sub, self._w, self._base]
         return int(sum(a.nbytes for a in arrays if a is not None))
 
     def __repr__(self):
@@ -551,7 +588,7 @@ class FFD:
         return self._deform(cp)
 
     def _deform(self, cp):
-        x = _contract(*self._tables, cp)
+        x = _contract_cached(self._w2t, self._param_u, cp)
         if self._fall_sub is not None:
             x[self._fall_sub] = self._base + self._w[:, None] * x[self._fall_sub]
         if self._all_evaluated:
@@ -576,9 +613,10 @@ class FFD:
         rows = self._rows(idx)
         ok = rows >= 0
         r = rows[ok]
-        bs, bt, bu = (tab[r].astype(np.float64) for tab in self._tables)
+        # The very weights deform() uses: the cached (s, t) product and the u Bernstein values.
+        bu = _bernstein_rows(self._degrees[2], self._param_u[r]).T.astype(np.float64)
         w_full = np.zeros((idx.size, l1 * m1 * n1), dtype=np.float64)
-        w_ok = (bs[:, :, None, None] * bt[:, None, :, None] * bu[:, None, None, :])
+        w_ok = self._w2t[:, r].T.astype(np.float64)[:, :, None] * bu[:, None, :]
         w_full[ok] = w_ok.reshape(r.size, l1 * m1 * n1)
         const = np.zeros((idx.size, 3), dtype=np.float64)
         if self._fall_sub is not None and r.size:

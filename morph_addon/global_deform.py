@@ -50,7 +50,7 @@ def taper(co, axis=2, start_scale=1.0, end_scale=0.0, limits=None):
     s1 = _validate.finite_scalar(end_scale, func, "end_scale")
     lim = _validate.interval(limits, func)
     out = _validate.working(arr).copy()
-    z = out[:, ax].astype(np.float64)
+    z = out[:, ax].copy()
     if lim is None:
         if z.size == 0:
             return out.astype(arr.dtype, copy=False)

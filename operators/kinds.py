@@ -163,11 +163,14 @@ class Warp(Kind):
         if not d.seed_group:
             raise DeformerError("Warp: no seed vertices (select vertices in Edit Mode "
                                 "and press Assign Seeds)")
-        factor = ctx.cache.warp_factor(ctx, d)
+        factor, moving = ctx.cache.warp_factor(ctx, d)
         disp = np.asarray(d.displacement, dtype=np.float64)
         if not np.all(np.isfinite(disp)):
             raise DeformerError("Warp: displacement is not finite")
-        return co + factor[:, None] * disp
+        # Only the vertices within reach move (S(i) = 0 beyond n): update just those.
+        out = co.copy()
+        out[moving] += (factor[moving, None] * disp).astype(out.dtype)
+        return out
 
 
 class FreeForm(Kind):

@@ -128,9 +128,10 @@ class ObjectCache:
         wkey = (dkey, d.reach, d.shape)
         cached = self.warp_weights.get(d.uid)
         if cached is None or cached[0] != wkey:
-            cached = (wkey, kinds.warp_weights(distance, d))
+            factor = kinds.warp_weights(distance, d)
+            cached = (wkey, factor, np.flatnonzero(factor))
             self.warp_weights[d.uid] = cached
-        return cached[1]
+        return cached[1], cached[2]
 
 
 class EvalContext:

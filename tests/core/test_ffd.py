@@ -794,14 +794,18 @@ class TestDrag(unittest.TestCase):
         self.assertGreater(np.abs(out - self.binding.deform(self.cp)).max(), 0.05)
 
     def test_float32_binding_and_falloff_point(self):
-        binding = ffd.FFD(self.points, *BOX, (3, 3, 3), outside="FALLOFF", falloff=1.0)
-        w = binding.weights_matrix()
-        outside_dep = np.flatnonzero(~binding.inside & (w.sum(axis=1) > 0))
-        self.assertGreater(outside_dep.size, 0)
-        idx = np.concatenate([self.idx[:3], outside_dep[:2]])
-        targets = binding.deform(self.cp)[idx] + 0.1
-        new = ffd.drag_points(binding, idx, targets, self.cp)
-        np.testing.assert_allclose(binding.deform(new)[idx], targets, atol=1e-9)
+        # float64 tables: exact; float32 tables (the default, faster): float32 precision.
+        for dtype, atol in ((np.float64, 1e-9), (np.float32, 2e-6)):
+            binding = ffd.FFD(self.points, *BOX, (3, 3, 3), outside="FALLOFF", falloff=1.0,
+                              dtype=dtype)
+            w = binding.weights_matrix()
+            outside_dep = np.flatnonzero(~binding.inside & (w.sum(axis=1) > 0))
+            self.assertGreater(outside_dep.size, 0)
+            idx = np.concatenate([self.idx[:3], outside_dep[:2]])
+            targets = binding.deform(self.cp)[idx] + 0.1
+            new = ffd.drag_points(binding, idx, targets, self.cp)
+            np.testing.assert_allclose(binding.deform(new)[idx], targets, atol=atol,
+                                       err_msg=str(dtype))
 
     def test_bad(self):
         outside = np.flatnonzero(~self.binding.inside)[:1]

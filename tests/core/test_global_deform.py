@@ -452,7 +452,8 @@ class TestPackage(unittest.TestCase):
 
     def test_all_and_docstrings(self):
         self.assertEqual(sorted(morph_addon.__all__),
-                         ["expr", "ffd", "global_deform", "grid2d", "polyline", "warp"])
+                         ["expr", "ffd", "global_deform", "grid2d", "morph", "polyline",
+                          "warp"])
         public = {
             morph_addon.ffd: ["local_coords", "lattice_points", "bernstein", "deform",
                               "derivative", "FFD", "enforce_continuity", "continuity_jump",
@@ -464,6 +465,15 @@ class TestPackage(unittest.TestCase):
             expr: ["compile_expression", "compile_matrix"],
             morph_addon.grid2d: ["GridBinding", "rest_grid", "bind", "deform"],
             morph_addon.polyline: ["PolylineBinding", "boundary_slopes", "bind", "deform"],
+            morph_addon.morph: ["edges", "boundary_edge_count", "nonmanifold_edge_count",
+                                "nonmanifold_vertex_count", "connected_components",
+                                "euler_characteristic", "genus", "validate_closed_genus0",
+                                "same_topology", "interpolate_same", "kernel_point",
+                                "is_star_shaped", "sphere_directions", "ray_mesh_hits",
+                                "star_targets", "star_morph", "principal_axis",
+                                "axial_targets", "axial_morph", "correspond", "morph",
+                                "triangle_areas", "sample_surface", "point_mesh_distance",
+                                "surface_distance"],
         }
         for module, names in public.items():
             for name in names:

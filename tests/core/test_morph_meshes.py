@@ -41,7 +41,8 @@ def revolve(radius, z, seg=48, bottom="flat", top="flat"):
     j = np.arange(seg)
     faces = [_tube_faces(rings, seg),
              np.stack((np.full(seg, nb), (j + 1) % seg, j), 1),
-             np.stack((np.full(seg, nt), (rings - 1) * seg + j, (rings - 1) * seg + (j + 1) % seg), 1)]
+             np.stack((np.full(seg, nt), (rings - 1) * seg + j,
+                       (rings - 1) * seg + (j + 1) % seg), 1)]
     return v, np.concatenate(faces).astype(np.int64)
 
 

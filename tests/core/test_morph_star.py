@@ -155,9 +155,10 @@ class TestStarMorph(unittest.TestCase):
         start = time.perf_counter()
         results = {}
         for name, (a, b) in {"sphere-rounded": (SPHERE, ROUNDED),
-                             "bumpy-sphere": (_bumpy(5), SPHERE)}.items():
-            for t, src in ((0.0, a), (1.0, b)):
-                v, f = M.star_morph(*a, *b, t)
+                             "bumpy-sphere": (_bumpy(4), SPHERE)}.items():
+            pa, pb, tris = M.star_targets(*a, *b)     # = star_morph at t = 0 and t = 1
+            for t, src, v in ((0.0, a, pa), (1.0, b, pb)):
+                f = tris
                 rel = M.surface_distance(v, f, *src, samples=1500) / meshes.diagonal(src[0])
                 results[(name, t)] = rel
                 with self.subTest(pair=name, t=t):

@@ -1,0 +1,44 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Interpolating 3D shapes, morphing (SPEC.md section 6).
+
+Morphing two objects splits into the **correspondence problem** (build models of both on one
+common topology) and the **interpolation problem** (``p(t) = (1 - t) A' + t B'``). The
+methods, all on triangle meshes ``(vertices (N, 3), faces (F, 3) int)``:
+
+* :mod:`.topology` - edges, boundary / non-manifold counts, connected components, Euler
+  characteristic ``chi = V - E + F`` and genus ``g = (2 - chi) / 2``;
+* :mod:`.same` - same topology: corresponding vertices interpolated;
+* :mod:`.star` - star-shaped polyhedra: a kernel point by linear programming, rays in the
+  directions of a subdivided icosahedron, ``p_d(t) = (1-t)(c_A + r_A d) + t(c_B + r_B d)``;
+* :mod:`.axial` - axial slices: principal axes, slices at equal axis parameter, rays at
+  equal angles from a reference vector, rings joined into a capped tube;
+* :mod:`.auto` - :func:`morph` and :func:`correspond`, choosing the method;
+* :mod:`.sampling` - surface sampling and the symmetric surface distance used to measure
+  endpoint fidelity.
+
+NumPy only; every function returns new arrays and raises ``ValueError("<function>:
+<problem>")`` on bad input.
+"""
+
+from . import auto, axial, sampling, same, star, topology
+from .auto import METHODS, correspond, morph
+from .axial import axial_morph, axial_targets, principal_axis
+from .same import interpolate_same, same_topology
+from .sampling import point_mesh_distance, sample_surface, surface_distance, triangle_areas
+from .star import (is_star_shaped, kernel_point, ray_mesh_hits, sphere_directions,
+                   star_morph, star_targets)
+from .topology import (boundary_edge_count, connected_components, edges, euler_characteristic,
+                       genus, nonmanifold_edge_count, nonmanifold_vertex_count,
+                       validate_closed_genus0)
+
+__all__ = [
+    "auto", "axial", "sampling", "same", "star", "topology",
+    "METHODS", "correspond", "morph",
+    "axial_morph", "axial_targets", "principal_axis",
+    "interpolate_same", "same_topology",
+    "point_mesh_distance", "sample_surface", "surface_distance", "triangle_areas",
+    "is_star_shaped", "kernel_point", "ray_mesh_hits", "sphere_directions", "star_morph",
+    "star_targets",
+    "boundary_edge_count", "connected_components", "edges", "euler_characteristic", "genus",
+    "nonmanifold_edge_count", "nonmanifold_vertex_count", "validate_closed_genus0",
+]

@@ -9,6 +9,7 @@ _modules = (
     "warp_ops",
     "ffd_ops",
     "planar_ops",
+    "morph_ops",
     "bake_ops",
     "handlers",
 )

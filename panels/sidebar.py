@@ -259,6 +259,22 @@ class MORPH_PT_bake(_MorphPanel, bpy.types.Panel):
         layout.operator("morph.refresh_stack", icon='FILE_REFRESH')
 
 
+class MORPH_PT_shapes(_MorphPanel, bpy.types.Panel):
+    bl_label = "Shapes & Morphing"
+    bl_idname = "MORPH_PT_shapes"
+    bl_parent_id = "MORPH_PT_stack"
+    bl_options = {'DEFAULT_CLOSED'}
+
+    def draw(self, context):
+        layout = self.layout
+        obj = context.object
+        col = layout.column(align=True)
+        col.operator("morph.capture_shape_key", icon='SHAPEKEY_DATA')
+        col.operator("morph.morph_objects", icon='MOD_MESHDEFORM')
+        if "morph_factor" in obj:
+            layout.prop(obj, '["morph_factor"]', text="Morph Factor", slider=True)
+
+
 class MORPH_PT_tools(_MorphPanel, bpy.types.Panel):
     bl_label = "Edit Mode Tools"
     bl_idname = "MORPH_PT_tools"
@@ -280,6 +296,7 @@ classes = (
     MORPH_PT_deformer,
     MORPH_PT_deformer_mask,
     MORPH_PT_bake,
+    MORPH_PT_shapes,
     MORPH_PT_tools,
 )
 

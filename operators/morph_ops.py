@@ -1,0 +1,195 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""3D morphing (SPEC 6) and blend shapes (SPEC 0) in Blender.
+
+"Morph Objects" builds one new mesh whose shape keys are the selected objects on one
+common topology (the correspondence problem), so the interpolation is Blender's own
+shape-key mix: a keyframable "morph_factor" custom property drives the keys (drivers, no
+add-on needed to play it). "Capture as Shape Key" keeps a Morph stack's current result as a
+blend shape."""
+
+import bpy
+import numpy as np
+from bpy.props import BoolProperty, EnumProperty, IntProperty
+
+from ..morph_addon import morph as morphing
+from . import live
+from .stack_ops import editable_mesh_object
+
+METHODS = (
+    ('AUTO', "Auto", "Same topology if it holds, else star-shaped, else axial slices"),
+    ('SAME', "Same Topology", "The objects share vertices and faces: interpolate vertices"),
+    ('STAR', "Star-Shaped", "Sample both surfaces by rays from a kernel point"),
+    ('AXIAL', "Axial Slices", "Slices along each object's axis, sampled by rays at equal angles"),
+)
+CORE_METHOD = {'AUTO': "auto", 'SAME': "same", 'STAR': "star", 'AXIAL': "axial"}
+FACTOR = "morph_factor"
+
+
+def triangle_mesh(obj, depsgraph):
+    """World-space (vertices, triangles) of the object as shown (modifiers, Morph stack)."""
+    evaluated = obj.evaluated_get(depsgraph)
+    mesh = evaluated.to_mesh()
+    try:
+        mesh.calc_loop_triangles()
+        co = np.empty(len(mesh.vertices) * 3, dtype=np.float32)
+        mesh.vertices.foreach_get("co", co)
+        tris = np.empty(len(mesh.loop_triangles) * 3, dtype=np.int64)
+        mesh.loop_triangles.foreach_get("vertices", tris)
+    finally:
+        evaluated.to_mesh_clear()
+    m = np.array(obj.matrix_world, dtype=np.float64)
+    co = co.reshape(-1, 3).astype(np.float64) @ m[:3, :3].T + m[:3, 3]
+    return co, tris.reshape(-1, 3)
+
+
+def hat_expression(index):
+    """Weight of target ``index`` (1-based) at factor f: 1 at f = index, 0 one step away."""
+    return f"max(0, 1 - abs(f - {index}))"
+
+
+class MORPH_OT_morph_objects(bpy.types.Operator):
+    """Morph between the selected mesh objects (the active one first): a new object with one shape key per source on a common topology, mixed by its keyframable morph_factor"""
+    bl_idname = "morph.morph_objects"
+    bl_label = "Morph Objects"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    method: EnumProperty(name="Method", items=METHODS, default='AUTO',
+                         description="How the correspondence between the objects is built")
+    subdivisions: IntProperty(name="Star Resolution", default=4, min=1, max=6,
+                              description="Icosahedron subdivisions of the ray directions "
+                                          "(star-shaped): 10 * 4^n + 2 vertices")
+    slices: IntProperty(name="Slices", default=32, min=2, max=512,
+                        description="Slices along the axis (axial method)")
+    rays: IntProperty(name="Rays per Slice", default=64, min=3, max=1024,
+                      description="Rays at equal angles in each slice (axial method)")
+    animate: BoolProperty(name="Animate", default=True,
+                          description="Keyframe the morph factor over the scene's frame range")
+
+    @classmethod
+    def poll(cls, context):
+        meshes = [o for o in context.selected_objects if o.type == 'MESH']
+        if len(meshes) < 2 or context.object not in meshes:
+            cls.poll_message_set("Select two or more mesh objects, the first shape active")
+            return False
+        return True
+
+    def _options(self, method):
+        if method == "star":
+            return {"subdivisions": self.subdivisions}
+        if method == "axial":
+            return {"slices": self.slices, "rays": self.rays}
+        if method == "auto":
+            return {"subdivisions": self.subdivisions, "slices": self.slices, "rays": self.rays}
+        return {}
+
+    def execute(self, context):
+        first = context.object
+        others = sorted((o for o in context.selected_objects if o.type == 'MESH' and o != first),
+                        key=lambda o: o.name)
+        depsgraph = context.evaluated_depsgraph_get()
+        wm = context.window_manager
+        wm.progress_begin(0, len(others))
+        try:
+            va, fa = triangle_mesh(first, depsgraph)
+            method = CORE_METHOD[self.method]
+            base, faces, used, targets = None, None, None, []
+            for i, other in enumerate(others):
+                vb, fb = triangle_mesh(other, depsgraph)
+                pa, pb, tris, used_now = morphing.correspond(va, fa, vb, fb, method=method,
+                                                             **self._options(method))
+                if base is None:
+                    base, faces, used = pa, tris, used_now
+                    method = used_now   # every further pair on the same sampling
+                elif tris.shape != faces.shape or not np.array_equal(tris, faces) \
+                        or not np.allclose(pa, base, atol=1e-9):
+                    raise ValueError(f"'{other.name}' does not share the sampling of the others: "
+                                     "use Star-Shaped or Axial Slices for a sequence")
+                targets.append((other.name, pb))
+                wm.progress_update(i + 1)
+        except ValueError as exc:
+            wm.progress_end()
+            self.report({'ERROR'}, str(exc))
+            return {'CANCELLED'}
+        wm.progress_end()
+        obj = self._build(context, first, base, faces, targets)
+        self.report({'INFO'}, f"Morphed {1 + len(targets)} objects ({used}): '{obj.name}'")
+        return {'FINISHED'}
+
+    def _build(self, context, first, base, faces, targets):
+        name = f"Morph {first.name}"
+        mesh = bpy.data.meshes.new(name)
+        mesh.from_pydata(base.tolist(), [], faces.tolist())
+        mesh.validate()
+        obj = bpy.data.objects.new(name, mesh)
+        (first.users_collection[0] if first.users_collection
+         else context.scene.collection).objects.link(obj)
+        obj.shape_key_add(name=first.name, from_mix=False)
+        obj[FACTOR] = 0.0
+        ui = obj.id_properties_ui(FACTOR)
+        ui.update(min=0.0, max=float(len(targets)), soft_min=0.0, soft_max=float(len(targets)),
+                  description="Morph factor: 0 is the first object, 1 the second, ...")
+        for index, (source, points) in enumerate(targets, start=1):
+            kb = obj.shape_key_add(name=source, from_mix=False)
+            kb.points.foreach_set("co", points.astype(np.float32).ravel())
+            kb.slider_max = 1.0
+            fcurve = kb.driver_add("value")
+            driver = fcurve.driver
+            driver.type = 'SCRIPTED'
+            var = driver.variables.new()
+            var.name = "f"
+            var.targets[0].id_type = 'OBJECT'
+            var.targets[0].id = obj
+            var.targets[0].data_path = f'["{FACTOR}"]'
+            driver.expression = hat_expression(index)
+        if self.animate:
+            scene = context.scene
+            obj[FACTOR] = 0.0
+            obj.keyframe_insert(f'["{FACTOR}"]', frame=scene.frame_start)
+            obj[FACTOR] = float(len(targets))
+            obj.keyframe_insert(f'["{FACTOR}"]', frame=scene.frame_end)
+            obj[FACTOR] = 0.0
+        for other in context.selected_objects:
+            other.select_set(False)
+        context.view_layer.objects.active = obj
+        obj.select_set(True)
+        return obj
+
+
+class MORPH_OT_capture_shape_key(bpy.types.Operator):
+    """Keep the Morph stack's current result as a new shape key (a blend shape to mix, keyframe and drive like any other)"""
+    bl_idname = "morph.capture_shape_key"
+    bl_label = "Capture as Shape Key"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def poll(cls, context):
+        if not editable_mesh_object(cls, context):
+            return False
+        if not context.object.morph.deformers:
+            cls.poll_message_set("The Morph stack is empty: nothing to capture")
+            return False
+        return True
+
+    def execute(self, context):
+        obj = context.object
+        result = live.evaluated_result(obj)
+        trouble = live.problems(obj)
+        if result is None or trouble:
+            self.report({'ERROR'}, "Nothing captured: " + (trouble[0] if trouble
+                                                           else "the stack has no result"))
+            return {'CANCELLED'}
+        cache = live._caches[live.object_key(obj)]
+        key_co = cache.reference + (result - cache.rest)
+        kb = obj.shape_key_add(name=f"{obj.name} Captured", from_mix=False)
+        kb.points.foreach_set("co", key_co.astype(np.float32).ravel())
+        kb.value = 0.0
+        self.report({'INFO'}, f"Captured the stack as shape key '{kb.name}'")
+        return {'FINISHED'}
+
+
+classes = (
+    MORPH_OT_morph_objects,
+    MORPH_OT_capture_shape_key,
+)
+
+register, unregister = bpy.utils.register_classes_factory(classes)

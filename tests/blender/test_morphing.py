@@ -1,0 +1,141 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Morph Objects (SPEC 6) and Capture as Shape Key (SPEC 0) in Blender: shape keys on a
+common topology, driven by a keyframable morph factor that plays without the add-on."""
+
+import os
+import tempfile
+import unittest
+
+import bpy
+import numpy as np
+
+from tests.blender.support import (
+    ADDON_MODULE, MorphTestCase, activate, add_cylinder, add_deformer, core, ensure_enabled,
+    evaluated_positions, rest_positions,
+)
+
+
+def select(objects, active):
+    for o in bpy.context.view_layer.objects:
+        o.select_set(o in objects)
+    bpy.context.view_layer.objects.active = active
+
+
+def key_points(obj, name):
+    kb = obj.data.shape_keys.key_blocks[name]
+    co = np.empty(len(kb.points) * 3, np.float32)
+    kb.points.foreach_get("co", co)
+    return co.reshape(-1, 3).astype(np.float64)
+
+
+class TestMorphObjects(MorphTestCase):
+
+    def test_star_shaped_morph_with_keyframed_factor(self):
+        sampling = core("morph").sampling
+        bpy.ops.mesh.primitive_uv_sphere_add(segments=32, ring_count=16, radius=1.0)
+        sphere = bpy.context.object
+        bpy.ops.mesh.primitive_cube_add(size=1.6, location=(0.2, 0.1, 0.0))
+        cube = bpy.context.object
+        bpy.ops.object.modifier_add(type='BEVEL')
+        cube.modifiers[-1].segments = 3
+        cube.modifiers[-1].width = 0.2
+        select([sphere, cube], sphere)
+        self.assertEqual(bpy.ops.morph.morph_objects(method='STAR', subdivisions=4), {'FINISHED'})
+        obj = bpy.context.object
+        self.assertEqual([kb.name for kb in obj.data.shape_keys.key_blocks], ["Sphere", "Cube"])
+        a, b = key_points(obj, "Sphere"), key_points(obj, "Cube")
+        faces = np.array([p.vertices[:] for p in obj.data.polygons])
+        # Endpoints reproduce their objects (1% of the bounding-box diagonal).
+        from tests.blender.test_morphing import world_mesh
+        for points, source in ((a, sphere), (b, cube)):
+            vs, fs = world_mesh(source)
+            diag = np.linalg.norm(vs.max(0) - vs.min(0))
+            self.assertLess(sampling.surface_distance(points, faces, vs, fs) / diag, 0.01)
+        scene = self.scene
+        for frame in (scene.frame_start, (scene.frame_start + scene.frame_end) // 2, scene.frame_end):
+            scene.frame_set(frame)
+            f = obj["morph_factor"]
+            self.assertClose(evaluated_positions(obj), (1 - f) * a + f * b, atol=1e-5,
+                             msg=f"frame {frame}")
+        self.assertAlmostEqual(obj["morph_factor"], 1.0)
+        # Saved and opened without the add-on: the drivers still play the morph.
+        path = os.path.join(tempfile.mkdtemp(), "morph.blend")
+        name = obj.name
+        middle = (scene.frame_start + scene.frame_end) // 2
+        bpy.ops.wm.save_as_mainfile(filepath=path)
+        bpy.ops.preferences.addon_disable(module=ADDON_MODULE)
+        try:
+            bpy.ops.wm.open_mainfile(filepath=path)
+            obj = bpy.data.objects[name]
+            bpy.context.scene.frame_set(middle)
+            f = obj["morph_factor"]
+            self.assertGreater(f, 0.1)
+            self.assertLess(f, 0.9)
+            self.assertClose(evaluated_positions(obj), (1 - f) * a + f * b, atol=1e-5)
+        finally:
+            ensure_enabled()
+
+    def test_same_topology_sequence_of_three(self):
+        base = add_cylinder(vertices=12, name="A")
+        objects = [base]
+        for i, scale in enumerate((1.5, 0.5), start=1):
+            other = base.copy()
+            other.data = base.data.copy()
+            other.name = "ABC"[i]
+            self.scene.collection.objects.link(other)
+            for v in other.data.vertices:
+                v.co.z *= scale
+            objects.append(other)
+        select(objects, base)
+        self.assertEqual(bpy.ops.morph.morph_objects(method='SAME', animate=False), {'FINISHED'})
+        obj = bpy.context.object
+        self.assertEqual([kb.name for kb in obj.data.shape_keys.key_blocks], ["A", "B", "C"])
+        pts = [key_points(obj, n) for n in "ABC"]
+        for f, expected in ((0.0, pts[0]), (1.0, pts[1]), (1.5, (pts[1] + pts[2]) / 2),
+                            (2.0, pts[2])):
+            obj["morph_factor"] = f
+            obj.update_tag()
+            self.assertClose(evaluated_positions(obj), expected, atol=1e-5, msg=str(f))
+
+    def test_refusals_are_messages(self):
+        bpy.ops.mesh.primitive_torus_add()
+        torus = bpy.context.object
+        bpy.ops.mesh.primitive_uv_sphere_add()
+        sphere = bpy.context.object
+        select([torus, sphere], torus)
+        with self.assertRaises(RuntimeError) as caught:
+            bpy.ops.morph.morph_objects(method='STAR')
+        self.assertIn("star", str(caught.exception).lower())
+        select([sphere], sphere)
+        self.assertFalse(bpy.ops.morph.morph_objects.poll())
+
+
+class TestCapture(MorphTestCase):
+
+    def test_capture_stack_result_as_shape_key(self):
+        gd = core("global_deform")
+        obj = add_cylinder()
+        rest = rest_positions(obj)
+        add_deformer('TWIST', twist_factor=0.8)
+        self.assertEqual(bpy.ops.morph.capture_shape_key(), {'FINISHED'})
+        name = f"{obj.name} Captured"
+        self.assertClose(key_points(obj, name), gd.twist(rest, 0.8))
+        obj.morph.enabled = False
+        obj.data.shape_keys.key_blocks[name].value = 0.5
+        bpy.context.view_layer.update()
+        self.assertClose(evaluated_positions(obj), rest + 0.5 * (gd.twist(rest, 0.8) - rest))
+
+
+def world_mesh(obj):
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    mesh = obj.evaluated_get(depsgraph).to_mesh()
+    mesh.calc_loop_triangles()
+    co = np.array([v.co[:] for v in mesh.vertices])
+    tris = np.array([t.vertices[:] for t in mesh.loop_triangles])
+    obj.evaluated_get(depsgraph).to_mesh_clear()
+    m = np.array(obj.matrix_world)
+    return co @ m[:3, :3].T + m[:3, 3], tris
+
+
+if __name__ == "__main__":
+    unittest.main()

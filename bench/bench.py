@@ -225,6 +225,28 @@ def measure(build, side, rounds, frames_per_round):
     return len(morph.data.vertices), {k: statistics.median(v) * 1000.0 for k, v in results.items()}, extra
 
 
+def output_path_ms(side, frames=20):
+    """The floor of Morph's output: writing a live shape key in frame_change_post and Blender
+    re-evaluating the mesh with it, with no deformation maths at all (median per frame)."""
+    bpy.ops.wm.read_homefile(use_empty=True)
+    obj = grid(side, "Output")
+    obj.shape_key_add(name="Basis")
+    key = obj.shape_key_add(name="Live")
+    key.value = 1.0
+    co = np.empty(len(obj.data.vertices) * 3, dtype=np.float32)
+    obj.data.vertices.foreach_get("co", co)
+
+    def write(scene, depsgraph=None):
+        key.points.foreach_set("co", co)
+        obj.data.shape_keys.update_tag()
+
+    bpy.app.handlers.frame_change_post.append(write)
+    try:
+        return time_frames(bpy.context.scene, obj, list(range(2, 2 + frames))) * 1000.0
+    finally:
+        bpy.app.handlers.frame_change_post.remove(write)
+
+
 def hop_rebind_ms(side):
     warp = addon("morph_addon.warp")
     bpy.ops.wm.read_homefile(use_empty=True)
@@ -273,10 +295,12 @@ def main():
             print(f"{label:42s} {count:>9,} vertices: Morph {ms['morph']:8.2f} ms, "
                   f"{native_label} {ms['native']:8.2f} ms, {shown}", flush=True)
     hops = {size: hop_rebind_ms(int(round((size * 1024) ** 0.5))) for size in sizes}
+    floor = {size: output_path_ms(int(round((size * 1024) ** 0.5))) for size in sizes}
     info = machine()
     os.makedirs(args.out, exist_ok=True)
     with open(os.path.join(args.out, "benchmarks.json"), "w") as fh:
-        json.dump({"machine": info, "rows": rows, "hop_distance_ms": hops, **extras}, fh, indent=2)
+        json.dump({"machine": info, "rows": rows, "hop_distance_ms": hops,
+                   "output_path_ms": floor, **extras}, fh, indent=2)
     lines = ["# Benchmarks", "",
              "Made by `python dev.py bench`; absolute times are this machine's, the ratio "
              "(Morph / Blender native) is what counts.", "",
@@ -294,6 +318,12 @@ def main():
         lines.append(f"- FFD 4x4x4 binding cache: {extras['ffd_bytes_per_vertex']:.1f} bytes per vertex")
     for size, ms in hops.items():
         lines.append(f"- Hop-distance rebind (warp seeds), {size}k-vertex grid: {ms:.1f} ms")
+    for size, ms in floor.items():
+        lines.append(f"- Output floor, {size}k-vertex grid: {ms:.2f} ms per frame to write the live "
+                     "shape key and have Blender re-evaluate the mesh with no maths at all. "
+                     "Python add-ons cannot register modifiers, so every Morph deformer pays it; "
+                     "next to the cheapest native modifiers (Simple Deform, Warp) it is most of "
+                     "their whole time, which is what keeps those ratios above 1.")
     lines.append("- Sphere mapping and ray sampling: not measured yet (3D morphing is not built).")
     with open(os.path.join(args.out, "benchmarks.md"), "w") as fh:
         fh.write("\n".join(lines) + "\n")

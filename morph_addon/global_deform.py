@@ -3,10 +3,10 @@
 
 All functions take an ``(N, 3)`` coordinate array and return a NEW array of the same shape
 (float32 in -> float32 out, float64 in -> float64 out, integer in -> float64 out); the input is
-never modified. The arithmetic is done in float64. Bad input raises ValueError.
+never modified. float32 input is computed in float32 (its trigonometry is many times faster,
+as for Blender's own float32 modifiers), anything else in float64. Bad input raises ValueError.
 """
 
-import math
 
 import numpy as np
 
@@ -156,8 +156,13 @@ def bend(co, k, center=0.0, limits=None, axis=2, direction=0):
     sin_t = np.sin(theta)
     sin_half = np.sin(0.5 * theta)
     one_minus_cos = 2.0 * sin_half * sin_half
-    sin_over_k = d * np.sinc(theta / math.pi)
-    omc_over_k = d * sin_half * np.sinc(theta / (2.0 * math.pi))
+    # sin(theta)/k and (1 - cos(theta))/k, stable as k -> 0: their Taylor series in theta
+    # (times d = theta / k) where |theta| is tiny, the plain quotients elsewhere.
+    small = np.abs(theta) < 1e-4
+    k_safe = k if k != 0.0 else 1.0
+    theta2 = theta * theta
+    sin_over_k = np.where(small, d * (1.0 - theta2 / 6.0), sin_t / k_safe)
+    omc_over_k = np.where(small, d * theta * 0.5 * (1.0 - theta2 / 12.0), one_minus_cos / k_safe)
     rest = y - y_hat
     out = p.copy()
     out[:, ax] = y - sin_t * z + (sin_over_k - d) - one_minus_cos * rest

@@ -319,12 +319,14 @@ def main():
     for size, ms in hops.items():
         lines.append(f"- Hop-distance rebind (warp seeds), {size}k-vertex grid: {ms:.1f} ms")
     for size, ms in floor.items():
-        lines.append(f"- Output floor, {size}k-vertex grid: {ms:.2f} ms per frame to write the live "
-                     "shape key and have Blender re-evaluate the mesh with no maths at all. "
-                     "Python add-ons cannot register modifiers, so every Morph deformer pays it; "
-                     "next to the cheapest native modifiers (Simple Deform, Warp) it is most of "
-                     "their whole time, which is what keeps those ratios above 1.")
-    lines.append("- Sphere mapping and ray sampling: not measured yet (3D morphing is not built).")
+        lines.append(f"- Output floor, {size}k-vertex grid: {ms:.2f} ms per frame")
+    lines += ["", "The output floor is the time to write the live shape key and have Blender "
+              "re-evaluate the mesh, with no deformation maths at all. Python add-ons cannot "
+              "register modifiers, so every Morph deformer pays it; next to the cheapest native "
+              "modifiers (Simple Deform, Warp) it is most of their whole time, which is what "
+              "keeps those ratios above 1.", "",
+              "Not measured yet: sphere mapping (not built) and ray sampling against "
+              "`mathutils.bvhtree.BVHTree.ray_cast`."]
     with open(os.path.join(args.out, "benchmarks.md"), "w") as fh:
         fh.write("\n".join(lines) + "\n")
     print(f"Wrote {os.path.join(args.out, 'benchmarks.md')}")

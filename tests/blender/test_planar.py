@@ -308,6 +308,41 @@ class TestPolyline(MorphTestCase):
         self.assertIn("repeated points", str(caught.exception))
 
 
+class TestPolylinePersistence(MorphTestCase):
+
+    def test_save_reopen_and_undo(self):
+        obj = add_grid(x=30, y=4, size=2.0, name="Strip")
+        activate(obj)
+        bpy.ops.ed.undo_push(message="start")
+        run_undoable("add_polyline", source='LINE', points=3)
+        d = obj.morph.deformers[0]
+        curve = d.curve_object
+        end = curve.data.splines[0].points[2]
+        end.co = (end.co[0], 0.8, 0.0, 1.0)
+        settle()
+        bent = evaluated_positions(obj)
+        self.assertNotClose(bent, rest_positions(obj))
+        path = os.path.join(tempfile.mkdtemp(), "polyline.blend")
+        bpy.ops.wm.save_as_mainfile(filepath=path)
+        bpy.ops.wm.open_mainfile(filepath=path)
+        obj = bpy.data.objects["Strip"]
+        self.assertClose(evaluated_positions(obj), bent)
+        d = obj.morph.deformers[0]
+        self.assertEqual(len(d.polyline_rest), 3)
+        point = d.curve_object.data.splines[0].points[2]
+        point.co = (point.co[0], -0.8, 0.0, 1.0)      # still live after reopening
+        settle()
+        self.assertNotClose(evaluated_positions(obj), bent)
+        bpy.ops.ed.undo_push(message="reopened")
+        activate(obj)
+        run_undoable("remove_deformer")
+        self.assertEqual(len(bpy.data.objects["Strip"].morph.deformers), 0)
+        bpy.ops.ed.undo()
+        obj = bpy.data.objects["Strip"]
+        self.assertEqual(len(obj.morph.deformers), 1)
+        self.assertEqual(len(obj.morph.deformers[0].polyline_rest), 3)
+
+
 class TestGridResolution(MorphTestCase):
 
     def test_resolution_changed_by_hand_keeps_the_grid(self):

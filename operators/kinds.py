@@ -65,6 +65,18 @@ def control_object(obj, kind_type, what, d):
     return obj
 
 
+def lattice_signature(lat, depsgraph):
+    """Everything of a control lattice a result depends on (placement, points, rest box)."""
+    if lat is None or lat.type != 'LATTICE':
+        return None
+    try:
+        matrix, points, data = lattices.state(lat, depsgraph)
+        return (lat.name, matrix.tobytes(), points.tobytes(), lattices.resolution(data),
+                lattices.rest_box_local(data)[1].tobytes())
+    except lattices.LatticeError as exc:
+        return (lat.name, str(exc))
+
+
 def _plain(value):
     if isinstance(value, (int, float, str, bool)) or value is None:
         return value
@@ -190,15 +202,7 @@ class FreeForm(Kind):
             return sig + (None,)
         parts = [sig, tool.name, in_scene(tool)]
         for lat in (tool, d.ffd_final):
-            if lat is None or lat.type != 'LATTICE':
-                parts.append(None)
-                continue
-            try:
-                matrix, points, data = lattices.state(lat, ctx.depsgraph)
-                parts.append((matrix.tobytes(), points.tobytes(), lattices.resolution(data),
-                              lattices.rest_box_local(data)[1].tobytes()))
-            except lattices.LatticeError as exc:
-                parts.append(str(exc))
+            parts.append(lattice_signature(lat, ctx.depsgraph))
         parts.append(np.asarray(ctx.world, dtype=np.float64).tobytes())
         parts.append(d.ffd_parent.name if d.ffd_parent else None)
         return tuple(parts)
@@ -342,15 +346,8 @@ class Grid2D(Kind):
 
     def signature(self, d, ctx):
         grid = d.grid_object
-        if grid is None or grid.type != 'LATTICE':
-            return (None,)
-        try:
-            matrix, points, data = lattices.state(grid, ctx.depsgraph)
-            box = lattices.rest_box_local(data)[1].tobytes()
-        except lattices.LatticeError as exc:
-            return (grid.name, str(exc))
-        return (grid.name, in_scene(grid), matrix.tobytes(), points.tobytes(),
-                lattices.resolution(data), box,
+        return (lattice_signature(grid, ctx.depsgraph),
+                grid is not None and in_scene(grid),
                 np.asarray(ctx.world, dtype=np.float64).tobytes())
 
     def deform(self, d, co, ctx):

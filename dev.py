@@ -70,6 +70,7 @@ class Target:
 
 MATRIX: dict[str, Target] = {
     "5.3": Target(blender="5.3", bpy="5.3.0", python="3.13"),
+    "4.5": Target(blender="4.5", bpy="4.5.15", python="3.11"),
     "4.2": Target(blender="4.2", bpy="4.2.23", python="3.11"),
 }
 DEFAULT_BLENDER = "5.3"

@@ -219,8 +219,8 @@ def measure(build, side, rounds, frames_per_round):
         raise SystemExit(f"bench: a Morph deformer did not evaluate: {problems}")
     extra = {}
     cache = live._caches.get(live.object_key(morph))
-    if cache is not None and cache.ffd:
-        binding = next(iter(cache.ffd.values()))[2]
+    if cache is not None and cache.bindings:
+        binding = next(iter(cache.bindings.values()))[2]
         extra["ffd_bytes_per_vertex"] = binding.nbytes / len(morph.data.vertices)
     return len(morph.data.vertices), {k: statistics.median(v) * 1000.0 for k, v in results.items()}, extra
 

@@ -219,7 +219,7 @@ def ffd_binding(obj, d):
     if live.status(obj, d) and not live.status(obj, d).startswith("No vertex"):
         raise kinds.DeformerError(live.status(obj, d))
     cache = live._caches.get(live.object_key(obj))
-    entry = cache.ffd.get(d.uid) if cache is not None else None
+    entry = cache.bindings.get(d.uid) if cache is not None else None
     if entry is None:
         raise kinds.DeformerError(f"{d.name} did not evaluate (is it enabled?)")
     world = np.array(obj.matrix_world, dtype=np.float64)

@@ -265,7 +265,7 @@ class FreeForm(Kind):
                 tuple(n - 1 for n in control.shape[:3]), outside=d.ffd_outside,
                 falloff=d.ffd_falloff))
 
-        binding = ctx.cache.ffd_binding(d.uid, co, key, bind)
+        binding = ctx.cache.binding(d.uid, co, key, bind)
         if not binding.inside.any() and d.ffd_outside == 'KEEP':
             ctx.warn(d, "No vertex is inside the lattice: nothing to deform")
         return _core(binding.deform, control_l)
@@ -371,7 +371,7 @@ class Grid2D(Kind):
         key = ("grid", _relative(matrix, world), rest.tobytes())
 
         def deform_xy(xy):
-            binding = ctx.cache.planar_binding(
+            binding = ctx.cache.binding(
                 d.uid, xy, key, lambda: _core(grid2d.bind, xy, origin, cell, (u - 1, v - 1)))
             return _core(grid2d.deform, binding, control)
 
@@ -470,7 +470,7 @@ class Polyline(Kind):
         key = ("polyline", _relative(frame, world), rest.tobytes())
 
         def deform_xy(xy):
-            binding = ctx.cache.planar_binding(
+            binding = ctx.cache.binding(
                 d.uid, xy, key, lambda: _core(polyline.bind, xy, rest[:, :2]))
             return _core(polyline.deform, binding, now[:, :2])
 

@@ -70,28 +70,25 @@ class ObjectCache:
         self.warp_distance = {}     # (uid, group, metric, rest version) -> float64 (N,)
         self.warp_weights = {}      # uid -> ((distance key, n, k), float64 (N,))
         self.live_pointer = None    # the live key's address, to follow a rename
-        self.ffd = {}               # uid -> (key, input points, ffd.FFD binding)
+        self.bindings = {}          # uid -> (key, input points, binding) of FFD/grid/polyline
         self.ffd_last_good = {}     # uid -> last finite world control points
 
     def drop_bindings(self):
         self.edges = None
-        self.ffd.clear()
+        self.bindings.clear()
         self.drop_weights()
         self.signature = None
 
-    def planar_binding(self, uid, co, key, bind):
-        """Binding of a 2D deformer (grid, polyline) for in-plane points ``co``."""
-        return self.ffd_binding(uid, co, key, bind)
-
-    def ffd_binding(self, uid, co, key, bind):
-        """The FFD binding of deformer ``uid`` for input points ``co``; rebuilt only when
-        the lattice box, the object's placement or the input points change."""
-        entry = self.ffd.get(uid)
+    def binding(self, uid, co, key, bind):
+        """The binding of deformer ``uid`` (FFD, grid, polyline) for input points ``co``;
+        rebuilt by ``bind()`` only when ``key`` (control object placement relative to the
+        object, rest box...) or the input points change."""
+        entry = self.bindings.get(uid)
         if entry is not None and entry[0] == key and (
                 entry[1] is co or (entry[1].shape == co.shape and np.array_equal(entry[1], co))):
             return entry[2]
         binding = bind()
-        self.ffd[uid] = (key, co, binding)
+        self.bindings[uid] = (key, co, binding)
         return binding
 
     def drop_weights(self):

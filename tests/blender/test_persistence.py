@@ -132,6 +132,41 @@ class TestSaveReload(MorphTestCase):
         self.assertTrue(os.path.exists(os.path.join(tmp, "frame_0007.png")))
 
 
+class TestAddonDisabled(MorphTestCase):
+
+    def test_file_opens_without_morph_and_the_stack_comes_back(self):
+        gd = core("global_deform")
+        obj = add_cylinder(name="Kept")
+        rest = rest_positions(obj)
+        add_deformer('TWIST', twist_factor=0.9)
+        filepath = os.path.join(tempfile.mkdtemp(), "with_morph.blend")
+        bpy.ops.wm.save_as_mainfile(filepath=filepath)
+        handlers_before = sum(len(getattr(bpy.app.handlers, name)) for name in dir(bpy.app.handlers)
+                              if isinstance(getattr(bpy.app.handlers, name), list))
+        bpy.ops.preferences.addon_disable(module=ADDON_MODULE)
+        try:
+            bpy.ops.wm.open_mainfile(filepath=filepath)
+            obj = bpy.data.objects["Kept"]
+            self.assertClose(rest_positions(obj), rest, msg="the rest shape is intact")
+            # Blender 5 keeps add-on properties apart from custom properties.
+            stored = (obj.bl_system_properties_get() if hasattr(obj, "bl_system_properties_get")
+                      else obj)
+            self.assertIn("morph", stored.keys(), "the stack's data is kept in the file")
+        finally:
+            ensure_enabled()
+        obj = bpy.data.objects["Kept"]
+        self.assertEqual(len(obj.morph.deformers), 1)
+        obj.morph.deformers[0].twist_factor = 0.5
+        self.assertClose(evaluated_positions(obj), gd.twist(rest, 0.5))
+        # Five more disable/enable cycles leave exactly one copy of each handler.
+        for _ in range(5):
+            bpy.ops.preferences.addon_disable(module=ADDON_MODULE)
+            ensure_enabled()
+        handlers_after = sum(len(getattr(bpy.app.handlers, name)) for name in dir(bpy.app.handlers)
+                             if isinstance(getattr(bpy.app.handlers, name), list))
+        self.assertEqual(handlers_after, handlers_before)
+
+
 class TestRenderedPixels(MorphTestCase):
 
     def test_command_line_style_render_shows_the_animated_deformation(self):

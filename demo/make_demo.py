@@ -193,6 +193,29 @@ def build_scene():
         end.keyframe_insert("co", frame=frame)
     label("Polyline", (4.5, -4.0, -0.9))
 
+    # 3D morphing (SPEC 6): a sphere becoming a rounded cube (star-shaped method).
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=32, ring_count=16, radius=0.9,
+                                         location=(-7.5, 0.0, 1.0))
+    sphere = bpy.context.object
+    sphere.name = "Sphere"
+    bpy.ops.mesh.primitive_cube_add(size=1.5, location=(-7.5, 0.0, 1.0))
+    cube = bpy.context.object
+    cube.name = "Cube"
+    bevel = cube.modifiers.new("Bevel", 'BEVEL')
+    bevel.segments, bevel.width = 3, 0.2
+    for o in bpy.context.view_layer.objects:
+        o.select_set(o in (sphere, cube))
+    bpy.context.view_layer.objects.active = sphere
+    bpy.ops.morph.morph_objects(method='STAR', subdivisions=4, animate=False)
+    morphed = bpy.context.object
+    for frame, value in ((FRAMES[0], 0.0), ((FRAMES[0] + FRAMES[1]) // 2, 1.0), (FRAMES[1], 0.0)):
+        morphed["morph_factor"] = value
+        morphed.keyframe_insert('["morph_factor"]', frame=frame)
+    bpy.ops.object.shade_smooth()
+    for source in (sphere, cube):
+        source.hide_viewport = source.hide_render = True
+    label("Star-shaped morph", (-7.5, 0, -0.4))
+
     # A stack of three on one object: twist, then taper, then bend.
     obj = column(0.0, y=-3.5, depth=3.0)
     obj.name = "Stack"
@@ -205,8 +228,9 @@ def build_scene():
     keyframes(obj, d, "bend_rate", [0.0, 0.8, 0.0])
     label("Stack: twist, taper, bend", (0.0, -3.5, -0.4))
 
-    bpy.ops.object.camera_add(location=(1.5, -19.0, 9.5), rotation=(math.radians(62), 0, 0))
+    bpy.ops.object.camera_add(location=(0.0, -21.0, 10.5), rotation=(math.radians(62), 0, 0))
     scene.camera = bpy.context.object
+    scene.camera.data.lens = 36
     bpy.ops.object.light_add(type='SUN', rotation=(0.6, 0.2, 0.4))
     scene.render.engine = 'BLENDER_WORKBENCH'
     scene.display.shading.light = 'STUDIO'

@@ -30,7 +30,12 @@ __all__ = [
     "seeds",
     "choice",
     "callable_",
+    "finite_result",
+    "MAX_COORDINATE",
 ]
+
+MAX_COORDINATE = 1e75
+"""Largest coordinate magnitude accepted where cubes of coordinates are computed (meshes)."""
 
 _NUMERIC_KINDS = "iuf"
 
@@ -247,3 +252,16 @@ def callable_(value, func, name):
     if not callable(value):
         fail(func, f"{name} must be callable, got {type(value).__name__}")
     return value
+
+
+def finite_result(out, func, dtype=None, what="result"):
+    """``out`` (cast to ``dtype`` when given) checked finite: a computation that overflowed
+    (coordinates or parameters too large for the float type) raises ValueError instead of
+    returning inf/NaN. Cast overflow warnings are suppressed (the check reports them)."""
+    if dtype is not None:
+        with np.errstate(over="ignore", invalid="ignore"):
+            out = out.astype(dtype, copy=False)
+    if out.dtype.kind == "f" and out.size and not np.isfinite(out).all():
+        fail(func, f"{what} is not finite (overflow: coordinates or parameters too large "
+                   f"for {out.dtype})")
+    return out

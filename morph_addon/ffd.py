@@ -67,6 +67,11 @@ like ``1 + 1e-16`` through rounding; the tolerance keeps them inside.
 
 OUTSIDE_MODES = ("KEEP", "FALLOFF")
 
+# Largest ``samples`` of continuity_jump (a samples^2 grid) and ``samples_per_degree`` of
+# resample (bounds their memory on small inputs).
+_MAX_SAMPLES = 1000
+_MAX_SUBSTEPS = 100_000   # largest substeps per frame of simulate_springs (bounds its time)
+
 # Vertices per block of the staged contraction (bounds the temporary memory of a deform).
 _CHUNK = 4096
 
@@ -506,7 +511,8 @@ class FFD:
             stu_o = stu[out_idx]
             stu_c = np.clip(stu_o, 0.0, 1.0)
             edges = np.stack((s, t, u))
-            dist = np.linalg.norm((stu_o - stu_c) @ edges, axis=1)
+            with np.errstate(over="ignore", invalid="ignore"):   # inf: far away, weight 0
+                dist = np.linalg.norm((stu_o - stu_c) @ edges, axis=1)
             w = _smooth_weight(dist, self._falloff)
             active = w > 0.0
             if active.any():
@@ -585,7 +591,9 @@ class FFD:
         ``control_points`` must have shape ``(l+1, m+1, n+1, 3)``.
         """
         cp = _control_points(control_points, "FFD.deform", degrees=self._degrees)
-        return self._deform(cp)
+        with np.errstate(over="ignore", invalid="ignore"):   # e.g. float32 tables: checked
+            out = self._deform(cp)
+        return _finite_result(out, "FFD.deform", "deformed points")
 
     def _deform(self, cp):
         x = _contract_cached(self._w2t, self._param_u, cp)
@@ -744,6 +752,8 @@ def continuity_jump(A, B, axis, lengths=(1.0, 1.0), samples=7):
     q = _validate.count(samples, func, "samples")
     if q < 2:
         _validate.fail(func, f"samples must be >= 2, got {q}")
+    if q > _MAX_SAMPLES:
+        _validate.fail(func, f"samples must be <= {_MAX_SAMPLES}, got {q}")
     grid = np.linspace(0.0, 1.0, q)
     v, w = (g.ravel() for g in np.meshgrid(grid, grid, indexing="ij"))
     others = [k for k in range(3) if k != ax]
@@ -753,9 +763,11 @@ def continuity_jump(A, B, axis, lengths=(1.0, 1.0), samples=7):
     stu_b = stu_a.copy()
     stu_a[:, ax] = 1.0
     stu_b[:, ax] = 0.0
-    pos = np.linalg.norm(_evaluate(stu_a, a) - _evaluate(stu_b, b), axis=1).max()
-    der = np.linalg.norm(_derivative(stu_a, a, ax) / h_a - _derivative(stu_b, b, ax) / h_b,
-                         axis=1).max()
+    with np.errstate(over="ignore", invalid="ignore"):       # overflow: checked below
+        pos = np.linalg.norm(_evaluate(stu_a, a) - _evaluate(stu_b, b), axis=1).max()
+        der = np.linalg.norm(_derivative(stu_a, a, ax) / h_a - _derivative(stu_b, b, ax) / h_b,
+                             axis=1).max()
+    _finite_result(np.array([pos, der]), func, "jumps")
     return float(pos), float(der)
 
 
@@ -1054,6 +1066,8 @@ def resample(control_points, new_degrees, samples_per_degree=3):
     spd = _validate.count(samples_per_degree, func, "samples_per_degree")
     if spd < 1:
         _validate.fail(func, f"samples_per_degree must be >= 1, got {spd}")
+    if spd > _MAX_SAMPLES:
+        _validate.fail(func, f"samples_per_degree must be <= {_MAX_SAMPLES}, got {spd}")
     old = tuple(d - 1 for d in cp.shape[:3])
     old_b, pinv_b = [], []
     for a in range(3):
@@ -1106,6 +1120,8 @@ def simulate_springs(targets, dt, mass=1.0, stiffness=50.0, damping=5.0, gravity
     sub = _validate.count(substeps, func, "substeps")
     if sub < 1:
         _validate.fail(func, f"substeps must be >= 1, got {sub}")
+    if sub > _MAX_SUBSTEPS:
+        _validate.fail(func, f"substeps must be <= {_MAX_SUBSTEPS}, got {sub}")
     h = dt / sub
     # Relative motion e = x - target obeys (e, e')_(n+1) = M (e, e')_n with
     # M = [[1 - h^2 k/m, h (1 - h c/m)], [-h k/m, 1 - h c/m]]: det = 1 - h c/m,
@@ -1129,10 +1145,18 @@ def simulate_springs(targets, dt, mass=1.0, stiffness=50.0, damping=5.0, gravity
         if x.shape != (n_pts, 3):
             _validate.fail(func, f"initial must have shape ({n_pts}, 3), got {x.shape}")
         x = _validate.finite_array(x, func, "initial").copy()
+    with np.errstate(over="ignore", invalid="ignore"):      # overflow: checked below
+        out = _springs(tg, x, dt, sub, h, k / m, c / m, g)
+    if not np.isfinite(out).all():
+        _validate.fail(func, "the simulation overflowed (values too large)")
+    return out
+
+
+def _springs(tg, x, dt, sub, h, k_m, c_m, g):
+    n_frames, n_pts = tg.shape[:2]
     v = (tg[1] - tg[0]) / dt if n_frames > 1 else np.zeros((n_pts, 3))
     out = np.empty(tg.shape, dtype=np.float64)
     out[0] = x
-    k_m, c_m = k / m, c / m
     for f in range(n_frames - 1):
         start, vel = tg[f], (tg[f + 1] - tg[f]) / dt
         for j in range(sub):
@@ -1141,6 +1165,4 @@ def simulate_springs(targets, dt, mass=1.0, stiffness=50.0, damping=5.0, gravity
             v = v + h * acc
             x = x + h * v
         out[f + 1] = x
-    if not np.isfinite(out).all():
-        _validate.fail(func, "the simulation overflowed (values too large)")
     return out

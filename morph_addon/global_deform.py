@@ -20,6 +20,13 @@ def _other_axes(axis):
     return (axis + 1) % 3, (axis + 2) % 3
 
 
+def _dtype_limits(lim, dtype):
+    """Clamp limits (possibly infinite or beyond float32) into the range of ``dtype``: the
+    same clamp for every representable coordinate, and no overflowing cast in ``np.clip``."""
+    big = float(np.finfo(dtype).max)
+    return max(lim[0], -big), min(lim[1], big)
+
+
 def taper(co, axis=2, start_scale=1.0, end_scale=0.0, limits=None):
     """Taper along ``axis`` (SPEC.md section 4, "Taper").
 
@@ -58,7 +65,7 @@ def taper(co, axis=2, start_scale=1.0, end_scale=0.0, limits=None):
         zc = z
     else:
         zmin, zmax = lim
-        zc = np.clip(z, zmin, zmax)
+        zc = np.clip(z.astype(np.float64), zmin, zmax)     # float64: limits beyond float32
     extent = zmax - zmin
     if not extent > 1e-12 * max(1.0, abs(zmax)):
         if lim is not None:
@@ -66,11 +73,12 @@ def taper(co, axis=2, start_scale=1.0, end_scale=0.0, limits=None):
         if extent == 0.0:
             _validate.fail(func, f"degenerate extent along axis {ax} (all coordinates equal)")
         _validate.fail(func, f"degenerate extent along axis {ax} (extent {extent:g} too small)")
-    s = (s0 * (zmax - zc) + s1 * (zc - zmin)) / extent
     a, b = _other_axes(ax)
-    out[:, a] *= s
-    out[:, b] *= s
-    return out.astype(arr.dtype, copy=False)
+    with np.errstate(over="ignore", invalid="ignore"):
+        s = (s0 * (zmax - zc) + s1 * (zc - zmin)) / extent
+        out[:, a] *= s
+        out[:, b] *= s
+    return _validate.finite_result(out, func, arr.dtype)
 
 
 def twist(co, k, axis=2, limits=None):
@@ -95,15 +103,16 @@ def twist(co, k, axis=2, limits=None):
     p = _validate.working(arr)
     z = p[:, ax]
     if lim is not None:
-        z = np.clip(z, lim[0], lim[1])
-    theta = k * z
-    c, s = np.cos(theta), np.sin(theta)
+        z = np.clip(z, *_dtype_limits(lim, p.dtype))
     a, b = _other_axes(ax)
     out = np.empty_like(p)
-    out[:, ax] = p[:, ax]
-    out[:, a] = p[:, a] * c - p[:, b] * s
-    out[:, b] = p[:, a] * s + p[:, b] * c
-    return out.astype(arr.dtype, copy=False)
+    with np.errstate(over="ignore", invalid="ignore"):
+        theta = k * z
+        c, s = np.cos(theta), np.sin(theta)
+        out[:, ax] = p[:, ax]
+        out[:, a] = p[:, a] * c - p[:, b] * s
+        out[:, b] = p[:, a] * s + p[:, b] * c
+    return _validate.finite_result(out, func, arr.dtype)
 
 
 def bend(co, k, center=0.0, limits=None, axis=2, direction=0):
@@ -150,7 +159,13 @@ def bend(co, k, center=0.0, limits=None, axis=2, direction=0):
     p = _validate.working(arr)
     y = p[:, ax]
     z = p[:, dr]
-    y_hat = y if lim is None else np.clip(y, lim[0], lim[1])
+    y_hat = y if lim is None else np.clip(y, *_dtype_limits(lim, p.dtype))
+    with np.errstate(over="ignore", invalid="ignore"):
+        out = _bend(p, y, z, y_hat, y0, k, ax, dr)
+    return _validate.finite_result(out, func, arr.dtype)
+
+
+def _bend(p, y, z, y_hat, y0, k, ax, dr):
     d = y_hat - y0
     theta = k * d
     sin_t = np.sin(theta)
@@ -167,7 +182,7 @@ def bend(co, k, center=0.0, limits=None, axis=2, direction=0):
     out = p.copy()
     out[:, ax] = y - sin_t * z + (sin_over_k - d) - one_minus_cos * rest
     out[:, dr] = z - one_minus_cos * z + omc_over_k + sin_t * rest
-    return out.astype(arr.dtype, copy=False)
+    return out
 
 
 def matrix_field(co, fn):
@@ -201,8 +216,9 @@ def matrix_field(co, fn):
     if not np.isfinite(m).all():
         _validate.fail(func, "fn(co) returned non-finite matrix entries")
     p = _validate.as_f64(arr)
-    if m.ndim == 2:
-        out = p @ m.T
-    else:
-        out = np.einsum("nij,nj->ni", m, p)
-    return out.astype(arr.dtype, copy=False)
+    with np.errstate(over="ignore", invalid="ignore"):
+        if m.ndim == 2:
+            out = p @ m.T
+        else:
+            out = np.einsum("nij,nj->ni", m, p)
+    return _validate.finite_result(out, func, arr.dtype)

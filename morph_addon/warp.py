@@ -34,6 +34,9 @@ __all__ = [
 
 METRICS = ("HOPS", "GEODESIC", "EUCLIDEAN")
 
+MAX_VERTEX_COUNT = 2 ** 27
+"""Largest ``vertex_count`` of :func:`hop_distance` (its arrays are O(vertex_count))."""
+
 # Frontier size below which a BFS level is expanded in plain Python (cheaper than a dozen
 # numpy calls); keeps long thin graphs (paths: one level per vertex) fast.
 _SMALL_FRONTIER = 48
@@ -168,6 +171,8 @@ def hop_distance(edges, vertex_count, seeds, max_hops=None):
     """
     func = "hop_distance"
     vertex_count = _validate.count(vertex_count, func, "vertex_count")
+    if vertex_count > MAX_VERTEX_COUNT:
+        _validate.fail(func, f"vertex_count must be <= {MAX_VERTEX_COUNT}, got {vertex_count}")
     e = _validate.edges(edges, vertex_count, func)
     s = _validate.seeds(seeds, vertex_count, func)
     limit = None
@@ -178,7 +183,20 @@ def hop_distance(edges, vertex_count, seeds, max_hops=None):
 
 # ------------------------------------------------------------------------ other metrics
 
+def _coordinate_scale(p):
+    """A power-of-two scale for ``p`` when squared coordinates would overflow or underflow
+    (|p| beyond 1e150 or below 1e-150), else 1.0 (exact, unchanged results)."""
+    big = float(np.abs(p).max()) if p.size else 0.0
+    if big == 0.0 or 1e-150 < big < 1e150:
+        return 1.0
+    return float(2.0 ** math.frexp(big)[1])
+
+
 def _edge_lengths(p, edges):
+    scale = _coordinate_scale(p)
+    if scale != 1.0:
+        with np.errstate(over="ignore"):
+            return scale * _edge_lengths(p / scale, edges)     # callers check finiteness
     diff = p[edges[:, 0]] - p[edges[:, 1]]
     return np.sqrt(np.einsum("ij,ij->i", diff, diff))
 
@@ -242,6 +260,12 @@ def _euclidean_distance(p, seeds):
     out = np.full(n, -1.0)
     if seeds.size == 0 or n == 0:
         return out
+    scale = _coordinate_scale(p)
+    if scale != 1.0:
+        out = _euclidean_distance(p / scale, seeds)
+        with np.errstate(over="ignore"):
+            out *= scale
+        return _validate.finite_result(out, "euclidean_distance", what="distances")
     targets = p[seeds]
     rows = max(1, _PAIR_BLOCK // targets.shape[0])
     for start in range(0, n, rows):
@@ -271,7 +295,10 @@ def euclidean_distance(co, seeds):
 def _mean_edge_length(p, edges, func):
     if edges.shape[0] == 0:
         _validate.fail(func, "mean edge length is undefined without edges")
-    mean = float(_edge_lengths(p, edges).mean())
+    with np.errstate(over="ignore", invalid="ignore"):
+        mean = float(_edge_lengths(p, edges).mean())
+    if not math.isfinite(mean):
+        _validate.fail(func, "mean edge length overflows (coordinates too large)")
     if not mean > 0.0:
         _validate.fail(func, "mean edge length is zero (all edges have zero length)")
     return mean

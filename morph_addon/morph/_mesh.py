@@ -24,6 +24,10 @@ def vertices(value, func, name="vertices"):
     with np.errstate(over="ignore", invalid="ignore"):
         if not math.isfinite(float(np.ptp(arr, axis=0).sum())):
             _validate.fail(func, f"{name} coordinates are too large (their extent overflows)")
+    # volumes and normals are cubes / squares of coordinates: keep them representable
+    if float(np.abs(arr).max()) > _validate.MAX_COORDINATE:
+        _validate.fail(func, f"{name} coordinates are too large (|coordinate| > "
+                             f"{_validate.MAX_COORDINATE:g})")
     return arr
 
 

@@ -306,11 +306,13 @@ def _hits(v, f, origin, dirs):
 
 def _directions(value, func, name="dirs"):
     d = _validate.as_f64(_validate.points(value, func, name))
-    length = np.linalg.norm(d, axis=1)
     if d.shape[0] == 0:
         _validate.fail(func, f"{name} is empty")
-    if not (length > 0).all():
-        _validate.fail(func, f"{name} contains a zero vector (row {int(np.argmin(length))})")
+    big = np.abs(d).max(axis=1)      # pre-scale: no overflow (1e300) / underflow (1e-300)
+    if not (big > 0).all():
+        _validate.fail(func, f"{name} contains a zero vector (row {int(np.argmin(big))})")
+    d = d / big[:, None]
+    length = np.linalg.norm(d, axis=1)
     return d / length[:, None]
 
 

@@ -18,6 +18,7 @@ from mathutils import Matrix, Vector
 
 from ..morph_addon import ffd
 from . import animpaths, kinds, live
+from .props import AXES, CONTINUITY_ORDERS
 from . import lattice as lattices
 from .stack_ops import add_deformer, editable_mesh_object
 
@@ -570,13 +571,10 @@ class MORPH_OT_ffd_join_lattices(bpy.types.Operator):
     bl_label = "Join Lattices (Continuity)"
     bl_options = {'REGISTER', 'UNDO'}
 
-    order: EnumProperty(
-        name="Continuity", default='C1', description="Continuity class across the common face",
-        items=(('C0', "C0", "The shared face's control points coincide"),
-               ('C1', "C1", "C0, and first derivatives across the face match")),
-    )
-    axis: EnumProperty(name="Axis", default='X', description="Axis of the common face",
-                       items=(('X', "X", ""), ('Y', "Y", ""), ('Z', "Z", "")))
+    order: EnumProperty(name="Continuity", default='C1', items=CONTINUITY_ORDERS,
+                        description="Continuity class across the common face")
+    axis: EnumProperty(name="Axis", default='X', items=AXES,
+                       description="Lattice axis across which the selected lattice follows")
     keep_enforcing: BoolProperty(name="Keep Enforcing", default=True,
                                  description="Re-enforce whenever either lattice is edited")
 

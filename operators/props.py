@@ -76,6 +76,11 @@ def _matrix_entry(row, col):
     )
 
 
+CONTINUITY_ORDERS = (
+    ('C0', "C0", "The shared face's control points coincide"),
+    ('C1', "C1", "C0, and the first derivatives across the face match"),
+)
+
 AXES = (
     ('X', "X", "The frame's X axis"),
     ('Y', "Y", "The frame's Y axis"),
@@ -336,9 +341,7 @@ class MorphStack(bpy.types.PropertyGroup):
     )
     continuity_order: EnumProperty(
         name="Continuity", description="Continuity class kept across the common face",
-        items=(('C0', "C0", "The shared face's control points coincide"),
-               ('C1', "C1", "C0, and the first derivatives across the face match")),
-        default='C1',
+        items=CONTINUITY_ORDERS, default='C1',
     )
     continuity_axis: EnumProperty(
         name="Axis", items=AXES, default='X',

@@ -35,6 +35,8 @@ class Kind:
     uses_frame = True
     #: operator that adds this kind together with its control object (menus use it)
     add_operator = None
+    #: True when the numpy core already refuses non-finite results (no second check)
+    finite_output = False
 
     def signature(self, d, ctx):
         """Everything the result depends on besides the input points (hashable)."""
@@ -100,6 +102,7 @@ class Taper(Kind):
     description = ("Scale across the axis by s(z) = (max z - z) / (max z - min z) "
                    "(SPEC 4), or from Start to End Scale")
     params = ('axis', 'start_scale', 'end_scale', 'use_limits', 'limit_min', 'limit_max')
+    finite_output = True
 
     def deform(self, d, co, ctx):
         return _core(global_deform.taper, co, axis=AXIS_INDEX[d.axis],
@@ -112,6 +115,7 @@ class Twist(Kind):
     icon = 'MOD_SCREW'
     description = "Rotate about the axis by theta = k z (SPEC 4)"
     params = ('axis', 'twist_factor', 'use_limits', 'limit_min', 'limit_max')
+    finite_output = True
 
     def deform(self, d, co, ctx):
         return _core(global_deform.twist, co, d.twist_factor, axis=AXIS_INDEX[d.axis],
@@ -125,6 +129,7 @@ class Bend(Kind):
     description = "Barr's bend: the axis curves toward Direction with curvature k (SPEC 4)"
     params = ('axis', 'bend_direction', 'bend_rate', 'bend_center', 'use_limits',
               'limit_min', 'limit_max')
+    finite_output = True
 
     def deform(self, d, co, ctx):
         if d.bend_direction == d.axis:
@@ -140,6 +145,7 @@ class MatrixField(Kind):
     icon = 'MOD_LATTICE'
     description = "p' = M(p) p with nine expressions in x, y, z, t, a, b, c (SPEC 4)"
     params = MATRIX_ENTRIES + ('param_a', 'param_b', 'param_c')
+    finite_output = True
 
     @staticmethod
     def compiled(d):

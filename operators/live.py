@@ -424,7 +424,7 @@ def _apply(obj, d, co, ctx):
         except np.linalg.LinAlgError:
             raise kinds.DeformerError(f"{d.name}: the frame object has zero scale") from None
         out = (kind.deform(d, co @ lin.T + shift, ctx) - shift) @ inv.T
-    if not np.all(np.isfinite(out)):
+    if (matrix is not None or not kind.finite_output) and not np.all(np.isfinite(out)):
         raise kinds.DeformerError(f"{d.name}: the result is not finite (check the parameters)")
     factor = d.strength
     if d.vertex_group:

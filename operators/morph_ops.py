@@ -42,11 +42,6 @@ def triangle_mesh(obj, depsgraph):
     return co, tris.reshape(-1, 3)
 
 
-def hat_expression(index):
-    """Weight of target ``index`` (1-based) at factor f: 1 at f = index, 0 one step away."""
-    return f"max(0, 1 - abs(f - {index}))"
-
-
 class MORPH_OT_morph_objects(bpy.types.Operator):
     """Morph between the selected mesh objects (the active one first): a new object with one shape key per source on a common topology, mixed by its keyframable morph_factor"""
     bl_idname = "morph.morph_objects"
@@ -128,19 +123,13 @@ class MORPH_OT_morph_objects(bpy.types.Operator):
         ui = obj.id_properties_ui(FACTOR)
         ui.update(min=0.0, max=float(len(targets)), soft_min=0.0, soft_max=float(len(targets)),
                   description="Morph factor: 0 is the first object, 1 the second, ...")
-        for index, (source, points) in enumerate(targets, start=1):
+        keys = []
+        for source, points in targets:
             kb = obj.shape_key_add(name=source, from_mix=False)
             kb.points.foreach_set("co", points.astype(np.float32).ravel())
-            kb.slider_max = 1.0
-            fcurve = kb.driver_add("value")
-            driver = fcurve.driver
-            driver.type = 'SCRIPTED'
-            var = driver.variables.new()
-            var.name = "f"
-            var.targets[0].id_type = 'OBJECT'
-            var.targets[0].id = obj
-            var.targets[0].data_path = f'["{FACTOR}"]'
-            driver.expression = hat_expression(index)
+            keys.append(kb)
+        # Key i is fully on at factor i; the last one stays on beyond it.
+        drive_in_betweens(obj, keys, [float(i) for i in range(1, len(keys) + 1)], FACTOR)
         if self.animate:
             scene = context.scene
             obj[FACTOR] = 0.0
@@ -153,6 +142,90 @@ class MORPH_OT_morph_objects(bpy.types.Operator):
         context.view_layer.objects.active = obj
         obj.select_set(True)
         return obj
+
+
+def in_between_expression(left, peak, right):
+    """Piecewise-linear weight of a target placed at ``peak`` between its neighbours
+    (``right`` None: the last target, which stays at 1 beyond its position)."""
+    rise = f"(f - {left!r}) / {peak - left!r}"
+    if right is None:
+        return f"max(0, min({rise}, 1))"
+    return f"max(0, min({rise}, ({right!r} - f) / {right - peak!r}))"
+
+
+def drive_in_betweens(obj, keys, positions, prop):
+    """Drive shape keys ``keys`` (in order) from custom property ``prop``: key i is fully
+    on at ``positions[i]`` and blends linearly with its neighbours (the Basis at 0)."""
+    for i, kb in enumerate(keys):
+        kb.driver_remove("value")
+        fcurve = kb.driver_add("value")
+        driver = fcurve.driver
+        driver.type = 'SCRIPTED'
+        var = driver.variables.new()
+        var.name = "f"
+        var.targets[0].id_type = 'OBJECT'
+        var.targets[0].id = obj
+        var.targets[0].data_path = f'["{prop}"]'
+        left = positions[i - 1] if i > 0 else 0.0
+        right = positions[i + 1] if i + 1 < len(positions) else None
+        driver.expression = in_between_expression(left, positions[i], right)
+
+
+class MORPH_OT_in_between_targets(bpy.types.Operator):
+    """Put the object's shape keys on one slider as in-between targets (Maya-style): each key is fully on at its position along the slider and blends linearly with its neighbours"""
+    bl_idname = "morph.in_between_targets"
+    bl_label = "In-Between Targets"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    positions: bpy.props.StringProperty(
+        name="Positions", default="",
+        description=("Slider positions of the keys after the Basis, comma separated and "
+                     "increasing, the last one 1 (empty: evenly spaced)"),
+    )
+    slider: bpy.props.StringProperty(name="Slider", default="blend",
+                                     description="Name of the custom property that drives them")
+
+    @classmethod
+    def poll(cls, context):
+        if not editable_mesh_object(cls, context):
+            return False
+        keys = context.object.data.shape_keys
+        if keys is None or len(keys.key_blocks) < 2:
+            cls.poll_message_set("The object needs a Basis and at least one more shape key")
+            return False
+        return True
+
+    def execute(self, context):
+        obj = context.object
+        stack = obj.morph
+        ours = live.morph_key_names(stack)
+        keys = [kb for kb in obj.data.shape_keys.key_blocks[1:] if kb.name not in ours]
+        if not keys:
+            self.report({'ERROR'}, "No shape keys of your own after the Basis")
+            return {'CANCELLED'}
+        try:
+            positions = ([float(x) for x in self.positions.split(",")] if self.positions.strip()
+                         else [(i + 1) / len(keys) for i in range(len(keys))])
+        except ValueError:
+            self.report({'ERROR'}, f"Positions must be numbers separated by commas: "
+                                   f"'{self.positions}'")
+            return {'CANCELLED'}
+        if len(positions) != len(keys):
+            self.report({'ERROR'}, f"{len(positions)} positions for {len(keys)} shape keys")
+            return {'CANCELLED'}
+        if any(not b > a for a, b in zip([0.0] + positions, positions)):
+            self.report({'ERROR'}, "Positions must increase from above 0")
+            return {'CANCELLED'}
+        if not self.slider.isidentifier():
+            self.report({'ERROR'}, f"'{self.slider}' is not a valid property name")
+            return {'CANCELLED'}
+        obj[self.slider] = 0.0
+        obj.id_properties_ui(self.slider).update(
+            min=0.0, max=max(positions), soft_min=0.0, soft_max=max(positions),
+            description="In-between slider: each shape key is fully on at its position")
+        drive_in_betweens(obj, keys, positions, self.slider)
+        self.report({'INFO'}, f"{len(keys)} in-between targets on '{self.slider}'")
+        return {'FINISHED'}
 
 
 class MORPH_OT_capture_shape_key(bpy.types.Operator):
@@ -189,6 +262,7 @@ class MORPH_OT_capture_shape_key(bpy.types.Operator):
 
 classes = (
     MORPH_OT_morph_objects,
+    MORPH_OT_in_between_targets,
     MORPH_OT_capture_shape_key,
 )
 

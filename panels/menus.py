@@ -20,6 +20,7 @@ class MORPH_MT_object(bpy.types.Menu):
         layout.operator("morph.free_bake", icon='TRASH')
         layout.operator("morph.apply_stack", icon='CHECKMARK')
         layout.operator("morph.capture_shape_key", icon='SHAPEKEY_DATA')
+        layout.operator("morph.in_between_targets", icon='IPO_LINEAR')
         layout.separator()
         layout.operator("morph.morph_objects", icon='MOD_MESHDEFORM')
         layout.operator("morph.refresh_stack", icon='FILE_REFRESH')

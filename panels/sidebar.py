@@ -270,9 +270,11 @@ class MORPH_PT_shapes(_MorphPanel, bpy.types.Panel):
         obj = context.object
         col = layout.column(align=True)
         col.operator("morph.capture_shape_key", icon='SHAPEKEY_DATA')
+        col.operator("morph.in_between_targets", icon='IPO_LINEAR')
         col.operator("morph.morph_objects", icon='MOD_MESHDEFORM')
-        if "morph_factor" in obj:
-            layout.prop(obj, '["morph_factor"]', text="Morph Factor", slider=True)
+        for prop, text in (("morph_factor", "Morph Factor"), ("blend", "In-Between Slider")):
+            if prop in obj:
+                layout.prop(obj, f'["{prop}"]', text=text, slider=True)
 
 
 class MORPH_PT_tools(_MorphPanel, bpy.types.Panel):

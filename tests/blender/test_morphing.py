@@ -110,6 +110,33 @@ class TestMorphObjects(MorphTestCase):
         self.assertFalse(bpy.ops.morph.morph_objects.poll())
 
 
+class TestInBetweens(MorphTestCase):
+
+    def test_in_between_targets_on_one_slider(self):
+        obj = add_cylinder(vertices=8)
+        obj.shape_key_add(name="Basis", from_mix=False)
+        rest = rest_positions(obj)
+        shapes = []
+        for name, scale in (("Quarter", 1.2), ("Half", 1.5), ("Full", 2.0)):
+            kb = obj.shape_key_add(name=name, from_mix=False)
+            co = rest.copy()
+            co[:, 0] *= scale
+            kb.points.foreach_set("co", co.astype(np.float32).ravel())
+            shapes.append(co)
+        activate(obj)
+        self.assertEqual(bpy.ops.morph.in_between_targets(positions="0.25, 0.5, 1.0"),
+                         {'FINISHED'})
+        a, b, c = shapes
+        for f, expected in ((0.0, rest), (0.125, (rest + a) / 2), (0.25, a),
+                            (0.375, (a + b) / 2), (0.75, (b + c) / 2), (1.0, c)):
+            obj["blend"] = f
+            obj.update_tag()
+            self.assertClose(evaluated_positions(obj), expected, atol=1e-5, msg=str(f))
+        with self.assertRaises(RuntimeError) as caught:
+            bpy.ops.morph.in_between_targets(positions="0.5, 0.25, 1")
+        self.assertIn("increase", str(caught.exception))
+
+
 class TestCapture(MorphTestCase):
 
     def test_capture_stack_result_as_shape_key(self):

@@ -70,56 +70,70 @@ class MORPH_OT_bake_stack(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        return _object_mode_poll(cls, context)
+        if not _object_mode_poll(cls, context):
+            return False
+        if context.object.morph.baked:
+            cls.poll_message_set("The stack is baked already: free the bake first")
+            return False
+        return True
 
-    def execute(self, context):
+    # In steps, shared by execute (scripts) and the modal run (UI: progress, Esc cancels
+    # and removes what was baked so far).
+    def _start(self, context):
         scene = context.scene
-        obj = context.object
-        stack = obj.morph
         start = scene.frame_start if self.frame_start < 0 else self.frame_start
         end = scene.frame_end if self.frame_end < 0 else self.frame_end
         if end < start:
             self.report({'ERROR'}, f"Bake range is empty: end frame {end} < start frame {start}")
-            return {'CANCELLED'}
-        frames = list(range(start, end + 1, self.frame_step))
-        if len(frames) > 10000:
-            self.report({'ERROR'}, f"{len(frames)} frames is too many to bake to shape keys")
-            return {'CANCELLED'}
-        if stack.baked:
-            free_bake(obj)
-        n = len(obj.data.vertices)
-        current = scene.frame_current
-        wm = context.window_manager
-        wm.progress_begin(0, len(frames))
-        names = []
-        try:
-            for i, frame in enumerate(frames):
-                scene.frame_set(frame)
-                live.evaluate_object(obj, scene=scene)
-                src = live.live_key(obj)
-                if src is None:
-                    raise RuntimeError("the stack produced no result")
-                trouble = live.problems(obj)
-                if trouble:
-                    raise RuntimeError(f"frame {frame}: {trouble[0]}")
-                co = live.read_points(src.points, n)
-                kb = obj.shape_key_add(name=f"{live.BAKE_PREFIX}{frame:04d}", from_mix=False)
-                kb.points.foreach_set("co", co.ravel())
-                names.append(kb.name)
-                # Ours from the start: never part of the rest shape's key mix.
-                stack.bake_keys = "\n".join(names)
-                wm.progress_update(i)
-        except RuntimeError as exc:
-            for name in names:
-                obj.shape_key_remove(obj.data.shape_keys.key_blocks[name])
-            stack.bake_keys = ""
-            wm.progress_end()
-            scene.frame_set(current)
-            self.report({'ERROR'}, f"Bake failed: {exc}")
-            return {'CANCELLED'}
-        wm.progress_end()
+            return False
+        self._frames = list(range(start, end + 1, self.frame_step))
+        if len(self._frames) > 10000:
+            self.report({'ERROR'}, f"{len(self._frames)} frames is too many to bake to shape keys")
+            return False
+        self._obj = context.object
+        self._current = scene.frame_current
+        self._names = []
+        context.window_manager.progress_begin(0, len(self._frames))
+        return True
+
+    def _step(self, context):
+        """Bake the next frame; True when all are baked."""
+        scene, obj = context.scene, self._obj
+        frame = self._frames[len(self._names)]
+        scene.frame_set(frame)
+        live.evaluate_object(obj, scene=scene)
+        src = live.live_key(obj)
+        if src is None:
+            raise RuntimeError("the stack produced no result")
+        trouble = live.problems(obj)
+        if trouble:
+            raise RuntimeError(f"frame {frame}: {trouble[0]}")
+        co = live.read_points(src.points, len(obj.data.vertices))
+        kb = obj.shape_key_add(name=f"{live.BAKE_PREFIX}{frame:04d}", from_mix=False)
+        kb.points.foreach_set("co", co.ravel())
+        self._names.append(kb.name)
+        # Ours from the start: never part of the rest shape's key mix.
+        obj.morph.bake_keys = "\n".join(self._names)
+        context.window_manager.progress_update(len(self._names))
+        return len(self._names) == len(self._frames)
+
+    def _abort(self, context, message=None):
+        obj = self._obj
+        for name in self._names:
+            obj.shape_key_remove(obj.data.shape_keys.key_blocks[name])
+        obj.morph.bake_keys = ""
+        context.window_manager.progress_end()
+        context.scene.frame_set(self._current)
+        live.evaluate_object(obj, force=True)
+        if message:
+            self.report({'ERROR'}, message)
+        return {'CANCELLED'}
+
+    def _finish(self, context):
+        obj, frames = self._obj, self._frames
+        context.window_manager.progress_end()
         keys = obj.data.shape_keys
-        for i, name in enumerate(names):
+        for i, name in enumerate(self._names):
             kb = keys.key_blocks[name]
             for frame, value in _key_frames(frames, i):
                 kb.value = value
@@ -128,11 +142,53 @@ class MORPH_OT_bake_stack(bpy.types.Operator):
             if fc is not None:
                 for point in fc.keyframe_points:
                     point.interpolation = 'CONSTANT'
-        stack.baked = True
-        scene.frame_set(current)
+        obj.morph.baked = True
+        context.scene.frame_set(self._current)
         live.evaluate_object(obj, force=True)
-        self.report({'INFO'}, f"Baked {len(names)} frames of '{obj.name}' to shape keys")
+        self.report({'INFO'}, f"Baked {len(self._names)} frames of '{obj.name}' to shape keys")
         return {'FINISHED'}
+
+    def execute(self, context):
+        if not self._start(context):
+            return {'CANCELLED'}
+        try:
+            while not self._step(context):
+                pass
+        except RuntimeError as exc:
+            return self._abort(context, f"Bake failed: {exc}")
+        return self._finish(context)
+
+    def invoke(self, context, event):
+        if context.window is None:
+            return self.execute(context)
+        if not self._start(context):
+            return {'CANCELLED'}
+        wm = context.window_manager
+        self._timer = wm.event_timer_add(0.001, window=context.window)
+        wm.modal_handler_add(self)
+        context.workspace.status_text_set("Baking the Morph stack... Esc: cancel")
+        return {'RUNNING_MODAL'}
+
+    def modal(self, context, event):
+        if event.type == 'ESC':
+            self._end_modal(context)
+            self.report({'WARNING'}, "Bake cancelled: nothing was baked")
+            return self._abort(context)
+        if event.type != 'TIMER':
+            return {'RUNNING_MODAL'}
+        try:
+            for _ in range(4):
+                if self._step(context):
+                    self._end_modal(context)
+                    return self._finish(context)
+        except RuntimeError as exc:
+            self._end_modal(context)
+            return self._abort(context, f"Bake failed: {exc}")
+        return {'RUNNING_MODAL'}
+
+    def _end_modal(self, context):
+        context.window_manager.event_timer_remove(self._timer)
+        context.workspace.status_text_set(None)
 
 
 class MORPH_OT_free_bake(bpy.types.Operator):

@@ -535,6 +535,8 @@ class MORPH_OT_ffd_simulate(bpy.types.Operator):
         return self._finish(context)
 
     def invoke(self, context, event):
+        if context.window is None:
+            return self.execute(context)
         if not self._start(context):
             return {'CANCELLED'}
         wm = context.window_manager

@@ -245,6 +245,33 @@ class TestBakeApplyRefuseFailures(MorphTestCase):
         offset = co.astype(np.float64) - basis
         self.assertClose(evaluated_positions(obj), result + offset)
 
+    def test_bake_escape_removes_what_was_baked_and_rebake_needs_free(self):
+        import types
+        obj = add_cylinder()
+        d = add_deformer('TWIST', twist_factor=0.0)
+        obj.keyframe_insert(path(d, "twist_factor"), frame=1)
+        d.twist_factor = 1.0
+        obj.keyframe_insert(path(d, "twist_factor"), frame=10)
+        self.scene.frame_set(3)
+        keys_before = keys_of(obj)
+        cls = bpy.types.MORPH_OT_bake_stack
+        op = types.SimpleNamespace(frame_start=1, frame_end=10, frame_step=1,
+                                   report=lambda *a: None)
+        for name in ("_start", "_step", "_abort", "_finish"):
+            setattr(op, name, types.MethodType(getattr(cls, name), op))
+        op._end_modal = lambda context: None
+        self.assertTrue(op._start(bpy.context))
+        for _ in range(4):
+            op._step(bpy.context)
+        self.assertEqual(len(keys_of(obj)), len(keys_before) + 4)
+        event = types.SimpleNamespace(type='ESC', value='PRESS')
+        self.assertEqual(cls.modal(op, bpy.context, event), {'CANCELLED'})
+        self.assertEqual(keys_of(obj), keys_before)
+        self.assertEqual(self.scene.frame_current, 3)
+        self.assertFalse(obj.morph.baked)
+        self.assertEqual(bpy.ops.morph.bake_stack(frame_start=1, frame_end=3), {'FINISHED'})
+        self.assertFalse(bpy.ops.morph.bake_stack.poll(), "a second bake needs Free Bake first")
+
     def test_baked_keys_are_constant_between_frames(self):
         obj = add_cylinder()
         d = add_deformer('TWIST', twist_factor=0.0)

@@ -133,6 +133,22 @@ class TestAddAndKeyframes(FFDTestCase):
         self.assertLess(stu.min(), 0.02)
         self.assertGreater(stu.max(), 0.98)
 
+    def test_add_ffd_in_edit_mode_fits_the_selection(self):
+        ffd = core("ffd")
+        obj = add_column(depth=4.0, cuts=8)
+        rest = rest_positions(obj)
+        top = [i for i, c in enumerate(rest) if c[2] > 1.2]
+        select_only(obj, top)
+        bpy.ops.object.mode_set(mode='EDIT')
+        self.assertEqual(bpy.ops.morph.add_ffd(resolution=(3, 3, 3), fit='SELECTION'),
+                         {'FINISHED'})
+        bpy.ops.object.mode_set(mode='OBJECT')
+        lat = obj.morph.deformers[0].lattice_object
+        stu = ffd.local_coords(world(np.array(obj.matrix_world), rest), *lattice_frame(lat))
+        inside = np.all((stu >= 0) & (stu <= 1), axis=1)
+        self.assertTrue(inside[top].all(), "every selected vertex is in the box")
+        self.assertLess(inside.sum(), len(rest) * 0.6, "the box fits the selection, not the object")
+
     def test_keyframed_lattice_points(self):
         obj = add_cylinder(vertices=16, depth=2.0)
         rest = rest_positions(obj)

@@ -5,11 +5,14 @@ import bpy
 import numpy as np
 from bpy.props import BoolProperty, IntProperty
 
-from . import animpaths, live
+from . import animpaths, kinds, live
 from .stack_ops import editable_mesh_object, remove_deformer
+from .stepped import SteppedOperator
 
 
-def _object_mode_poll(cls, context, need_stack=True):
+def _object_mode_poll(cls, context, need_stack=True, baked=False):
+    """Shared poll: a local mesh in Object Mode, with a stack if asked, and baked or not
+    baked as the operator needs (``baked``)."""
     if not editable_mesh_object(cls, context):
         return False
     obj = context.object
@@ -18,6 +21,10 @@ def _object_mode_poll(cls, context, need_stack=True):
         return False
     if need_stack and not obj.morph.deformers:
         cls.poll_message_set("The Morph stack is empty: add a deformer first")
+        return False
+    if obj.morph.baked != baked:
+        cls.poll_message_set("The stack is baked: free the bake first" if obj.morph.baked
+                             else "The Morph stack is not baked")
         return False
     return True
 
@@ -56,7 +63,7 @@ def _key_frames(frames, i):
     return sorted(keys)
 
 
-class MORPH_OT_bake_stack(bpy.types.Operator):
+class MORPH_OT_bake_stack(SteppedOperator, bpy.types.Operator):
     """Bake the stack's result over a frame range to shape keys (one per frame, keyframed), so the file plays and renders without the add-on"""
     bl_idname = "morph.bake_stack"
     bl_label = "Bake Morph Stack"
@@ -68,14 +75,14 @@ class MORPH_OT_bake_stack(bpy.types.Operator):
                            default=-1)
     frame_step: IntProperty(name="Step", description="Bake every n-th frame", default=1, min=1)
 
+    step_errors = (RuntimeError,)
+    failure_prefix = "Bake failed: "
+    status_text = "Baking the Morph stack... Esc: cancel"
+    cancel_message = "Bake cancelled: nothing was baked"
+
     @classmethod
     def poll(cls, context):
-        if not _object_mode_poll(cls, context):
-            return False
-        if context.object.morph.baked:
-            cls.poll_message_set("The stack is baked already: free the bake first")
-            return False
-        return True
+        return _object_mode_poll(cls, context)
 
     # In steps, shared by execute (scripts) and the modal run (UI: progress, Esc cancels
     # and removes what was baked so far).
@@ -148,48 +155,6 @@ class MORPH_OT_bake_stack(bpy.types.Operator):
         self.report({'INFO'}, f"Baked {len(self._names)} frames of '{obj.name}' to shape keys")
         return {'FINISHED'}
 
-    def execute(self, context):
-        if not self._start(context):
-            return {'CANCELLED'}
-        try:
-            while not self._step(context):
-                pass
-        except RuntimeError as exc:
-            return self._abort(context, f"Bake failed: {exc}")
-        return self._finish(context)
-
-    def invoke(self, context, event):
-        if context.window is None:
-            return self.execute(context)
-        if not self._start(context):
-            return {'CANCELLED'}
-        wm = context.window_manager
-        self._timer = wm.event_timer_add(0.001, window=context.window)
-        wm.modal_handler_add(self)
-        context.workspace.status_text_set("Baking the Morph stack... Esc: cancel")
-        return {'RUNNING_MODAL'}
-
-    def modal(self, context, event):
-        if event.type == 'ESC':
-            self._end_modal(context)
-            self.report({'WARNING'}, "Bake cancelled: nothing was baked")
-            return self._abort(context)
-        if event.type != 'TIMER':
-            return {'RUNNING_MODAL'}
-        try:
-            for _ in range(4):
-                if self._step(context):
-                    self._end_modal(context)
-                    return self._finish(context)
-        except RuntimeError as exc:
-            self._end_modal(context)
-            return self._abort(context, f"Bake failed: {exc}")
-        return {'RUNNING_MODAL'}
-
-    def _end_modal(self, context):
-        context.window_manager.event_timer_remove(self._timer)
-        context.workspace.status_text_set(None)
-
 
 class MORPH_OT_free_bake(bpy.types.Operator):
     """Remove the baked shape keys and return to live evaluation"""
@@ -199,12 +164,7 @@ class MORPH_OT_free_bake(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if not _object_mode_poll(cls, context, need_stack=False):
-            return False
-        if not context.object.morph.baked:
-            cls.poll_message_set("The Morph stack is not baked")
-            return False
-        return True
+        return _object_mode_poll(cls, context, need_stack=False, baked=True)
 
     def execute(self, context):
         obj = context.object
@@ -226,24 +186,16 @@ class MORPH_OT_apply_stack(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if not _object_mode_poll(cls, context):
-            return False
-        if context.object.morph.baked:
-            cls.poll_message_set("The stack is baked: free the bake first")
-            return False
-        return True
+        return _object_mode_poll(cls, context)
 
     def execute(self, context):
         obj = context.object
         stack = obj.morph
-        result = live.evaluated_result(obj)
-        trouble = live.problems(obj)
-        if result is None or trouble:
-            self.report({'ERROR'}, "Nothing applied: " + (trouble[0] if trouble else
-                                                          "the stack has no result"))
+        try:
+            offset = live.stack_offset(obj)
+        except kinds.DeformerError as exc:
+            self.report({'ERROR'}, f"Nothing applied: {exc}")
             return {'CANCELLED'}
-        cache = live._caches[live.object_key(obj)]
-        offset = result - cache.rest
         mesh = obj.data
         keys = mesh.shape_keys
         ours = live.morph_key_names(stack)

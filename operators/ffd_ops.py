@@ -21,6 +21,7 @@ from . import animpaths, kinds, live
 from .props import AXES, CONTINUITY_ORDERS
 from . import lattice as lattices
 from .stack_ops import add_deformer, editable_mesh_object
+from .stepped import SteppedOperator
 
 
 def active_ffd(context):
@@ -438,7 +439,7 @@ def store_simulation(lat, source, frames, local):
     lat.morph.sim_result_action = result.name
 
 
-class MORPH_OT_ffd_simulate(bpy.types.Operator):
+class MORPH_OT_ffd_simulate(SteppedOperator, bpy.types.Operator):
     """Simulate the FFD lattice's control points as damped springs pulled toward their keyframed positions (they lag and jiggle when the lattice moves), and bake the result to keyframes"""
     bl_idname = "morph.ffd_simulate"
     bl_label = "Simulate FFD Lattice"
@@ -456,6 +457,10 @@ class MORPH_OT_ffd_simulate(bpy.types.Operator):
                                  subtype='ACCELERATION', description="Constant acceleration")
     substeps: IntProperty(name="Substeps", default=8, min=1, max=100,
                           description="Integration steps per frame")
+
+    step_errors = (lattices.LatticeError,)
+    status_text = "Simulating the lattice... Esc: cancel"
+    cancel_message = "Simulation cancelled: nothing was changed"
 
     @classmethod
     def poll(cls, context):
@@ -523,48 +528,6 @@ class MORPH_OT_ffd_simulate(bpy.types.Operator):
         self.report({'INFO'}, f"Simulated {len(self._frames_list)} frames of "
                               f"'{self._lattice.name}'")
         return {'FINISHED'}
-
-    def execute(self, context):
-        if not self._start(context):
-            return {'CANCELLED'}
-        try:
-            while not self._step(context):
-                pass
-        except lattices.LatticeError as exc:
-            return self._abort(context, str(exc))
-        return self._finish(context)
-
-    def invoke(self, context, event):
-        if context.window is None:
-            return self.execute(context)
-        if not self._start(context):
-            return {'CANCELLED'}
-        wm = context.window_manager
-        self._timer = wm.event_timer_add(0.001, window=context.window)
-        wm.modal_handler_add(self)
-        context.workspace.status_text_set("Simulating the lattice... Esc: cancel")
-        return {'RUNNING_MODAL'}
-
-    def modal(self, context, event):
-        if event.type == 'ESC':
-            self._end_modal(context)
-            self.report({'WARNING'}, "Simulation cancelled: nothing was changed")
-            return self._abort(context)
-        if event.type != 'TIMER':
-            return {'RUNNING_MODAL'}
-        try:
-            for _ in range(4):
-                if self._step(context):
-                    self._end_modal(context)
-                    return self._finish(context)
-        except lattices.LatticeError as exc:
-            self._end_modal(context)
-            return self._abort(context, str(exc))
-        return {'RUNNING_MODAL'}
-
-    def _end_modal(self, context):
-        context.window_manager.event_timer_remove(self._timer)
-        context.workspace.status_text_set(None)
 
 
 class MORPH_OT_ffd_join_lattices(bpy.types.Operator):

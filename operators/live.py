@@ -725,12 +725,17 @@ def clear_all():
     _own_writes.clear()
 
 
-def evaluated_result(obj):
-    """The stack's current result in local space (float64 (N,3)), evaluating if needed."""
+def stack_offset(obj):
+    """``stack(rest) - rest`` per vertex (float64 (N, 3)) after a fresh evaluation: what the
+    live key adds on top of the reference key. Raises DeformerError with the first problem
+    of the object or its deformers when the stack cannot give a complete result."""
     evaluate_object(obj, force=True)
+    trouble = problems(obj)
+    if trouble:
+        raise kinds.DeformerError(trouble[0])
     cache = _caches.get(object_key(obj))
     kb = live_key(obj)
-    if cache is None or kb is None or cache.rest is None:
-        return None
+    if cache is None or kb is None or cache.reference is None:
+        raise kinds.DeformerError("the stack has no result")
     n = len(obj.data.vertices)
-    return cache.rest + (read_points(kb.points, n).astype(np.float64) - cache.reference)
+    return read_points(kb.points, n).astype(np.float64) - cache.reference

@@ -12,7 +12,7 @@ import numpy as np
 from bpy.props import BoolProperty, EnumProperty, IntProperty
 
 from ..morph_addon import morph as morphing
-from . import live
+from . import kinds, live
 from .stack_ops import editable_mesh_object
 
 METHODS = (
@@ -245,14 +245,13 @@ class MORPH_OT_capture_shape_key(bpy.types.Operator):
 
     def execute(self, context):
         obj = context.object
-        result = live.evaluated_result(obj)
-        trouble = live.problems(obj)
-        if result is None or trouble:
-            self.report({'ERROR'}, "Nothing captured: " + (trouble[0] if trouble
-                                                           else "the stack has no result"))
+        try:
+            offset = live.stack_offset(obj)
+        except kinds.DeformerError as exc:
+            self.report({'ERROR'}, f"Nothing captured: {exc}")
             return {'CANCELLED'}
-        cache = live._caches[live.object_key(obj)]
-        key_co = cache.reference + (result - cache.rest)
+        reference = obj.data.shape_keys.reference_key
+        key_co = live.read_points(reference.points, len(obj.data.vertices)) + offset
         kb = obj.shape_key_add(name=f"{obj.name} Captured", from_mix=False)
         kb.points.foreach_set("co", key_co.astype(np.float32).ravel())
         kb.value = 0.0

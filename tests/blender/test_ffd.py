@@ -352,6 +352,8 @@ class TestSimulationCancel(FFDTestCase):
                                    report=lambda *a: None)
         for name in ("_frames", "_start", "_step", "_abort", "_finish"):
             setattr(op, name, types.MethodType(getattr(cls, name), op))
+        for name in ("step_errors", "failure_prefix", "cancel_message", "steps_per_tick"):
+            setattr(op, name, getattr(cls, name))
         op._end_modal = lambda context: None
         self.assertTrue(op._start(bpy.context))
         for _ in range(3):

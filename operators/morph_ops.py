@@ -14,6 +14,7 @@ from bpy.props import BoolProperty, EnumProperty, IntProperty
 from ..morph_addon import morph as morphing
 from . import kinds, live
 from .stack_ops import editable_mesh_object
+from .stepped import SteppedOperator
 
 METHODS = (
     ('AUTO', "Auto", "Same topology if it holds, else star-shaped, else axial slices"),
@@ -42,7 +43,7 @@ def triangle_mesh(obj, depsgraph):
     return co, tris.reshape(-1, 3)
 
 
-class MORPH_OT_morph_objects(bpy.types.Operator):
+class MORPH_OT_morph_objects(SteppedOperator, bpy.types.Operator):
     """Morph between the selected mesh objects (the active one first): a new object with one shape key per source on a common topology, mixed by its keyframable morph_factor"""
     bl_idname = "morph.morph_objects"
     bl_label = "Morph Objects"
@@ -60,11 +61,20 @@ class MORPH_OT_morph_objects(bpy.types.Operator):
     animate: BoolProperty(name="Animate", default=True,
                           description="Keyframe the morph factor over the scene's frame range")
 
+    step_errors = (ValueError,)
+    failure_prefix = ""
+    status_text = "Morphing objects... Esc: cancel"
+    cancel_message = "Morph cancelled: nothing was made"
+    steps_per_tick = 1
+
     @classmethod
     def poll(cls, context):
         meshes = [o for o in context.selected_objects if o.type == 'MESH']
         if len(meshes) < 2 or context.object not in meshes:
             cls.poll_message_set("Select two or more mesh objects, the first shape active")
+            return False
+        if context.mode != 'OBJECT':
+            cls.poll_message_set("Morph Objects works in Object Mode")
             return False
         return True
 
@@ -77,37 +87,52 @@ class MORPH_OT_morph_objects(bpy.types.Operator):
             return {"subdivisions": self.subdivisions, "slices": self.slices, "rays": self.rays}
         return {}
 
-    def execute(self, context):
-        first = context.object
-        others = sorted((o for o in context.selected_objects if o.type == 'MESH' and o != first),
-                        key=lambda o: o.name)
+    # In steps, shared by execute (scripts) and the modal run (UI: progress, Esc cancels;
+    # nothing is created before the last step).
+    def _start(self, context):
+        self._first = context.object
+        self._others = sorted((o for o in context.selected_objects
+                               if o.type == 'MESH' and o != self._first), key=lambda o: o.name)
         depsgraph = context.evaluated_depsgraph_get()
-        wm = context.window_manager
-        wm.progress_begin(0, len(others))
-        try:
-            va, fa = triangle_mesh(first, depsgraph)
-            method = CORE_METHOD[self.method]
-            base, faces, used, targets = None, None, None, []
-            for i, other in enumerate(others):
-                vb, fb = triangle_mesh(other, depsgraph)
-                pa, pb, tris, used_now = morphing.correspond(va, fa, vb, fb, method=method,
-                                                             **self._options(method))
-                if base is None:
-                    base, faces, used = pa, tris, used_now
-                    method = used_now   # every further pair on the same sampling
-                elif tris.shape != faces.shape or not np.array_equal(tris, faces) \
-                        or not np.allclose(pa, base, atol=1e-9):
-                    raise ValueError(f"'{other.name}' does not share the sampling of the others: "
-                                     "use Star-Shaped or Axial Slices for a sequence")
-                targets.append((other.name, pb))
-                wm.progress_update(i + 1)
-        except ValueError as exc:
-            wm.progress_end()
-            self.report({'ERROR'}, str(exc))
-            return {'CANCELLED'}
-        wm.progress_end()
-        obj = self._build(context, first, base, faces, targets)
-        self.report({'INFO'}, f"Morphed {1 + len(targets)} objects ({used}): '{obj.name}'")
+        self._source = triangle_mesh(self._first, depsgraph)
+        self._meshes = [triangle_mesh(o, depsgraph) for o in self._others]
+        self._method = CORE_METHOD[self.method]
+        self._base = self._faces = self._used = None
+        self._targets = []
+        context.window_manager.progress_begin(0, len(self._others))
+        return True
+
+    def _step(self, context):
+        """Correspond the first object with the next one; True when all are done."""
+        i = len(self._targets)
+        other = self._others[i]
+        va, fa = self._source
+        vb, fb = self._meshes[i]
+        pa, pb, tris, used = morphing.correspond(va, fa, vb, fb, method=self._method,
+                                                 **self._options(self._method))
+        if self._base is None:
+            self._base, self._faces, self._used = pa, tris, used
+            self._method = used   # every further pair on the same sampling
+        elif tris.shape != self._faces.shape or not np.array_equal(tris, self._faces) \
+                or not np.allclose(pa, self._base, atol=1e-9):
+            raise ValueError(f"'{other.name}' does not share the sampling of the others: "
+                             "use Star-Shaped or Axial Slices for a sequence")
+        self._targets.append((other.name, pb))
+        context.window_manager.progress_update(len(self._targets))
+        return len(self._targets) == len(self._others)
+
+    def _abort(self, context, message=None):
+        context.window_manager.progress_end()
+        self._targets = []
+        if message:
+            self.report({'ERROR'}, message)
+        return {'CANCELLED'}
+
+    def _finish(self, context):
+        context.window_manager.progress_end()
+        obj = self._build(context, self._first, self._base, self._faces, self._targets)
+        self.report({'INFO'}, f"Morphed {1 + len(self._targets)} objects ({self._used}): "
+                              f"'{obj.name}'")
         return {'FINISHED'}
 
     def _build(self, context, first, base, faces, targets):

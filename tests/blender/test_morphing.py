@@ -97,6 +97,40 @@ class TestMorphObjects(MorphTestCase):
             obj.update_tag()
             self.assertClose(evaluated_positions(obj), expected, atol=1e-5, msg=str(f))
 
+    def test_escape_cancels_and_leaves_nothing(self):
+        import types
+        bpy.ops.mesh.primitive_uv_sphere_add(segments=16, ring_count=8)
+        a = bpy.context.object
+        bpy.ops.mesh.primitive_cube_add(size=1.5)
+        b = bpy.context.object
+        bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=2, location=(0.1, 0.0, 0.0))
+        c = bpy.context.object
+        select([a, b, c], a)
+        before = (len(bpy.data.objects), len(bpy.data.meshes))
+        cls = bpy.types.MORPH_OT_morph_objects
+        op = types.SimpleNamespace(method='STAR', subdivisions=2, slices=8, rays=8,
+                                   animate=True, report=lambda *args: None)
+        for name in ("_start", "_step", "_abort", "_finish", "_options", "_build"):
+            setattr(op, name, types.MethodType(getattr(cls, name), op))
+        for name in ("step_errors", "failure_prefix", "cancel_message", "steps_per_tick"):
+            setattr(op, name, getattr(cls, name))
+        op._end_modal = lambda context: None
+        self.assertTrue(op._start(bpy.context))
+        self.assertFalse(op._step(bpy.context), "two objects to go: not done after one")
+        event = types.SimpleNamespace(type='ESC', value='PRESS')
+        self.assertEqual(cls.modal(op, bpy.context, event), {'CANCELLED'})
+        self.assertEqual((len(bpy.data.objects), len(bpy.data.meshes)), before)
+        # The same steps to the end make the object (the modal run's timer path).
+        self.assertTrue(op._start(bpy.context))
+        timer = types.SimpleNamespace(type='TIMER', value='NOTHING')
+        result = {'RUNNING_MODAL'}
+        while result == {'RUNNING_MODAL'}:
+            result = cls.modal(op, bpy.context, timer)
+        self.assertEqual(result, {'FINISHED'})
+        self.assertEqual(len(bpy.data.objects), before[0] + 1)
+        obj = bpy.context.object
+        self.assertEqual(len(obj.data.shape_keys.key_blocks), 3)
+
     def test_refusals_are_messages(self):
         bpy.ops.mesh.primitive_torus_add()
         torus = bpy.context.object

@@ -3,6 +3,6 @@
 
 import bpy
 
-_modules = ("sidebar", "menus", "ffd_overlay")
+_modules = ("sidebar", "menus", "overlays")
 
 register, unregister = bpy.utils.register_submodule_factory(__name__, _modules)

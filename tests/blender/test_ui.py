@@ -131,7 +131,7 @@ class TestSidebar(MorphTestCase):
 
     def test_lattice_panel_and_ffd_cage_overlay(self):
         sidebar = addon_module("panels.sidebar")
-        overlay = addon_module("panels.ffd_overlay")
+        overlay = addon_module("panels.overlays")
         lattice = addon_module("operators.lattice")
         obj = add_cylinder()
         self.assertEqual(bpy.ops.morph.add_ffd(resolution=(4, 4, 4)), {'FINISHED'})

@@ -739,3 +739,11 @@ def stack_offset(obj):
         raise kinds.DeformerError("the stack has no result")
     n = len(obj.data.vertices)
     return read_points(kb.points, n).astype(np.float64) - cache.reference
+
+
+def warp_falloff(obj, d):
+    """``(S per vertex, indices of the vertices it moves)`` of a warp deformer as its last
+    evaluation computed them (SPEC 1), or None when it has not run (for the overlay)."""
+    cache = _caches.get(object_key(obj))
+    cached = None if cache is None else cache.warp_weights.get(d.uid)
+    return None if cached is None else (cached[1], cached[2])

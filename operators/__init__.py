@@ -10,6 +10,7 @@ _modules = (
     "ffd_ops",
     "planar_ops",
     "morph_ops",
+    "blend_ops",
     "bake_ops",
     "handlers",
 )

@@ -7,9 +7,11 @@ caller (``live.py``) handles frames, strength and vertex-group masks. Adding a
 technique means adding one class here and listing it in ``KINDS``.
 """
 
+import itertools
+
 import numpy as np
 
-from ..morph_addon import expr, ffd, global_deform, grid2d, polyline, warp
+from ..morph_addon import blend_space, expr, ffd, global_deform, grid2d, polyline, warp
 from . import curves
 from . import lattice as lattices
 
@@ -483,8 +485,170 @@ class Polyline(Kind):
         return _planar(co, ctx, frame, deform_xy)
 
 
+#: revisions of shape-key data read by blend spaces (a new number whenever the data differs)
+_key_revisions = itertools.count(1)
+#: target points (bytes) -> triangles: the Delaunay triangulation is redone only when a
+#: point moves, not when the control does
+_triangulations = {}
+
+
+class BlendSpace(Kind):
+    id = 'BLEND_SPACE'
+    label = "Blend Space"
+    icon = 'SHAPEKEY_DATA'
+    description = ("Shape keys placed at points of a 1D or 2D space, mixed by one keyframable "
+                   "position: P = B + sum w_i (T_i - B) with barycentric weights (SPEC 0)")
+    params = ('blend_dimensions', 'blend_position')
+    uses_frame = False
+    add_operator = "morph.add_blend_space"
+    finite_output = True        # blend_space.mix refuses non-finite results
+
+    # -- the position and the weights ----------------------------------------------
+    @staticmethod
+    def position(d):
+        """The control position (x, y): the control Empty's location relative to its parent
+        (its parent's space; the world when it has none), else the Position property."""
+        ctrl = d.blend_control
+        if ctrl is None:
+            return tuple(d.blend_position)
+        control_object(ctrl, 'EMPTY', "control Empty", d)
+        matrix = ctrl.matrix_world
+        if ctrl.parent is not None:
+            matrix = ctrl.parent.matrix_world.inverted_safe() @ matrix
+        return (matrix[0][3], matrix[1][3])
+
+    @staticmethod
+    def label_of(t):
+        return t.key or "Base"
+
+    def points(self, d):
+        """The targets' points (K, 2), checked: at least two, none at the same place."""
+        pts = np.array([t.point[:] for t in d.blend_targets], dtype=np.float64).reshape(-1, 2)
+        if len(pts) < 2:
+            raise DeformerError(f"{d.name}: a blend space needs at least 2 targets "
+                                "(add targets, or use Add Blend Space)")
+        if d.blend_dimensions == '1D':
+            pts[:, 1] = 0.0
+        if not np.all(np.isfinite(pts)):
+            raise DeformerError(f"{d.name}: a target point is not finite")
+        extent = float((pts.max(axis=0) - pts.min(axis=0)).max())
+        close = np.linalg.norm(pts[:, None] - pts[None], axis=-1) <= (
+            blend_space.DUPLICATE_TOLERANCE * extent)
+        np.fill_diagonal(close, False)
+        if close.any():
+            i, j = np.argwhere(close)[0]
+            targets = d.blend_targets
+            where = "X" if d.blend_dimensions == '1D' else "point"
+            raise DeformerError(f"{d.name}: targets {i + 1} ('{self.label_of(targets[i])}') and "
+                                f"{j + 1} ('{self.label_of(targets[j])}') have the same {where}")
+        return pts
+
+    def weights(self, d, position=None):
+        """(weights (K,), collinear) at ``position`` (default: the control position)."""
+        pts = self.points(d)
+        q = self.position(d) if position is None else position
+        if d.blend_dimensions == '1D':
+            return _core(blend_space.weights_1d, pts[:, 0], q[0]), False
+        key = pts.tobytes()
+        tris = _triangulations.get(key)
+        if tris is None:
+            tris = _core(blend_space.triangulate, pts)
+            if len(_triangulations) > 64:
+                _triangulations.clear()
+            _triangulations[key] = tris
+        return _core(blend_space.weights, pts, tris, q), len(tris) == 0
+
+    # -- the target shape keys --------------------------------------------------------
+    @staticmethod
+    def key_block(obj, name, d):
+        """The user shape key ``name`` of ``obj`` (None for the base: empty or reference)."""
+        if not name:
+            return None
+        from . import live
+        keys = obj.data.shape_keys
+        kb = keys.key_blocks.get(name) if keys is not None else None
+        if kb is None:
+            raise DeformerError(f"{d.name}: shape key '{name}' not found on '{obj.name}' "
+                                "(renamed or deleted? pick it again in the targets list)")
+        if name in live.morph_key_names(obj.morph):
+            raise DeformerError(f"{d.name}: '{name}' is Morph's own shape key; "
+                                "pick one of the mesh's shape keys")
+        return None if kb == keys.reference_key else kb
+
+    def target_key(self, ctx, name, d):
+        """(revision, float32 (N, 3)) of a target key, or None for the base. Read with the
+        fast foreach_get path and cached per object; re-read only after the rest shape was
+        (the mesh or its keys may have changed), and the revision only changes when the
+        coordinates do, so an unchanged key never re-evaluates the stack."""
+        kb = self.key_block(ctx.obj, name, d)
+        if kb is None:
+            return None
+        cache = ctx.cache
+        entry = cache.shape_keys.get(name)
+        if entry is not None and entry[0] is cache.rest:
+            return entry[1], entry[2]
+        from . import live
+        coords = live.read_points(kb.points, len(ctx.obj.data.vertices))
+        if entry is not None and entry[2].shape == coords.shape and np.array_equal(entry[2], coords):
+            revision = entry[1]
+        else:
+            revision = next(_key_revisions)
+        cache.shape_keys[name] = (cache.rest, revision, coords)
+        return revision, coords
+
+    @staticmethod
+    def keys_with_value(obj, d):
+        """Target keys Blender also adds itself (value not 0, not muted)."""
+        keys = obj.data.shape_keys
+        if keys is None:
+            return []
+        names = {t.key for t in d.blend_targets if t.key}
+        return [kb for kb in keys.key_blocks if kb.name in names and kb != keys.reference_key
+                and kb.value != 0.0 and not kb.mute]
+
+    # -- the kind's interface ----------------------------------------------------------
+    def signature(self, d, ctx):
+        sig = super().signature(d, ctx)
+        targets = tuple((t.key, tuple(t.point)) for t in d.blend_targets)
+        try:
+            position = self.position(d)
+        except DeformerError as exc:
+            position = str(exc)
+        revisions = []
+        for t in d.blend_targets:
+            try:
+                entry = self.target_key(ctx, t.key, d)
+            except DeformerError as exc:
+                entry = (str(exc),)
+            revisions.append(None if entry is None else entry[0])
+        return sig + (targets, position, tuple(revisions))
+
+    def deform(self, d, co, ctx):
+        w, collinear = self.weights(d)
+        keys = [self.target_key(ctx, t.key, d) for t in d.blend_targets]  # all checked
+        notes = []
+        if collinear:
+            notes.append("The targets lie on one line: blending along it (1D)")
+        doubled = self.keys_with_value(ctx.obj, d)
+        if doubled:
+            notes.append("Blender adds target keys with a value a second time: "
+                         + ", ".join(f"'{kb.name}'" for kb in doubled[:3])
+                         + (" ..." if len(doubled) > 3 else "") + " (press Zero Key Values)")
+        if notes:
+            ctx.warn(d, ". ".join(notes))
+        reference = ctx.cache.reference
+        offsets, used = [], []
+        for i in np.flatnonzero(w > 0.0):
+            if keys[i] is not None:            # the base has no offset
+                offsets.append(keys[i][1] - reference)
+                used.append(w[i])
+        if not offsets:
+            return co.copy()
+        return _core(blend_space.mix, co, np.stack(offsets), np.array(used))
+
+
 KINDS = {k.id: k for k in (Taper(), Twist(), Bend(), MatrixField(), Warp(), FreeForm(),
-                           Grid2D(), Polyline())}
+                           Grid2D(), Polyline(), BlendSpace())}
 
 
 def enum_items():

@@ -72,10 +72,13 @@ class ObjectCache:
         self.live_pointer = None    # the live key's address, to follow a rename
         self.bindings = {}          # uid -> (key, input points, binding) of FFD/grid/polyline
         self.ffd_last_good = {}     # uid -> last finite world control points
+        self.shape_keys = {}        # key name -> (rest it was read with, revision, float32
+        #                             (N, 3)): blend-space targets, re-read with the rest
 
     def drop_bindings(self):
         self.edges = None
         self.bindings.clear()
+        self.shape_keys.clear()
         self.drop_weights()
         self.signature = None
 

@@ -62,10 +62,27 @@ def _curve_poll(self, obj):
     return obj.type == 'CURVE'
 
 
+def _empty_poll(self, obj):
+    return obj.type == 'EMPTY'
+
+
 class MorphPoint(bpy.types.PropertyGroup):
     """A stored point (e.g. the polyline as it was when the deformer was bound)."""
     co: FloatVectorProperty(name="Position", size=3, subtype='TRANSLATION',
                             description="Position in the curve's local space")
+
+
+class MorphBlendTarget(bpy.types.PropertyGroup):
+    """A blend-space target: a shape key of the mesh placed at a point of the blend space."""
+    key: StringProperty(
+        name="Shape Key", update=_reevaluate,
+        description=("Shape key shown when the position is at this target's point; empty: "
+                     "the base (the shape the stack receives, no offset)"),
+    )
+    point: FloatVectorProperty(
+        name="Point", size=2, subtype='XYZ', update=_reevaluate,
+        description="Where this target sits in the blend space (in 1D only X counts)",
+    )
 
 
 def _matrix_entry(row, col):
@@ -291,6 +308,35 @@ class MorphDeformer(bpy.types.PropertyGroup):
         description="Name of the curve the polyline binding was made with (internal)",
     )
 
+    # --- BLEND_SPACE: shape keys at points, mixed by barycentric weights (SPEC 0) ---
+    blend_dimensions: EnumProperty(
+        name="Dimensions", description="Shape of the blend space the targets are placed in",
+        items=(('1D', "1D", "Targets along a line: only X of the position and of the points "
+                            "counts (piecewise-linear weights)"),
+               ('2D', "2D", "Targets at points of a plane, mixed by barycentric weights over "
+                            "their Delaunay triangulation")),
+        default='2D', update=_reevaluate,
+    )
+    blend_position: FloatVectorProperty(
+        name="Position", size=2, subtype='XYZ', default=(0.0, 0.0), update=_reevaluate,
+        description=("Where the mix is taken in the blend space (keyframable; in 1D only X "
+                     "counts). Outside the targets it is clamped to their nearest edge. "
+                     "Ignored while a Control object is set"),
+    )
+    blend_control: PointerProperty(
+        type=bpy.types.Object, name="Control", poll=_empty_poll, update=_reevaluate,
+        description=("Optional Empty whose position sets the blend position instead: its X and "
+                     "Y location relative to its parent object (the world when it has none)"),
+    )
+    blend_targets: CollectionProperty(
+        type=MorphBlendTarget, name="Targets",
+        description="The blend space's targets: shape keys of the mesh and their points",
+    )
+    blend_active_target: IntProperty(
+        name="Active Target", default=0, min=0,
+        description="Index of the target selected in the targets list",
+    )
+
     bound_vertex_count: IntProperty(
         name="Bound Vertex Count",
         description="Vertex count when this deformer was bound (0: not bound)",
@@ -369,6 +415,7 @@ class MorphStack(bpy.types.PropertyGroup):
 
 classes = (
     MorphPoint,
+    MorphBlendTarget,
     MorphDeformer,
     MorphStack,
 )

@@ -12,6 +12,7 @@ class MORPH_MT_object(bpy.types.Menu):
         layout = self.layout
         layout.menu("MORPH_MT_add_deformer", icon='ADD')
         layout.operator("morph.add_ffd", icon='LATTICEDATA')
+        layout.operator("morph.add_blend_space", icon='SHAPEKEY_DATA')
         layout.operator("morph.remove_deformer", icon='REMOVE')
         layout.operator("morph.duplicate_deformer", icon='DUPLICATE')
         layout.operator("morph.bind_deformer", icon='FILE_REFRESH')

@@ -96,6 +96,44 @@ def draw_polyline(layout, _obj, d):
     layout.operator("morph.bind_deformer", icon='FILE_REFRESH', text="Bind")
 
 
+def draw_blend_space(layout, obj, d):
+    layout.prop(d, "blend_dimensions", expand=True)
+    layout.prop(d, "blend_control")
+    col = layout.column()
+    col.active = d.blend_control is None
+    one_d = d.blend_dimensions == '1D'
+    if one_d:
+        col.prop(d, "blend_position", index=0, text="Position")
+    else:
+        col.prop(d, "blend_position")
+    row = layout.row()
+    row.template_list("MORPH_UL_blend_targets", "", d, "blend_targets", d,
+                      "blend_active_target", rows=3)
+    side = row.column(align=True)
+    side.operator("morph.add_blend_target", icon='ADD', text="")
+    side.operator("morph.remove_blend_target", icon='REMOVE', text="")
+    kind = kinds.KINDS['BLEND_SPACE']
+    if kind.keys_with_value(obj, d):
+        layout.operator("morph.zero_blend_target_keys", icon='ERROR')
+    try:
+        weights, _ = kind.weights(d)
+        position = kind.position(d)
+    except kinds.DeformerError:
+        return          # the status above says why
+    box = layout.box()
+    col = box.column(align=True)
+    where = f"{position[0]:.3g}" if one_d else f"({position[0]:.3g}, {position[1]:.3g})"
+    col.label(text=f"Weights at {where}", icon='SHAPEKEY_DATA')
+    for t, w in zip(d.blend_targets, weights):
+        if w > 5e-4:
+            split = col.split(factor=0.7)
+            split.label(text=kind.label_of(t))
+            split.label(text=f"{w:.3f}")
+    rest = sum(1 for w in weights if w <= 5e-4)
+    if rest:
+        col.label(text=f"{rest} other target{'s' if rest != 1 else ''} at 0")
+
+
 #: kind id -> function drawing that kind's settings
 DRAW_SETTINGS = {
     'TAPER': draw_taper,
@@ -106,6 +144,7 @@ DRAW_SETTINGS = {
     'FFD': draw_ffd,
     'GRID2D': draw_grid2d,
     'POLYLINE': draw_polyline,
+    'BLEND_SPACE': draw_blend_space,
 }
 
 
@@ -124,6 +163,25 @@ class MORPH_UL_deformers(bpy.types.UIList):
                  icon='RESTRICT_VIEW_OFF' if item.show_viewport else 'RESTRICT_VIEW_ON')
         row.prop(item, "show_render", text="", emboss=False,
                  icon='RESTRICT_RENDER_OFF' if item.show_render else 'RESTRICT_RENDER_ON')
+
+
+class MORPH_UL_blend_targets(bpy.types.UIList):
+    """The targets of a blend space: shape key (empty: the base) and point"""
+
+    def draw_item(self, _context, layout, data, item, _icon, _active_data, _active_prop, _index):
+        row = layout.row(align=True)
+        keys = data.id_data.data.shape_keys if data.id_data.type == 'MESH' else None
+        if not item.key:
+            row.label(text="Base", icon='MESH_DATA')
+        if keys is not None:
+            row.prop_search(item, "key", keys, "key_blocks", text="",
+                            icon='NONE' if not item.key else 'SHAPEKEY_DATA')
+        else:
+            row.prop(item, "key", text="")
+        if data.blend_dimensions == '1D':
+            row.prop(item, "point", index=0, text="")
+        else:
+            row.prop(item, "point", text="")
 
 
 class _MorphPanel:
@@ -293,6 +351,7 @@ class MORPH_PT_tools(_MorphPanel, bpy.types.Panel):
 
 classes = (
     MORPH_UL_deformers,
+    MORPH_UL_blend_targets,
     MORPH_PT_lattice,
     MORPH_PT_stack,
     MORPH_PT_deformer,

@@ -29,7 +29,7 @@ import math
 import numpy as np
 
 from .. import _validate
-from . import _mesh
+from . import _mesh, raycast
 from .same import _lerp
 
 __all__ = [
@@ -50,12 +50,9 @@ plane, by a margin relative to the bounding-box diagonal)."""
 MAX_SUBDIVISIONS = 7
 """Highest icosahedron subdivision level (``10 * 4^7 + 2 = 163842`` directions)."""
 
-# Ray-triangle pairs per block of ray_mesh_hits (bounds the temporaries to ~100 MB).
-_PAIR_BLOCK = 1 << 21
-
-# Barycentric slack of the ray-triangle test: a ray through an edge or a vertex hits both
-# (all) neighbouring triangles instead of slipping between them.
-_BARY_SLACK = 1e-9
+# Barycentric slack of the ray-triangle test (defined in .raycast): a ray through an edge
+# or a vertex hits both (all) neighbouring triangles instead of slipping between them.
+_BARY_SLACK = raycast._BARY_SLACK
 
 _LP_TOL = 1e-11
 _LP_MAX_ITER = 20000
@@ -275,33 +272,12 @@ def _hits(v, f, origin, dirs):
 
     With ``e1 = v1 - v0, e2 = v2 - v0, n = e1 x e2, w = o - v0``:
     ``det = -d . n``, ``u = d . (e2 x w) / det``, ``v = d . (w x e1) / det``,
-    ``t = e2 . (w x e1) / det``; a hit when ``u, v >= 0, u + v <= 1, t > 0``.
+    ``t = e2 . (w x e1) / det``; a hit when ``u, v >= -1e-9, u + v <= 1 + 1e-9, t > 0``.
+    Only the candidate pairs of a cube-map bucket grid around the origin are tested
+    (:func:`.raycast.farthest_hits`; all pairs for small inputs), with the result of
+    testing every pair.
     """
-    v0 = v[f[:, 0]]
-    e1 = v[f[:, 1]] - v0
-    e2 = v[f[:, 2]] - v0
-    n = np.cross(e1, e2)
-    w = origin - v0
-    uvec = np.cross(e2, w)
-    qvec = np.cross(w, e1)
-    tnum = np.einsum("ij,ij->i", e2, qvec)
-    nlen = np.linalg.norm(n, axis=1)
-    out = np.full(dirs.shape[0], np.nan)
-    block = max(1, _PAIR_BLOCK // max(1, f.shape[0]))
-    for a in range(0, dirs.shape[0], block):
-        d = dirs[a:a + block]
-        det = -(d @ n.T)
-        ok = np.abs(det) > 1e-12 * nlen
-        with np.errstate(divide="ignore", invalid="ignore"):
-            inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
-            u = (d @ uvec.T) * inv
-            vv = (d @ qvec.T) * inv
-            t = tnum * inv
-        hit = ok & (u >= -_BARY_SLACK) & (vv >= -_BARY_SLACK) & (u + vv <= 1.0 + _BARY_SLACK)
-        hit &= t > 0.0
-        dist = np.where(hit, t, -np.inf).max(axis=1)
-        out[a:a + block] = np.where(np.isfinite(dist), dist, np.nan)
-    return out
+    return raycast.farthest_hits(v, f, origin, dirs)
 
 
 def _directions(value, func, name="dirs"):
@@ -319,15 +295,18 @@ def _directions(value, func, name="dirs"):
 def ray_mesh_hits(vertices, faces, origin, dirs):
     """Distance along each ray ``origin + r d`` to its farthest hit (SPEC.md section 6).
 
-    Vectorised Moller-Trumbore ray-triangle intersection over all (ray, face) pairs in
-    blocks of about two million pairs: with ``e1 = v1 - v0``, ``e2 = v2 - v0``,
-    ``w = origin - v0``, ``det = -d . (e1 x e2)``, ``u = d . (e2 x w) / det``,
-    ``v = d . (w x e1) / det``, ``r = e2 . (w x e1) / det``; a hit when ``u, v >= 0``,
-    ``u + v <= 1`` (with a 1e-9 slack so rays through edges and vertices do not slip
-    through) and ``r > 0``. ``dirs`` ``(K, 3)`` are normalised first, so ``r`` is a
-    distance. For a star-shaped mesh seen from its kernel every ray hits exactly once.
-    Returns a new ``(K,)`` float64 array; ValueError names how many rays miss (and the
-    first one).
+    Vectorised Moller-Trumbore ray-triangle intersection: with ``e1 = v1 - v0``,
+    ``e2 = v2 - v0``, ``w = origin - v0``, ``det = -d . (e1 x e2)``,
+    ``u = d . (e2 x w) / det``, ``v = d . (w x e1) / det``, ``r = e2 . (w x e1) / det``;
+    a hit when ``u, v >= 0``, ``u + v <= 1`` (with a 1e-9 slack so rays through edges and
+    vertices do not slip through) and ``r > 0``. ``dirs`` ``(K, 3)`` are normalised first,
+    so ``r`` is a distance. For a star-shaped mesh seen from its kernel every ray hits
+    exactly once. All rays share the origin, so only the (ray, face) pairs of a
+    central-projection bucket grid are tested: the faces' cones from the origin binned
+    into the cells of a cube map, each ray tested against the faces of its cell
+    (:mod:`.raycast`); the result is that of testing every pair (brute force for small
+    inputs). Returns a new ``(K,)`` float64 array; ValueError names how many rays miss
+    (and the first one).
     """
     func = "ray_mesh_hits"
     v, f = _mesh.mesh(vertices, faces, func)

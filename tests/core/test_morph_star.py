@@ -4,11 +4,12 @@
 import math
 import time
 import unittest
+from unittest import mock
 
 import numpy as np
 
 from morph_addon import morph as M
-from morph_addon.morph import star
+from morph_addon.morph import raycast, star
 
 from . import test_morph_meshes as meshes
 
@@ -149,6 +150,158 @@ class TestRays(unittest.TestCase):
         v4, f4 = M.sphere_directions(4)
         np.testing.assert_allclose(M.ray_mesh_hits(v4, f4, [0, 0, 0], d2), 1.0, atol=1e-12)
 
+
+def _unit(d):
+    d = np.asarray(d, float)
+    d = d[np.linalg.norm(d, axis=1) > 1e-9]
+    return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+def _boundary_dirs(rng):
+    """Directions on the cube map's face boundaries, edges and corners (ties of |d_m|)."""
+    corners = [[x, y, z] for x in (-1, 0, 1) for y in (-1, 0, 1) for z in (-1, 0, 1)]
+    t = rng.uniform(-1.0, 1.0, 60)
+    one = np.ones(60)
+    edges = np.concatenate([np.c_[one, one, t], np.c_[-one, t, one], np.c_[t, -one, -one],
+                            np.c_[one, t, 0 * t], rng.normal(size=(60, 3)) * [1, 1, 0]])
+    return _unit(np.concatenate([corners, edges]))
+
+
+def _forced_grid(v, f, origin, dirs):
+    """raycast.farthest_hits with the brute-force shortcut for small inputs switched off."""
+    with mock.patch.object(raycast, "_BRUTE_PAIRS", 0), \
+            mock.patch.object(raycast, "_BRUTE_RAYS", 0):
+        return raycast.farthest_hits(np.asarray(v, float), np.asarray(f, np.int64),
+                                     np.asarray(origin, float), dirs)
+
+
+class TestRayGrid(unittest.TestCase):
+    """The cube-map bucket grid of raycast.farthest_hits returns the brute force's hits."""
+
+    def assert_same_hits(self, v, f, origin, dirs, label):
+        want = raycast.brute_force(np.asarray(v, float), np.asarray(f, np.int64),
+                                   np.asarray(origin, float), dirs)
+        got = _forced_grid(v, f, origin, dirs)
+        with self.subTest(case=label):
+            # bit for bit, NaN (miss) in the same places
+            np.testing.assert_array_equal(got, want, err_msg=label)
+        return want
+
+    def test_meshes_from_many_origins(self):
+        rng = np.random.default_rng(11)
+        box = _box()
+        cases = {"box": box, "icosahedron": M.sphere_directions(0),
+                 "sphere": meshes.uv_sphere(16, 32, centre=(0.3, -0.2, 0.5)),
+                 "rounded": meshes.superellipsoid(6.0, 16, 32, scale=(1.0, 0.8, 1.3),
+                                                  rotation=0.4),
+                 "bumpy": _bumpy(3), "torus": meshes.torus(n_major=24, n_minor=12),
+                 "vase": meshes.vase(seg=16, rings=12), "u": meshes.u_shape(),
+                 "cone": meshes.cone(seg=16, rings=4)}
+        for name, (v, f) in cases.items():
+            mids = v[f[:, [0, 1]]].mean(axis=1)            # points on edges
+            origins = {"centre": v.mean(axis=0), "off": v.mean(axis=0) + [0.05, -0.1, 0.07],
+                       "vertex": v[0], "on face": v[f[3]].mean(axis=0),
+                       "outside": v.max(axis=0) + [0.5, 0.2, 1.0], "zero": np.zeros(3)}
+            for where, o in origins.items():
+                through = np.concatenate([v, mids])          # rays through vertices, edges
+                through = through[rng.permutation(len(through))[:400]]
+                dirs = _unit(np.concatenate([rng.normal(size=(200, 3)), _boundary_dirs(rng),
+                                             through - o]))
+                self.assert_same_hits(v, f, o, dirs, f"{name} from {where}")
+        # the box corners sit on the cube map's corners, its edges on the face boundaries
+        r = self.assert_same_hits(*box, [0, 0, 0], _boundary_dirs(rng), "box boundary rays")
+        self.assertFalse(np.isnan(r).any())
+
+    def test_rays_through_vertices_and_edges(self):
+        v, f = M.sphere_directions(4)
+        mids = v[f[:, [0, 1]]].mean(axis=1)
+        dirs = _unit(np.concatenate([v, mids]))
+        got = _forced_grid(v, f, [0, 0, 0], dirs)
+        want = np.concatenate([np.ones(len(v)), np.linalg.norm(mids, axis=1)])
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(got, raycast.brute_force(v, f, np.zeros(3), dirs))
+
+    def test_triangle_soups(self):
+        # Random triangles, not meshes: huge and tiny ones, ones through the origin or on
+        # coordinate planes, degenerate ones, ones snapped to a grid (ties on the cube
+        # map's boundaries), and rays clustered in one cell.
+        rng = np.random.default_rng(7)
+        for trial in range(70):
+            n = int(rng.integers(1, 200))
+            scale = 10.0 ** rng.uniform(-3, 1, size=(n, 1, 1))
+            tri = rng.normal(size=(n, 1, 3)) * rng.uniform(0.1, 3) + scale * rng.normal(
+                size=(n, 3, 3))
+            kind = trial % 7
+            if kind == 1:
+                tri[: n // 4] *= 50
+            elif kind == 2:
+                tri[: n // 3, 0] = 0.0
+                tri[n // 3: n // 2, :, 2] = 0.0
+            elif kind == 3:
+                q = n // 4
+                tri[:q, 2] = tri[:q, 0] + 0.5 * (tri[:q, 1] - tri[:q, 0])
+            elif kind == 4:
+                tri = np.round(tri * 2.0) / 2.0
+            elif kind == 6:
+                tri[: n // 5] *= 1000.0
+            v = tri.reshape(-1, 3)
+            f = np.arange(3 * n).reshape(-1, 3)
+            o = np.zeros(3) if trial % 2 else rng.normal(size=3) * 0.3
+            if kind == 5:
+                dirs = _unit(rng.normal(size=3) + 1e-3 * rng.normal(size=(500, 3)))
+            else:
+                dirs = _unit(np.concatenate([rng.normal(size=(int(rng.integers(50, 500)), 3)),
+                                             _boundary_dirs(rng), v - o]))
+            self.assert_same_hits(v, f, o, dirs, f"soup {trial} (kind {kind})")
+
+    def test_paths_and_blocks(self):
+        # A large triangle tested against the rays inside its box, one through the origin
+        # (a flat cone) against every ray, and tiny pair blocks: still the brute force's.
+        rng = np.random.default_rng(3)
+        v, f = _bumpy(3)
+        origin = np.array([0.01, 0.02, -0.01])
+        extra = np.array([[-3.0, -3, 2], [3, -3, 2], [0, 4, 2],          # large
+                          origin, origin + [1, 0, 0], origin + [0, 0, 1]])  # through it
+        v2 = np.concatenate([v, extra])
+        f2 = np.concatenate([f, len(v) + np.array([[0, 1, 2], [3, 4, 5]])])
+        dirs = _unit(rng.normal(size=(300, 3)))
+        used = {"_cast_boxes": [], "_cast_all": []}
+
+        def spy(name):
+            real = getattr(raycast, name)
+
+            def wrapper(best, which, *args):
+                used[name].append(which[0].size if isinstance(which, tuple) else which.size)
+                return real(best, which, *args)
+            return wrapper
+
+        with mock.patch.object(raycast, "_cast_boxes", spy("_cast_boxes")), \
+                mock.patch.object(raycast, "_cast_all", spy("_cast_all")):
+            self.assert_same_hits(v2, f2, origin, dirs, "mixed sizes")
+        self.assertGreater(sum(used["_cast_boxes"]), 0)
+        self.assertGreater(sum(used["_cast_all"]), 0)
+        with mock.patch.object(raycast, "_PAIR_BLOCK", 997):
+            self.assert_same_hits(v2, f2, origin, dirs, "small blocks")
+
+    def test_grid_prunes_pairs(self):
+        # Not a timing: the number of (ray, triangle) pairs the grid tests.
+        v, f = _bumpy(5)                                 # 20480 triangles
+        dirs, _ = M.sphere_directions(4)                 # 2562 rays
+        tested = [0]
+        real = raycast._Best.pairs
+
+        def count(best, rays, tris):
+            tested[0] += rays.size
+            return real(best, rays, tris)
+
+        with mock.patch.object(raycast._Best, "pairs", count):
+            r = M.ray_mesh_hits(v, f, [0, 0, 0], dirs)
+        self.assertGreaterEqual(tested[0], len(dirs))
+        self.assertLess(tested[0], 0.002 * len(f) * len(dirs))
+        unit = star._directions(dirs, "test")          # as ray_mesh_hits normalises them
+        np.testing.assert_array_equal(r, raycast.brute_force(v, f, np.zeros(3), unit))
+        print(f"\n[ray grid] {len(dirs)} rays x {len(f)} triangles: {tested[0]} pairs tested "
+              f"({tested[0] / len(dirs):.1f} per ray; brute force {len(f)} per ray)")
 
 class TestStarMorph(unittest.TestCase):
     def test_endpoint_fidelity(self):

@@ -504,9 +504,12 @@ def mix(co, offsets, w):
         _validate.fail(func, f"w has {ws.shape[0]} weights for {off.shape[0]} offsets")
     dtype = _validate.working(pts).dtype
     out = np.array(pts, dtype=dtype)
+    scratch = np.empty(out.shape, dtype=dtype)
     with np.errstate(over="ignore", invalid="ignore"):
         for i in np.flatnonzero(ws):
-            out += (ws[i] * off[i]).astype(dtype, copy=False)
+            # in the working type: a float32 mix stays float32 (no float64 temporaries)
+            np.multiply(off[i], dtype.type(ws[i]), out=scratch, casting="unsafe")
+            out += scratch
     return _validate.finite_result(out, func)
 
 

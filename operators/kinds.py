@@ -637,14 +637,13 @@ class BlendSpace(Kind):
         if notes:
             ctx.warn(d, ". ".join(notes))
         reference = ctx.cache.reference
-        offsets, used = [], []
-        for i in np.flatnonzero(w > 0.0):
-            if keys[i] is not None:            # the base has no offset
-                offsets.append(keys[i][1] - reference)
-                used.append(w[i])
-        if not offsets:
+        used = [i for i in np.flatnonzero(w > 0.0) if keys[i] is not None]   # base: no offset
+        if not used:
             return co.copy()
-        return _core(blend_space.mix, co, np.stack(offsets), np.array(used))
+        offsets = np.empty((len(used),) + reference.shape, dtype=reference.dtype)
+        for j, i in enumerate(used):
+            np.subtract(keys[i][1], reference, out=offsets[j])
+        return _core(blend_space.mix, co, offsets, w[used])
 
 
 KINDS = {k.id: k for k in (Taper(), Twist(), Bend(), MatrixField(), Warp(), FreeForm(),

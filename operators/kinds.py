@@ -569,7 +569,7 @@ class BlendSpace(Kind):
         kb = keys.key_blocks.get(name) if keys is not None else None
         if kb is None:
             raise DeformerError(f"{d.name}: shape key '{name}' not found on '{obj.name}' "
-                                "(renamed or deleted? pick it again in the targets list)")
+                                "(deleted? pick another in the targets list)")
         if name in live.morph_key_names(obj.morph):
             raise DeformerError(f"{d.name}: '{name}' is Morph's own shape key; "
                                 "pick one of the mesh's shape keys")
@@ -593,8 +593,27 @@ class BlendSpace(Kind):
             revision = entry[1]
         else:
             revision = next(_key_revisions)
-        cache.shape_keys[name] = (cache.rest, revision, coords)
+        cache.shape_keys[name] = (cache.rest, revision, coords, kb.as_pointer())
         return revision, coords
+
+    @staticmethod
+    def follow_rename(ctx, d, t):
+        """A target key renamed in place is followed (like vertex groups), found again by
+        its address; only on the original data (not a render's evaluated copy)."""
+        keys = ctx.obj.data.shape_keys
+        if not t.key or keys is None or t.key in keys.key_blocks:
+            return
+        entry = ctx.cache.shape_keys.get(t.key)
+        if entry is None or getattr(d.id_data, "is_evaluated", False):
+            return
+        for kb in keys.key_blocks:
+            if kb.as_pointer() == entry[3]:
+                ctx.cache.shape_keys[kb.name] = entry
+                old = t.key
+                for other in d.blend_targets:
+                    if other.key == old:
+                        other.key = kb.name
+                return
 
     @staticmethod
     def keys_with_value(obj, d):
@@ -616,6 +635,7 @@ class BlendSpace(Kind):
             position = str(exc)
         revisions = []
         for t in d.blend_targets:
+            self.follow_rename(ctx, d, t)
             try:
                 entry = self.target_key(ctx, t.key, d)
             except DeformerError as exc:

@@ -299,21 +299,28 @@ class TestBlendSpace(BlendSpaceCase):
         d = self.add()
         d.blend_position = (0.5, 0.0)
         settle()
-        kb = obj.data.shape_keys.key_blocks["Smile"]
-        kb.name = "Grin"
-        settle()
         live = live_module()
+        shown = evaluated_positions(obj)
+        # a key renamed in place is followed (like vertex groups)
+        obj.data.shape_keys.key_blocks["Smile"].name = "Grin"
+        settle()
+        self.assertEqual(d.blend_targets[1].key, "Grin")
+        self.assertIsNone(live.status(obj, d))
+        self.assertClose(evaluated_positions(obj), shown)
+        # a deleted key is reported; the deformer is skipped (the rest shape shows)
+        obj.shape_key_remove(obj.data.shape_keys.key_blocks["Grin"])
+        settle()
         message = live.status(obj, d)
         self.assertIsNotNone(message)
-        self.assertIn("'Smile' not found", message)
-        # the deformer is skipped: the mesh shows its rest shape
+        self.assertIn("'Grin' not found", message)
         self.assertClose(evaluated_positions(obj), self.keys(obj)["Basis"])
-        d.blend_targets[1].key = "Grin"
+        # a name typed that does not exist
+        d.blend_targets[1].key = "Nothing"
+        settle()
+        self.assertIn("'Nothing' not found", live.status(obj, d))
+        d.blend_targets[1].key = "Frown"
         settle()
         self.assertIsNone(live.status(obj, d))
-        obj.shape_key_remove(obj.data.shape_keys.key_blocks["Puff"])
-        settle()
-        self.assertIn("'Puff' not found", live.status(obj, d))
         # a Morph key as a target is refused
         d.blend_targets[3].key = "Morph"
         settle()

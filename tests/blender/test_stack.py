@@ -175,7 +175,7 @@ class TestStackEditing(MorphTestCase):
     def test_add_menu_lists_every_kind(self):
         kinds = addon_module("operators.kinds")
         self.assertEqual(set(kinds.KINDS), {'TAPER', 'TWIST', 'BEND', 'MATRIX_FIELD', 'WARP', 'FFD',
-                                            'GRID2D', 'POLYLINE'})
+                                            'GRID2D', 'POLYLINE', 'BLEND_SPACE'})
         add_cylinder()
         for kind in kinds.KINDS:
             self.assertEqual(bpy.ops.morph.add_deformer(kind=kind), {'FINISHED'})

@@ -26,7 +26,7 @@ import warnings
 
 import numpy as np
 
-from morph_addon import expr, ffd, global_deform, grid2d, polyline, warp
+from morph_addon import blend_space, expr, ffd, global_deform, grid2d, polyline, warp
 from morph_addon.morph import axial, same, star, topology
 
 BASE_SEED = int(os.environ.get("MORPH_FUZZ_SEED", "20240611"))
@@ -824,6 +824,58 @@ def case_polyline_deform(g):
     return (binding, moved), {}, None
 
 
+def _targets_2d(g):
+    r = g.rng
+    k = int(r.integers(2, 7))
+    base = r.uniform(-2, 2, (k, 2))
+    if g.p(0.7):
+        return base
+    kind = int(r.integers(5))
+    if kind == 0:
+        base[1] = base[0]                              # duplicate target point
+    elif kind == 1:
+        base[:, 1] = 2.0 * base[:, 0]                  # collinear
+    elif kind == 2:
+        return g.points(dim=2)
+    elif kind == 3:
+        return g.garbage()
+    return base * g.scale()
+
+
+def case_triangulate(g):
+    return (_targets_2d(g),), {}, None
+
+
+def case_blend_weights(g):
+    pts = _targets_2d(g)
+    try:
+        tris = blend_space.triangulate(pts)
+    except ValueError:
+        pts = np.array([[0.0, 0], [1, 0], [0, 1]])
+        tris = blend_space.triangulate(pts)
+    if g.p(0.1):
+        tris = g.garbage()
+    query = g.pick([g.vec(2), g.points(dim=2), g.garbage(), g.rng.standard_normal((3, 2)) * 1e9])
+    return (pts, tris, query), {}, None
+
+
+def case_blend_weights_1d(g):
+    r = g.rng
+    positions = g.pick([np.sort(r.uniform(-2, 2, int(r.integers(2, 6)))), g.garbage(),
+                        np.array([0.0, 0.0]), r.uniform(-2, 2, 4)])
+    return (positions, g.pick([g.scalar(), g.garbage(), r.standard_normal(3)])), {}, None
+
+
+def case_blend_mix(g):
+    co = g.points()
+    n = np.shape(co)[0] if isinstance(co, np.ndarray) and co.ndim == 2 else 2
+    k = int(g.rng.integers(1, 4))
+    offsets = g.pick([g.rng.standard_normal((k, n, 3)), g.array((k, n, 3)), g.garbage(),
+                      g.rng.standard_normal((k, n + 1, 3))])
+    w = g.pick([g.rng.uniform(0, 1, k), g.garbage(), np.full(k, np.nan), g.rng.uniform(0, 1, k + 1)])
+    return (co, offsets, w), {}, None
+
+
 def _faces_only(g):
     return g.mesh()[1] if g.p(0.8) else g.pick([g.garbage(), g.edges(5), np.zeros((0, 3), int)])
 
@@ -943,6 +995,10 @@ FUNCTIONS = [
     ("polyline.boundary_slopes", polyline.boundary_slopes, case_boundary_slopes, 100, True),
     ("polyline.bind", polyline.bind, case_polyline_bind, 150, True),
     ("polyline.deform", polyline.deform, case_polyline_deform, 150, True),
+    ("blend_space.triangulate", blend_space.triangulate, case_triangulate, 150, True),
+    ("blend_space.weights", blend_space.weights, case_blend_weights, 150, True),
+    ("blend_space.weights_1d", blend_space.weights_1d, case_blend_weights_1d, 100, True),
+    ("blend_space.mix", blend_space.mix, case_blend_mix, 100, True),
     ("topology.edges", topology.edges, case_topo_faces, 100, True),
     ("boundary_edge_count", topology.boundary_edge_count, case_topo_faces, 80, True),
     ("nonmanifold_edge_count", topology.nonmanifold_edge_count, case_topo_faces, 80, True),

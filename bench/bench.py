@@ -8,15 +8,28 @@ Each side is timed end to end: ``scene.frame_set(f)`` until the evaluated mesh i
 available, the median over the measured frames after a warm-up; the sides alternate over
 several rounds and only the measured object is visible while it is measured.
 
-Writes ``docs/benchmarks.md`` (a Markdown table with machine, Blender and numpy/BLAS
+Two more measurements run once, not per size: ray sampling (``ray_mesh_hits``, 40k rays
+from the centre of a ~100k-triangle star-shaped mesh) next to
+``mathutils.bvhtree.BVHTree`` on the same rays, and sphere mapping (``sphere_map``) of a
+~20k-vertex mesh that is not star-shaped. Every row is checked against its target
+(``TARGETS``, ``RAY_TARGET``, ``SPHERE_TARGET_S``).
+
+Writes ``docs/benchmarks.md`` (Markdown tables with machine, Blender and numpy/BLAS
 information) and ``docs/benchmarks.json``. Absolute times are this machine's; the ratios
-are what counts. ``-- --sizes 16 --rounds 1 --frames 3`` runs a quick check.
+are what counts. ``-- --sizes 16 --rounds 1 --frames 3`` runs a quick check,
+``--only ffd,ray`` only the cases whose names contain one of the words (``ray`` and
+``sphere`` name the two extra measurements). The default sizes, 16k, 65k, 262k and 1M
+vertices, give the ratios at 262k and 1M the performance issue asks for (the 1M grids take
+about 1.5 GB and a few minutes).
 """
 
 import argparse
+import importlib
 import json
+import math
 import os
 import platform
+import resource
 import statistics
 import sys
 import time
@@ -27,6 +40,18 @@ import numpy as np
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 ADDON = "bl_ext.user_default.morph"
 FRAMES = (1, 60)
+
+# Targets of the performance issue, per case: the largest Morph / native time ratio (the
+# idle case: the largest add-on cost per frame in ms), checked at every measured size.
+RATIO_TARGET = 2.0
+IDLE_TARGET_MS = 0.1
+TARGETS = {}          # case label -> its own ratio target where it differs from RATIO_TARGET
+# Ray sampling: at most this many times BVHTree's time (build + ray_cast, the fair
+# comparison, since Morph's time includes building its grid).
+RAY_TARGET = 3.0
+# Sphere mapping of the ~20k-vertex non-star-shaped mesh: at most this many seconds, and
+# no fold-over.
+SPHERE_TARGET_S = 10.0
 
 
 def addon(name):
@@ -131,7 +156,9 @@ def case_global(kind, method, values, prop):
 
 def case_warp(side):
     morph, native = grid(side, "Morph"), grid(side, "Native")
-    centre = min(range(len(morph.data.vertices)), key=lambda i: morph.data.vertices[i].co.length)
+    co = np.empty(len(morph.data.vertices) * 3)
+    morph.data.vertices.foreach_get("co", co)
+    centre = int(np.argmin(np.linalg.norm(co.reshape(-1, 3), axis=1)))
     group = morph.vertex_groups.new(name="seed")
     group.add([centre], 1.0, 'REPLACE')
     d = morph_deformer(morph, 'WARP', seed_group="seed", reach=side // 8, shape=0)
@@ -258,6 +285,114 @@ def hop_rebind_ms(side):
     return (time.perf_counter() - start) * 1000.0
 
 
+def bumpy_sphere(lat=224, lon=224):
+    """A closed star-shaped UV sphere with radial bumps (``2 lon (lat - 1)`` triangles:
+    99,904 by default), star-shaped from the origin: every triangle's cone from the origin
+    is its unit sphere triangle's, so every ray from the origin hits it once."""
+    phi = np.pi * np.arange(1, lat) / lat
+    theta = 2 * np.pi * np.arange(lon) / lon
+    ring = np.stack((np.sin(phi)[:, None] * np.cos(theta), np.sin(phi)[:, None] * np.sin(theta),
+                     np.broadcast_to(-np.cos(phi)[:, None], (lat - 1, lon))), axis=2)
+    d = np.concatenate(([[0.0, 0.0, -1.0]], ring.reshape(-1, 3), [[0.0, 0.0, 1.0]]))
+    r = 1.0 + 0.25 * np.sin(5 * d[:, 0]) * np.cos(4 * d[:, 1]) + 0.1 * np.sin(13 * d[:, 2])
+    top = len(d) - 1
+    idx = 1 + np.arange((lat - 1) * lon).reshape(lat - 1, lon)
+    nxt = np.roll(idx, -1, axis=1)
+    quads = [np.stack((idx[:-1], nxt[:-1], nxt[1:]), 2), np.stack((idx[:-1], nxt[1:], idx[1:]), 2)]
+    faces = np.concatenate([np.stack((np.zeros(lon, int), nxt[0], idx[0]), 1)]
+                           + [q.reshape(-1, 3) for q in quads]
+                           + [np.stack((np.full(lon, top), idx[-1], nxt[-1]), 1)])
+    return d * r[:, None], faces.astype(np.int64)
+
+
+def ray_sampling(runs):
+    """``ray_mesh_hits`` next to ``BVHTree.FromPolygons`` + ``ray_cast`` on the same 40,962
+    rays (the level-6 icosphere directions star-shaped morphing uses) from the centre of a
+    ~100k-triangle star-shaped mesh; medians of ``runs`` runs, in ms."""
+    from mathutils import Vector
+    from mathutils.bvhtree import BVHTree
+    star = addon("morph_addon.morph.star")
+    v, f = bumpy_sphere()
+    dirs, _ = star.sphere_directions(6)
+    origin = np.zeros(3)
+    star_shaped, blocking = star.is_star_shaped(v, f, origin)
+    ours, build, cast = [], [], []
+    for _ in range(runs):
+        start = time.perf_counter()
+        r = star.ray_mesh_hits(v, f, origin, dirs)
+        ours.append(time.perf_counter() - start)
+    verts, polys, rays, o = v.tolist(), f.tolist(), dirs.tolist(), Vector(origin)
+    for _ in range(runs):
+        start = time.perf_counter()
+        tree = BVHTree.FromPolygons(verts, polys, all_triangles=True)
+        build.append(time.perf_counter() - start)
+        start = time.perf_counter()
+        hits = [tree.ray_cast(o, Vector(d)) for d in rays]
+        cast.append(time.perf_counter() - start)
+    # ray_cast gives the NEAREST hit, ray_mesh_hits the farthest: from the kernel of a
+    # star-shaped mesh there is one hit per ray, so they agree (to BVHTree's float32).
+    theirs = np.array([np.nan if h[3] is None else h[3] for h in hits])
+    ms = {k: statistics.median(x) * 1000.0 for k, x in (("morph", ours), ("build", build),
+                                                        ("cast", cast))}
+    fair = ms["morph"] / (ms["build"] + ms["cast"])
+    return {"triangles": int(len(f)), "rays": int(len(dirs)), "star_shaped": bool(star_shaped),
+            "blocking_faces": int(blocking), "morph_ms": ms["morph"], "bvh_build_ms": ms["build"],
+            "bvh_cast_ms": ms["cast"], "ratio_build_cast": fair,
+            "ratio_cast": ms["morph"] / ms["cast"], "bvh_misses": int(np.isnan(theirs).sum()),
+            "max_abs_diff": float(np.nanmax(np.abs(theirs - r))), "target": RAY_TARGET,
+            "met": bool(fair <= RAY_TARGET)}
+
+
+def sphere_mapping():
+    """``sphere_map`` of the ~20k-vertex non-star-shaped helix (one run, seconds) and the
+    fold-overs of its result; ``{"available": False}`` while the code is not there."""
+    try:
+        sphere = importlib.import_module(f"{ADDON}.morph_addon.morph.sphere")
+        if REPO not in sys.path:
+            sys.path.insert(0, REPO)
+        nonstar = importlib.import_module("tests.core.nonstar_meshes")
+        v, f = nonstar.helix_20k()
+    except (ImportError, AttributeError) as exc:
+        return {"available": False, "why": f"{type(exc).__name__}: {exc}"}
+    row = {"available": True, "mesh": "helix_20k (tests/core/nonstar_meshes.py)",
+           "vertices": int(len(v)), "faces": int(len(f)), "target_s": SPHERE_TARGET_S}
+    start = time.perf_counter()
+    try:
+        s = sphere.sphere_map(v, f)
+    except ValueError as exc:
+        row.update(seconds=time.perf_counter() - start, fold_overs=None, error=str(exc),
+                   met=False)
+        return row
+    row["seconds"] = time.perf_counter() - start
+    row["fold_overs"] = int(sphere.fold_overs(s, f))
+    row["met"] = bool(row["seconds"] <= SPHERE_TARGET_S and row["fold_overs"] == 0)
+    return row
+
+
+def peak_rss_mb():
+    """Peak resident memory of this process so far (MB)."""
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return peak / (1024.0 * 1024.0) if sys.platform == "darwin" else peak / 1024.0
+
+
+def target_of(label):
+    """``(kind, limit)`` of a case: ("cost", ms) for the idle case, else ("ratio", x)."""
+    if label.startswith("Idle"):
+        return "cost", IDLE_TARGET_MS
+    return "ratio", TARGETS.get(label, RATIO_TARGET)
+
+
+def wanted(name, only):
+    return not only or any(word in name.lower() for word in only)
+
+
 def machine():
     info = {"machine": f"{platform.machine()}, {os.cpu_count()} cores, {platform.system()}",
             "blender": bpy.app.version_string, "python": platform.python_version(),
@@ -270,49 +405,130 @@ def machine():
     return info
 
 
+def _mark(met):
+    return "met" if met else "**not met**"
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--sizes", default="16,65,262",
+    parser.add_argument("--sizes", default="16,65,262,1048",
                         help="mesh sizes in thousands of vertices, e.g. 16,65,262,1048")
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--frames", type=int, default=7)
+    parser.add_argument("--ray-runs", type=int, default=5,
+                        help="runs of the ray sampling measurement (median)")
+    parser.add_argument("--only", default="",
+                        help="comma-separated words: only cases whose names contain one "
+                             "(e.g. ffd,twist,ray,sphere)")
     parser.add_argument("--out", default=os.path.join(REPO, "docs"))
     argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:]
     args = parser.parse_args(argv)
     sizes = [int(s) for s in args.sizes.split(",")]
+    only = [w.strip().lower() for w in args.only.split(",") if w.strip()]
     rows, extras = [], {}
     for label, native_label, build in CASES:
+        if not wanted(label, only):
+            continue
+        kind, limit = target_of(label)
         for size in sizes:
             side = int(round((size * 1024) ** 0.5))
             count, ms, extra = measure(build, side, args.rounds, args.frames)
             extras.update(extra)
-            idle = label.startswith("Idle")
+            idle = kind == "cost"
             value = ms["morph"] - ms["native"] if idle else ms["morph"] / ms["native"]
-            rows.append({"case": label, "native": native_label, "vertices": count,
-                         "morph_ms": ms["morph"], "native_ms": ms["native"],
-                         ("addon_cost_ms" if idle else "ratio"): value})
+            rows.append({"case": label, "native": native_label, "size_k": size,
+                         "vertices": count, "morph_ms": ms["morph"], "native_ms": ms["native"],
+                         ("addon_cost_ms" if idle else "ratio"): value,
+                         "target": limit, "met": bool(value <= limit)})
             shown = f"add-on cost {value:.3f} ms" if idle else f"ratio {value:.2f}"
             print(f"{label:42s} {count:>9,} vertices: Morph {ms['morph']:8.2f} ms, "
-                  f"{native_label} {ms['native']:8.2f} ms, {shown}", flush=True)
-    hops = {size: hop_rebind_ms(int(round((size * 1024) ** 0.5))) for size in sizes}
-    floor = {size: output_path_ms(int(round((size * 1024) ** 0.5))) for size in sizes}
+                  f"{native_label} {ms['native']:8.2f} ms, {shown} "
+                  f"(target <= {limit:g}: {'met' if value <= limit else 'NOT met'})",
+                  flush=True)
+    grids = bool(rows)
+    hops = ({size: hop_rebind_ms(int(round((size * 1024) ** 0.5))) for size in sizes}
+            if grids else {})
+    floor = ({size: output_path_ms(int(round((size * 1024) ** 0.5))) for size in sizes}
+             if grids else {})
+    ray = ray_sampling(args.ray_runs) if wanted("ray sampling", only) else None
+    if ray:
+        print(f"Ray sampling {ray['rays']:,} rays x {ray['triangles']:,} triangles: Morph "
+              f"{ray['morph_ms']:.1f} ms, BVHTree build {ray['bvh_build_ms']:.1f} ms + "
+              f"ray_cast {ray['bvh_cast_ms']:.1f} ms, ratio {ray['ratio_build_cast']:.2f} "
+              f"(cast only {ray['ratio_cast']:.2f}), max |diff| {ray['max_abs_diff']:.2g}",
+              flush=True)
+    sphere = sphere_mapping() if wanted("sphere mapping", only) else None
+    if sphere:
+        print("Sphere mapping: " + (f"{sphere['seconds']:.2f} s, fold-overs "
+                                    f"{sphere['fold_overs']}" if sphere["available"]
+                                    else f"not available ({sphere['why']})"), flush=True)
     info = machine()
+    info["peak RSS"] = f"{peak_rss_mb():.0f} MB"
     os.makedirs(args.out, exist_ok=True)
     with open(os.path.join(args.out, "benchmarks.json"), "w") as fh:
-        json.dump({"machine": info, "rows": rows, "hop_distance_ms": hops,
-                   "output_path_ms": floor, **extras}, fh, indent=2)
+        json.dump({"machine": info, "targets": {"ratio": RATIO_TARGET, "idle_ms": IDLE_TARGET_MS,
+                                                "per_case": TARGETS, "ray": RAY_TARGET,
+                                                "sphere_s": SPHERE_TARGET_S},
+                   "rows": rows, "hop_distance_ms": hops, "output_path_ms": floor,
+                   "ray_sampling": ray, "sphere_mapping": sphere, **extras}, fh, indent=2)
     lines = ["# Benchmarks", "",
              "Made by `python dev.py bench`; absolute times are this machine's, the ratio "
              "(Morph / Blender native) is what counts.", "",
-             "Machine: " + "; ".join(f"{k} {v}" for k, v in info.items()), "",
-             "End to end per frame (`frame_set` until the evaluated mesh is available), median.",
-             "", "| case | Blender native | vertices | Morph (ms) | native (ms) | ratio |",
-             "| --- | --- | ---: | ---: | ---: | ---: |"]
-    for r in rows:
-        last = (f"add-on cost {r['addon_cost_ms']:.3f} ms" if "addon_cost_ms" in r
-                else f"{r['ratio']:.2f}")
-        lines.append(f"| {r['case']} | {r['native']} | {r['vertices']:,} | {r['morph_ms']:.2f} | "
-                     f"{r['native_ms']:.2f} | {last} |")
+             "Machine: " + "; ".join(f"{k} {v}" for k, v in info.items()), ""]
+    if rows:
+        lines += ["End to end per frame (`frame_set` until the evaluated mesh is available), "
+                  f"median. Target: ratio <= {RATIO_TARGET:g} at every size (the idle frame: "
+                  f"add-on cost <= {IDLE_TARGET_MS:g} ms).", "",
+                  "| case | Blender native | vertices | Morph (ms) | native (ms) | ratio "
+                  "| target |", "| --- | --- | ---: | ---: | ---: | ---: | --- |"]
+        for r in rows:
+            if "addon_cost_ms" in r:
+                last, goal = f"add-on cost {r['addon_cost_ms']:.3f} ms", f"<= {r['target']:g} ms"
+            else:
+                last, goal = f"{r['ratio']:.2f}", f"<= {r['target']:g}"
+            lines.append(f"| {r['case']} | {r['native']} | {r['vertices']:,} | "
+                         f"{r['morph_ms']:.2f} | {r['native_ms']:.2f} | {last} | {goal}: "
+                         f"{_mark(r['met'])} |")
+        lines += ["", "Targets met per size:", ""]
+        for size in sizes:
+            mine = [r for r in rows if r["size_k"] == size]
+            missed = [r["case"] for r in mine if not r["met"]]
+            lines.append(f"- {mine[0]['vertices']:,} vertices: {len(mine) - len(missed)} of "
+                         f"{len(mine)}" + (f" (not met: {', '.join(missed)})" if missed else ""))
+    if ray or sphere:
+        lines += ["", "Morphing, measured once:", "",
+                  "| measurement | Morph | Blender / reference | result | target |",
+                  "| --- | ---: | ---: | --- | --- |"]
+    if ray:
+        lines.append(
+            f"| ray sampling, {ray['rays']:,} rays vs {ray['triangles']:,} triangles "
+            f"(`ray_mesh_hits`) | {ray['morph_ms']:.1f} ms | BVHTree build "
+            f"{ray['bvh_build_ms']:.1f} ms + ray_cast {ray['bvh_cast_ms']:.1f} ms | ratio "
+            f"{ray['ratio_build_cast']:.2f} vs build + cast ({ray['ratio_cast']:.2f} vs cast "
+            f"only); max abs difference {ray['max_abs_diff']:.2g} | <= {RAY_TARGET:g} x "
+            f"build + cast: {_mark(ray['met'])} |")
+    if sphere:
+        if not sphere["available"]:
+            lines.append(f"| sphere mapping, 20k vertices, non-star-shaped | not available | "
+                         f"| | <= {SPHERE_TARGET_S:g} s, 0 fold-overs |")
+        else:
+            result = (f"{sphere['fold_overs']} fold-overs" if sphere["fold_overs"] is not None
+                      else f"failed: {sphere['error']}")
+            lines.append(f"| sphere mapping (`sphere_map`), {sphere['vertices']:,}-vertex "
+                         f"non-star-shaped helix | {sphere['seconds']:.2f} s | | {result} | "
+                         f"<= {SPHERE_TARGET_S:g} s, 0 fold-overs: {_mark(sphere['met'])} |")
+    if ray:
+        lines += ["", f"Ray sampling: {ray['rays']:,} directions (level-6 icosphere, as "
+                  "star-shaped morphing uses) from the centre of a bumpy UV sphere, "
+                  f"star-shaped from it ({'checked' if ray['star_shaped'] else 'NOT'} with "
+                  "`is_star_shaped`); medians of "
+                  f"{args.ray_runs} runs. Morph's time includes building its bucket grid, so "
+                  "the fair comparison, which the target uses, is against BVHTree's build + "
+                  "ray_cast (the Python loop over the rays is part of using BVHTree from a "
+                  "script; the mesh is handed to it as prepared lists). BVHTree returns the "
+                  "nearest hit and `ray_mesh_hits` the farthest; from the kernel of a "
+                  "star-shaped mesh there is one hit per ray, so they agree, to BVHTree's "
+                  "single precision."]
     lines += ["", "Other figures:", ""]
     if "ffd_bytes_per_vertex" in extras:
         lines.append(f"- FFD 4x4x4 binding cache: {extras['ffd_bytes_per_vertex']:.1f} bytes per vertex")
@@ -320,13 +536,13 @@ def main():
         lines.append(f"- Hop-distance rebind (warp seeds), {size}k-vertex grid: {ms:.1f} ms")
     for size, ms in floor.items():
         lines.append(f"- Output floor, {size}k-vertex grid: {ms:.2f} ms per frame")
-    lines += ["", "The output floor is the time to write the live shape key and have Blender "
-              "re-evaluate the mesh, with no deformation maths at all. Python add-ons cannot "
-              "register modifiers, so every Morph deformer pays it; next to the cheapest native "
-              "modifiers (Simple Deform, Warp) it is most of their whole time, which is what "
-              "keeps those ratios above 1.", "",
-              "Not measured yet: sphere mapping (not built) and ray sampling against "
-              "`mathutils.bvhtree.BVHTree.ray_cast`."]
+    lines.append(f"- Peak resident memory of the benchmark process: {info['peak RSS']}")
+    if floor:
+        lines += ["", "The output floor is the time to write the live shape key and have Blender "
+                  "re-evaluate the mesh, with no deformation maths at all. Python add-ons cannot "
+                  "register modifiers, so every Morph deformer pays it; next to the cheapest "
+                  "native modifiers (Simple Deform, Warp) it is most of their whole time, which "
+                  "is what keeps those ratios above 1."]
     with open(os.path.join(args.out, "benchmarks.md"), "w") as fh:
         fh.write("\n".join(lines) + "\n")
     print(f"Wrote {os.path.join(args.out, 'benchmarks.md')}")

@@ -15,7 +15,13 @@ class MORPH_MT_object(bpy.types.Menu):
         layout.operator("morph.add_blend_space", icon='SHAPEKEY_DATA')
         layout.operator("morph.remove_deformer", icon='REMOVE')
         layout.operator("morph.duplicate_deformer", icon='DUPLICATE')
+        layout.operator("morph.move_deformer", text="Move Deformer Up",
+                        icon='TRIA_UP').direction = 'UP'
+        layout.operator("morph.move_deformer", text="Move Deformer Down",
+                        icon='TRIA_DOWN').direction = 'DOWN'
         layout.operator("morph.bind_deformer", icon='FILE_REFRESH')
+        layout.menu("MORPH_MT_lattice", icon='LATTICEDATA')
+        layout.menu("MORPH_MT_blend_space", icon='SHAPEKEY_DATA')
         layout.separator()
         layout.operator("morph.bake_stack", icon='RENDER_ANIMATION')
         layout.operator("morph.free_bake", icon='TRASH')
@@ -25,6 +31,32 @@ class MORPH_MT_object(bpy.types.Menu):
         layout.separator()
         layout.operator("morph.morph_objects", icon='MOD_MESHDEFORM')
         layout.operator("morph.refresh_stack", icon='FILE_REFRESH')
+
+
+class MORPH_MT_lattice(bpy.types.Menu):
+    bl_idname = "MORPH_MT_lattice"
+    bl_label = "FFD Lattice"
+    bl_description = "Tools for the active FFD deformer's lattice and for pairs of lattices"
+
+    def draw(self, _context):
+        layout = self.layout
+        layout.operator("morph.ffd_set_resolution", icon='MOD_LATTICE')
+        layout.operator("morph.ffd_drag_points", icon='RESTRICT_SELECT_OFF')
+        layout.operator("morph.ffd_simulate", icon='PHYSICS')
+        layout.operator("morph.ffd_join_lattices", icon='AUTOMERGE_ON')
+
+
+class MORPH_MT_blend_space(bpy.types.Menu):
+    bl_idname = "MORPH_MT_blend_space"
+    bl_label = "Blend Space"
+    bl_description = "Shape keys placed at points and mixed by one keyframable position"
+
+    def draw(self, _context):
+        layout = self.layout
+        layout.operator("morph.add_blend_space", icon='ADD')
+        layout.operator("morph.add_blend_target", icon='SHAPEKEY_DATA')
+        layout.operator("morph.remove_blend_target", icon='REMOVE')
+        layout.operator("morph.zero_blend_target_keys", icon='CHECKMARK')
 
 
 def draw_object_menu(self, _context):
@@ -38,7 +70,7 @@ def draw_edit_vertices_menu(self, _context):
     layout.operator("morph.warp_assign_seeds", icon='VERTEXSEL')
 
 
-classes = (MORPH_MT_object,)
+classes = (MORPH_MT_lattice, MORPH_MT_blend_space, MORPH_MT_object)
 
 
 def register():

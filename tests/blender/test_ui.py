@@ -178,6 +178,27 @@ class TestSidebar(MorphTestCase):
         self.assertEqual(sum(1 for e in log if e[0] == "operator"), len(kinds.KINDS))
         self.assertIn(("operator", "morph.add_ffd"), log)
 
+    def test_every_operator_is_in_a_menu(self):
+        """F3 searches menus: every Morph operator must be reachable from one."""
+        menus = addon_module("panels.menus")
+        add_cylinder()
+        found, todo, seen = set(), ["MORPH_MT_object"], set()
+        while todo:
+            name = todo.pop()
+            if name in seen:
+                continue
+            seen.add(name)
+            log = []
+            getattr(bpy.types, name).draw(Drawer(log), FakeContext(bpy.context.object))
+            found |= {e[1] for e in log if e[0] == "operator"}
+            todo += [e[1] for e in log if e[0] == "menu"]
+        log = []
+        menus.draw_edit_vertices_menu(Drawer(log), None)
+        found |= {e[1] for e in log if e[0] == "operator"}
+        registered = {getattr(bpy.types, n).bl_idname for n in dir(bpy.types)
+                      if n.startswith("MORPH_OT_")}
+        self.assertEqual(registered - found, set(), "operators in no menu")
+
     def test_every_operator_and_property_has_a_tooltip(self):
         props = addon_module("operators.props")
         for cls in props.classes:

@@ -249,11 +249,11 @@ def _boxes(v, f, origin, e1, e2, w, longest, rest):
     their (enlarged) cones reach, in face coordinates ``(tri, face, lo_j, hi_j, lo_k,
     hi_k)``.
 
-    ``longest`` is ``max(|e1|, |e2|)`` per triangle. A triangle whose enlarged corners stay inside its vertices' common face is binned by
-    its vertices' projections: each corner moves by at most ``delta = 3 _ENLARGE
-    max(|e1|, |e2|)``, which moves a projection by at most ``2 delta / (h - delta)``, the
-    pad of its box. Any other triangle is clipped against every face
-    (:func:`_clipped_boxes`)."""
+    ``longest`` is ``max(|e1|, |e2|)`` per triangle. A triangle whose enlarged corners stay
+    inside its vertices' common face is binned by its vertices' projections: each corner
+    moves by at most ``delta = 3 _ENLARGE longest``, which moves a projection by at most
+    ``2 delta / (h - delta)``, the pad of its box. Any other triangle is clipped against
+    every face (:func:`_clipped_boxes`)."""
     face, h, margin, pj, pk = _vertex_faces(v - origin)
     fr = f[rest]
     fv = face[fr]
@@ -335,12 +335,21 @@ def _cast_cells(best, entries, order, starts, counts, g):
     tri, face, i0, i1, j0, j1 = entries
     base = face * (g * g) + i0 * g + j0
     di, dj = i1 - i0, j1 - j0
+
+    def cast(cell, ctri):
+        rc = counts[cell]
+        keep = rc > 0
+        cell, rc, ctri = cell[keep], rc[keep], ctri[keep]
+        for c, d in _chunks(rc, _PAIR_BLOCK):
+            m = rc[c:d]
+            first = np.repeat(starts[cell[c:d]] - (np.cumsum(m) - m), m)
+            best.pairs(order[first + np.arange(int(m.sum()))], np.repeat(ctri[c:d], m))
+
     small = (di <= 1) & (dj <= 1)            # most boxes: up to 2 x 2 cells, no repeat
-    offsets = np.array([0, 1, g, g + 1])
-    use = np.stack((np.ones_like(small), dj > 0, di > 0, (di > 0) & (dj > 0)), axis=1)
-    use &= small[:, None]
-    cells = [(base[:, None] + offsets)[use]]
-    tris = [np.broadcast_to(tri[:, None], use.shape)[use]]
+    use = np.stack((small, small & (dj > 0), small & (di > 0), small & (di > 0) & (dj > 0)),
+                   axis=1)
+    cast((base[:, None] + np.array([0, 1, g, g + 1]))[use],
+         np.broadcast_to(tri[:, None], use.shape)[use])
     large = np.flatnonzero(~small)
     width = dj[large] + 1
     ncell = (di[large] + 1) * width
@@ -348,16 +357,8 @@ def _cast_cells(best, entries, order, starts, counts, g):
         n = ncell[a:b]
         own = np.repeat(np.arange(a, b), n)
         local = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)
-        cells.append(base[large[own]] + (local // width[own]) * g + local % width[own])
-        tris.append(tri[large[own]])
-    cell, ctri = np.concatenate(cells), np.concatenate(tris)
-    rc = counts[cell]
-    keep = rc > 0
-    cell, rc, ctri = cell[keep], rc[keep], ctri[keep]
-    for c, d in _chunks(rc, _PAIR_BLOCK):
-        m = rc[c:d]
-        first = np.repeat(starts[cell[c:d]] - (np.cumsum(m) - m), m)
-        best.pairs(order[first + np.arange(int(m.sum()))], np.repeat(ctri[c:d], m))
+        cast(base[large[own]] + (local // width[own]) * g + local % width[own],
+             tri[large[own]])
 
 
 def _cast_boxes(best, entries, ray_face, ray_ci, ray_cj):

@@ -311,7 +311,7 @@ def ray_sampling(runs):
     ~100k-triangle star-shaped mesh; medians of ``runs`` runs, in ms."""
     from mathutils import Vector
     from mathutils.bvhtree import BVHTree
-    star = addon("morph_addon.morph.star")
+    star = importlib.import_module(f"{ADDON}.morph_addon.morph.star")
     v, f = bumpy_sphere()
     dirs, _ = star.sphere_directions(6)
     origin = np.zeros(3)
@@ -425,6 +425,7 @@ def main():
     args = parser.parse_args(argv)
     sizes = [int(s) for s in args.sizes.split(",")]
     only = [w.strip().lower() for w in args.only.split(",") if w.strip()]
+    install()
     rows, extras = [], {}
     for label, native_label, build in CASES:
         if not wanted(label, only):

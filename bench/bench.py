@@ -42,10 +42,15 @@ ADDON = "bl_ext.user_default.morph"
 FRAMES = (1, 60)
 
 # Targets of the performance issue, per case: the largest Morph / native time ratio (the
-# idle case: the largest add-on cost per frame in ms), checked at every measured size.
-RATIO_TARGET = 2.0
-IDLE_TARGET_MS = 0.1
-TARGETS = {}          # case label -> its own ratio target where it differs from RATIO_TARGET
+# idle case: the largest add-on cost per frame in ms). The issue sets them at 262k and 1M
+# vertices (sizes >= TARGET_MIN_SIZE_K); smaller sizes are shown for information.
+RATIO_TARGET = 1.5
+IDLE_TARGET_MS = 0.5
+TARGETS = {           # case label -> its own ratio target where it differs from RATIO_TARGET
+    "FFD 4x4x4, keyframed control points": 0.7,
+    "3-deformer stack (twist, FFD, taper)": 1.0,
+}
+TARGET_MIN_SIZE_K = 262
 # Ray sampling: at most this many times BVHTree's time (build + ray_cast, the fair
 # comparison, since Morph's time includes building its grid).
 RAY_TARGET = 3.0
@@ -437,15 +442,17 @@ def main():
             extras.update(extra)
             idle = kind == "cost"
             value = ms["morph"] - ms["native"] if idle else ms["morph"] / ms["native"]
+            targeted = size >= TARGET_MIN_SIZE_K
             rows.append({"case": label, "native": native_label, "size_k": size,
                          "vertices": count, "morph_ms": ms["morph"], "native_ms": ms["native"],
                          ("addon_cost_ms" if idle else "ratio"): value,
-                         "target": limit, "met": bool(value <= limit)})
+                         "target": limit if targeted else None,
+                         "met": bool(value <= limit) if targeted else None})
             shown = f"add-on cost {value:.3f} ms" if idle else f"ratio {value:.2f}"
+            verdict = (f"target <= {limit:g}: {'met' if value <= limit else 'NOT met'}"
+                       if targeted else "no target at this size")
             print(f"{label:42s} {count:>9,} vertices: Morph {ms['morph']:8.2f} ms, "
-                  f"{native_label} {ms['native']:8.2f} ms, {shown} "
-                  f"(target <= {limit:g}: {'met' if value <= limit else 'NOT met'})",
-                  flush=True)
+                  f"{native_label} {ms['native']:8.2f} ms, {shown} ({verdict})", flush=True)
     grids = bool(rows)
     hops = ({size: hop_rebind_ms(int(round((size * 1024) ** 0.5))) for size in sizes}
             if grids else {})
@@ -478,20 +485,23 @@ def main():
              "Machine: " + "; ".join(f"{k} {v}" for k, v in info.items()), ""]
     if rows:
         lines += ["End to end per frame (`frame_set` until the evaluated mesh is available), "
-                  f"median. Target: ratio <= {RATIO_TARGET:g} at every size (the idle frame: "
-                  f"add-on cost <= {IDLE_TARGET_MS:g} ms).", "",
+                  f"median. Targets (at {TARGET_MIN_SIZE_K}k vertices and more): ratio <= "
+                  f"{RATIO_TARGET:g} unless the row says otherwise (the idle frame: add-on "
+                  f"cost <= {IDLE_TARGET_MS:g} ms).", "",
                   "| case | Blender native | vertices | Morph (ms) | native (ms) | ratio "
                   "| target |", "| --- | --- | ---: | ---: | ---: | ---: | --- |"]
         for r in rows:
-            if "addon_cost_ms" in r:
-                last, goal = f"add-on cost {r['addon_cost_ms']:.3f} ms", f"<= {r['target']:g} ms"
-            else:
-                last, goal = f"{r['ratio']:.2f}", f"<= {r['target']:g}"
+            unit = " ms" if "addon_cost_ms" in r else ""
+            last = (f"add-on cost {r['addon_cost_ms']:.3f} ms" if unit
+                    else f"{r['ratio']:.2f}")
+            goal = ("(no target at this size)" if r["target"] is None
+                    else f"<= {r['target']:g}{unit}: {_mark(r['met'])}")
             lines.append(f"| {r['case']} | {r['native']} | {r['vertices']:,} | "
-                         f"{r['morph_ms']:.2f} | {r['native_ms']:.2f} | {last} | {goal}: "
-                         f"{_mark(r['met'])} |")
+                         f"{r['morph_ms']:.2f} | {r['native_ms']:.2f} | {last} | {goal} |")
         lines += ["", "Targets met per size:", ""]
         for size in sizes:
+            if size < TARGET_MIN_SIZE_K:
+                continue
             mine = [r for r in rows if r["size_k"] == size]
             missed = [r["case"] for r in mine if not r["met"]]
             lines.append(f"- {mine[0]['vertices']:,} vertices: {len(mine) - len(missed)} of "
@@ -547,9 +557,9 @@ def main():
     with open(os.path.join(args.out, "benchmarks.md"), "w") as fh:
         fh.write("\n".join(lines) + "\n")
     print(f"Wrote {os.path.join(args.out, 'benchmarks.md')}")
-    sys.stdout.flush()
-    os._exit(0)
 
 
 if __name__ == "__main__":
     main()
+    sys.stdout.flush()
+    os._exit(0)   # the bpy module can crash at interpreter exit (see tests/run.py)

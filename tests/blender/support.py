@@ -3,6 +3,11 @@
 and the installed add-on's modules (tests drive the add-on as a user installed it)."""
 
 import importlib
+import os
+import subprocess
+import sys
+import tempfile
+import time
 import unittest
 
 import bpy
@@ -156,3 +161,74 @@ class MorphTestCase(unittest.TestCase):
     def assertNotClose(self, got, expected, atol=1e-3, msg=None):
         err = float(np.max(np.abs(np.asarray(got) - np.asarray(expected))))
         self.assertGreater(err, atol, msg or "expected a visible deformation")
+
+
+# -- fresh Blender processes and captured console output (reliability tests) --------
+def fresh_blender_command(script):
+    """The command that runs the Python source ``script`` in a new Blender process that
+    sees the same installed add-on (same BLENDER_USER_RESOURCES): the venv's Python when
+    Blender is the bpy module, the Blender binary in the background otherwise. The script
+    enables the add-on itself (a fresh process starts with factory settings)."""
+    binary = bpy.app.binary_path
+    if binary and "python" not in os.path.basename(sys.executable).lower():
+        return [binary, "--background", "--factory-startup", "--python-expr", script]
+    return [sys.executable, "-c", script]
+
+
+def run_fresh(script, timeout=120):
+    """Run ``script`` in a fresh Blender process; returns (CompletedProcess, seconds).
+    A process still running after ``timeout`` seconds is killed and
+    ``subprocess.TimeoutExpired`` is raised (a hang is a failure, not a wait)."""
+    start = time.monotonic()
+    proc = subprocess.run(fresh_blender_command(script), capture_output=True, text=True,
+                          timeout=timeout, env=dict(os.environ))
+    return proc, time.monotonic() - start
+
+
+#: Lines a Python traceback prints (Blender prints handler exceptions the same way).
+TRACEBACK_MARKERS = ("Traceback (most recent call last)",)
+
+
+def tracebacks(text):
+    """The tracebacks found in console output, each with a few lines after its header."""
+    lines = text.splitlines()
+    return ["\n".join(lines[i:i + 12]) for i, line in enumerate(lines)
+            if any(m in line for m in TRACEBACK_MARKERS)]
+
+
+class captured_stderr:
+    """``with captured_stderr() as cap: ...`` then ``cap.text``: everything written to the
+    process's standard error meanwhile, at the file-descriptor level (so what Blender's C
+    code prints, e.g. a handler's traceback, is caught too). It is echoed to the real
+    stderr afterwards, so nothing is hidden from the console."""
+
+    def __enter__(self):
+        sys.stderr.flush()
+        self._file = tempfile.TemporaryFile(mode="w+b")
+        self._saved = os.dup(2)
+        os.dup2(self._file.fileno(), 2)
+        self.text = ""
+        return self
+
+    def __exit__(self, *_exc):
+        sys.stderr.flush()
+        os.dup2(self._saved, 2)
+        os.close(self._saved)
+        self._file.seek(0)
+        self.text = self._file.read().decode("utf-8", "replace")
+        self._file.close()
+        if self.text:
+            sys.stderr.write(self.text)
+            sys.stderr.flush()
+        return False
+
+
+def addon_handler_counts():
+    """For every list in bpy.app.handlers, how many of its functions are the add-on's."""
+    counts = {}
+    for name in dir(bpy.app.handlers):
+        value = getattr(bpy.app.handlers, name)
+        if isinstance(value, list):
+            counts[name] = sum(1 for fn in value
+                               if (getattr(fn, "__module__", "") or "").startswith(ADDON_MODULE))
+    return counts

@@ -1,0 +1,949 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Mapping a closed genus-0 mesh onto the unit sphere without fold-overs (SPEC.md section 6,
+"Mapping to a sphere").
+
+For objects that are neither star-shaped nor have a star-shaped axis, both objects are mapped
+onto the unit sphere so that the whole surface covers the whole sphere with no overlaps; the
+common topology is then built there. :func:`sphere_map` gives every vertex a unit vector
+``s_i`` such that every (outward-oriented) triangle keeps its orientation::
+
+    det[s_a, s_b, s_c] = s_a . (s_b x s_c) > DEGENERATE
+
+(:func:`fold_overs` counts the triangles where this fails). No method works for every
+object; together these cover most genus-0 surfaces met in practice:
+
+* ``"central"`` - central projection ``s_i = (v_i - c) / |v_i - c|`` from the point ``c`` of
+  the kernel found by :func:`.star.kernel_point`; fold-free exactly when the mesh is
+  star-shaped (``c`` is strictly inside every face plane).
+* ``"polar"`` - two poles ``p``, ``q`` (the ends of a longest shortest path, found by two
+  breadth-first sweeps). On the annulus left when their fans of triangles are removed, a
+  latitude ``u`` (harmonic: ``sum_j w_ij (u_j - u_i) = 0``, with ``u = 0`` on the ring of
+  ``p`` and ``u = 1`` on the ring of ``q``) and a longitude ``phi`` (harmonic with the same
+  weights, the rings at angles proportional to their edge lengths, and a jump of ``2 pi``
+  across a shortest path from ring to ring), in the manner of Brechbuehler, Gerig and Kuebler
+  (1995). For positive weights ``(u, phi)`` embeds the annulus in the flat cylinder (the
+  discrete harmonic one-forms of Gortler, Gotsman and Thurston 2006). The latitude is made
+  area-proportional: ``cos theta = 1 - 2 A(u) / A`` with ``A(u)`` the surface area below the
+  level ``u``, and ``s = (sin theta cos phi, sin theta sin phi, cos theta)``. Long tubes
+  (helices, bent tubes) map without the exponential squeeze of the conformal methods.
+* ``"tutte"`` - remove one vertex (the graph centre), put its ring of neighbours on the unit
+  circle (angles proportional to the edge lengths) and solve Tutte's barycentric equations
+  ``sum_j w_ij (x_j - x_i) = 0`` (positive symmetric weights) for the other vertices: by
+  Tutte's theorem (Floater's form, convex weights) a planar embedding without fold-overs. The
+  inverse stereographic projection ``(x, y) -> (2x, 2y, x^2 + y^2 - 1) / (x^2 + y^2 + 1)``
+  puts it on the sphere with the removed vertex at the north pole, and a Moebius
+  normalisation (below) centres it.
+* ``"flow"`` - conformalized mean curvature flow (Kazhdan, Solomon and Ben-Chen 2012):
+  ``(M_t + delta L_0) x_{t+1} = M_t x_t``, ``L_0`` the cotangent stiffness matrix of the input
+  and ``M_t`` the lumped mass matrix of the current surface (rescaled to unit area each step),
+  flows a genus-0 surface towards a round sphere; the result is projected from its centroid,
+  Moebius-normalised and repaired (:func:`_untangle`).
+
+The weights of the harmonic methods (polar, tutte) are the cotangent weights
+``(cot alpha + cot beta) / 2`` clamped below to a tenth of their mean (positive). Conformal
+maps squeeze protrusions (fingers) exponentially, so these methods are repeated with weights
+``w_ij c_i c_j`` (a symmetric form of Yoshizawa, Belyaev and Seidel's stretch-minimising
+reweighting, 2004): ``c_i`` is multiplied each round by ``(sphere area / target area)^(1/4)``
+around vertex ``i``, the target being the vertex's share of ``4 pi`` by surface area. The
+weights stay positive, so the embedding theorems hold in every round; the round whose worst
+triangle is least crowded is kept.
+
+The Moebius normalisation repeats ``x -> ((1 - |c|^2)(x - c) - |x - c|^2 c) / |x - c|^2``
+(a conformal map of the sphere taking ``c`` to the centre) with ``c`` the centroid of the
+vertices weighted by their surface areas, until ``c`` is at the origin.
+
+Every method ends with a guarded relaxation on the sphere (``relax`` sweeps): each vertex
+moves toward ``normalize(sum_t r_t (s_a + s_b + s_c))`` over its triangles ``t``, ``r_t`` the
+ratio of the triangle's area on the sphere to its share of ``4 pi``, so crowded triangles
+grow; a vertex whose fan's smallest ratio would drop is held back, so the smallest ratio
+never decreases and no triangle can invert.
+
+Sparse linear systems are solved in numpy: conjugate gradients with a matrix-free product
+over the edge list (``np.bincount``) and an additive two-level preconditioner (Jacobi plus a
+dense coarse solve on aggregates: pieces of bands of hop distance, split in quadrants).
+:func:`align_features` rotates one embedding so that paired feature vertices of two objects
+coincide best (Kabsch), as in Alexa's feature-aligned morphing. Every function returns new
+arrays and raises ``ValueError("<function>: <problem>")`` on bad input.
+"""
+
+import math
+
+import numpy as np
+
+from .. import _validate
+from . import _mesh, topology
+from .star import _blocking, _kernel
+
+__all__ = [
+    "METHODS",
+    "AUTO_ORDER",
+    "OPTIONS",
+    "DEGENERATE",
+    "RELAX",
+    "ROUNDS",
+    "FLOW_STEPS",
+    "fold_overs",
+    "area_ratios",
+    "sphere_map",
+    "align_features",
+]
+
+METHODS = ("auto", "central", "polar", "tutte", "flow")
+"""Method names accepted by :func:`sphere_map`."""
+
+AUTO_ORDER = ("central", "polar", "tutte", "flow")
+"""The order in which ``"auto"`` tries the methods (cheapest and best spread first)."""
+
+OPTIONS = {
+    "central": ("centre", "relax"),
+    "polar": ("poles", "rounds", "relax"),
+    "tutte": ("vertex", "rounds", "relax"),
+    "flow": ("steps", "relax"),
+}
+"""Keyword options of each method (``"auto"`` accepts all and passes each method its own):
+``relax`` (relaxation sweeps, an int >= 0, default ``RELAX``), ``centre`` (a point of the
+kernel, default :func:`.star.kernel_point`), ``poles`` (two vertex indices, default the ends
+of a longest shortest path), ``vertex`` (the vertex Tutte's method removes, default the graph
+centre), ``rounds`` (reweighting rounds, default ``ROUNDS``) and ``steps`` (flow steps, default
+``FLOW_STEPS``)."""
+
+DEGENERATE = 1e-13
+"""A triangle is a fold-over when ``det[s_a, s_b, s_c] <= DEGENERATE`` (the triple product of
+its unit vectors, about twice its area on the unit sphere)."""
+
+RELAX = 300
+"""Default number of relaxation sweeps (the relaxation stops earlier once settled)."""
+
+ROUNDS = 12
+"""Default number of reweighting rounds of the harmonic methods (polar, tutte)."""
+
+FLOW_STEPS = 20
+"""Default number of conformalized mean curvature flow steps."""
+
+_FLOW_DELTA = 0.1            # flow time step (the surface is rescaled to unit area)
+_CG_TOL = 1e-9               # relative residual of the linear solves
+_CG_MAX = 20000
+_STEP = 0.5                  # relaxation step toward the target
+_SETTLED = 1e-7              # relaxation stops when no vertex moves farther (radians)
+_GOOD = 0.5                  # reweighting stops once every triangle has half its share
+
+
+def _coarse_bands(n):
+    """Number of bands of the coarse space of the preconditioner for ``n`` vertices."""
+    return max(4, min(150, n // 128))
+
+
+# --------------------------------------------------------------------------- mesh structure
+
+class _Mesh:
+    """Validated closed genus-0 mesh, normalised to its bounding box, with its graph."""
+
+    def __init__(self, v, f):
+        lo, hi = v.min(axis=0), v.max(axis=0)
+        self.offset, self.scale = 0.5 * (lo + hi), _mesh.diagonal(v)
+        self.v = (v - self.offset) / self.scale
+        self.f = f
+        n = v.shape[0]
+        self.n = n
+        a = f.reshape(-1)
+        b = f[:, [1, 2, 0]].reshape(-1)
+        keys = np.minimum(a, b) * n + np.maximum(a, b)
+        uniq, inv = np.unique(keys, return_inverse=True)
+        self.edges = np.stack((uniq // n, uniq % n), axis=1)
+        self.half_edge = inv.reshape(-1, 3)          # edge id of (f0 f1), (f1 f2), (f2 f0)
+        src = np.concatenate((self.edges[:, 0], self.edges[:, 1]))
+        dst = np.concatenate((self.edges[:, 1], self.edges[:, 0]))
+        order = np.argsort(src, kind="stable")
+        self.nbr = dst[order]
+        self.ptr = np.concatenate(([0], np.cumsum(np.bincount(src, minlength=n))))
+        corner_order = np.argsort(a, kind="stable")
+        self.corner_face = corner_order // 3         # faces of each vertex, grouped
+        self.corner_ptr = np.concatenate(([0], np.cumsum(np.bincount(a, minlength=n))))
+        normals = _mesh.face_normals(self.v, f)
+        self.face_area = 0.5 * np.linalg.norm(normals, axis=1)
+        self.mass = np.bincount(a, weights=np.repeat(self.face_area / 3.0, 3), minlength=n)
+
+    def neighbours(self, i):
+        return self.nbr[self.ptr[i]:self.ptr[i + 1]]
+
+    def fan(self, i):
+        """The neighbours of vertex ``i`` in counter-clockwise order (seen from outside)."""
+        succ = {}
+        for face in self.corner_face[self.corner_ptr[i]:self.corner_ptr[i + 1]]:
+            x, y, z = self.f[face]
+            a, b = (y, z) if x == i else (z, x) if y == i else (x, y)
+            succ[int(a)] = int(b)
+        start = next(iter(succ))
+        ring, k = [start], succ[start]
+        while k != start:
+            ring.append(k)
+            k = succ[k]
+        return ring
+
+    def bfs(self, sources):
+        """Hop distances from the source vertices (``-1`` for none: the mesh is connected)."""
+        dist = np.full(self.n, -1, dtype=np.int64)
+        frontier = np.unique(np.asarray(sources, dtype=np.int64))
+        dist[frontier] = 0
+        level = 0
+        while frontier.size:
+            level += 1
+            starts = self.ptr[frontier]
+            counts = self.ptr[frontier + 1] - starts
+            idx = np.repeat(starts - np.cumsum(counts) + counts, counts) + np.arange(counts.sum())
+            nb = self.nbr[idx]
+            nb = np.unique(nb[dist[nb] < 0])
+            dist[nb] = level
+            frontier = nb
+        return dist
+
+    def cotan(self):
+        """The cotangent weights ``(cot alpha + cot beta) / 2`` of the edges (may be <= 0)."""
+        p = self.v[self.f]
+        w = np.zeros(self.edges.shape[0])
+        for k in range(3):                      # angle at corner k, opposite half-edge k+1
+            e1 = p[:, (k + 1) % 3] - p[:, k]
+            e2 = p[:, (k + 2) % 3] - p[:, k]
+            cot = np.einsum("ij,ij->i", e1, e2) / np.linalg.norm(np.cross(e1, e2), axis=1)
+            w += np.bincount(self.half_edge[:, (k + 1) % 3], weights=0.5 * cot,
+                             minlength=w.size)
+        return w
+
+    def positive_weights(self):
+        """The cotangent weights clamped below at a tenth of their mean absolute value:
+        positive and symmetric, as the embedding theorems need."""
+        w = self.cotan()
+        return np.maximum(w, 0.1 * float(np.abs(w).mean()))
+
+    def sweep(self):
+        """Ends ``a``, ``b`` of a long shortest path (double sweep) and their distances."""
+        d0 = self.bfs([0])
+        a = int(np.argmax(d0))
+        da = self.bfs([a])
+        b = int(np.argmax(da))
+        return a, b, da, self.bfs([b])
+
+
+# ------------------------------------------------------------------------- linear algebra
+
+def _laplacian(m, w, fixed):
+    """``x -> L x`` on the free vertices (rows and columns of fixed vertices are zero) for the
+    graph Laplacian ``(L x)_i = sum_j w_ij (x_i - x_j)`` with edge weights ``w``."""
+    i, j = m.edges[:, 0], m.edges[:, 1]
+    deg = np.bincount(i, weights=w, minlength=m.n) + np.bincount(j, weights=w, minlength=m.n)
+    free = ~fixed
+    wf = w * (free[i] & free[j])
+
+    def apply(x):
+        y = deg[:, None] * x
+        for c in range(x.shape[1]):
+            y[:, c] -= (np.bincount(i, weights=wf * x[j, c], minlength=m.n)
+                        + np.bincount(j, weights=wf * x[i, c], minlength=m.n))
+        y[fixed] = 0.0
+        return y
+
+    return apply, deg
+
+
+def _cg(apply, b, x, precond, tol=_CG_TOL, maxiter=_CG_MAX):
+    """Preconditioned conjugate gradients for ``A x = b`` (columns solved together);
+    ``precond(r)`` applies a symmetric positive definite approximation of ``A^-1``. Stops
+    when every column's residual is below ``tol`` times its right-hand side. Returns
+    ``(x, iterations)``."""
+    x = x.copy()
+    r = b - apply(x)
+    limit = tol ** 2 * np.maximum(np.einsum("ij,ij->j", b, b), 1e-300)
+    z = precond(r)
+    p = z.copy()
+    rz = np.einsum("ij,ij->j", r, z)
+    for it in range(maxiter):
+        if (np.einsum("ij,ij->j", r, r) <= limit).all():
+            return x, it
+        q = apply(p)
+        pq = np.einsum("ij,ij->j", p, q)
+        alpha = np.where(pq > 0, rz / np.where(pq > 0, pq, 1.0), 0.0)
+        x += alpha * p
+        r -= alpha * q
+        z = precond(r)
+        rz_new = np.einsum("ij,ij->j", r, z)
+        beta = np.where(rz > 0, rz_new / np.where(rz > 0, rz, 1.0), 0.0)
+        p *= beta
+        p += z
+        rz = rz_new
+    return x, maxiter
+
+
+def _aggregates(m, fixed, most):
+    """Aggregates of the free vertices for a coarse space: the connected pieces of bands
+    ``floor(d / h)`` of the hop distance ``d`` to the fixed vertices (rings of a tube), ``h``
+    grown until there are at most ``most``. Returns ``(labels (N,), count)``, ``-1`` for the
+    fixed vertices."""
+    d = m.bfs(np.flatnonzero(fixed))
+    free = ~fixed
+    i, j = m.edges[:, 0], m.edges[:, 1]
+    h = max(1, int(d.max()) // most)
+    while True:
+        band = d // h
+        same = free[i] & free[j] & (band[i] == band[j])
+        labels = topology._components(m.n, i[same], j[same])
+        uniq, agg = np.unique(labels[free], return_inverse=True)
+        if uniq.size <= most or h > d.max():
+            break
+        h *= 2
+    agg = agg.reshape(-1)
+    nc = int(uniq.size)
+    # split each piece into four sectors by its two main axes (quadrants of a ring)
+    idx = np.flatnonzero(free)
+    pos = m.v[idx]
+    count = np.bincount(agg, minlength=nc)
+    centre = np.stack([np.bincount(agg, weights=pos[:, c], minlength=nc) for c in range(3)],
+                      axis=1) / count[:, None]
+    off = pos - centre[agg]
+    cov = np.stack([np.bincount(agg, weights=off[:, a] * off[:, b], minlength=nc)
+                    for a in range(3) for b in range(3)], axis=1).reshape(nc, 3, 3)
+    axes = np.linalg.eigh(cov)[1]                       # ascending eigenvalues
+    sector = (2 * (np.einsum("ij,ij->i", off, axes[agg, :, 2]) > 0)
+              + (np.einsum("ij,ij->i", off, axes[agg, :, 1]) > 0))
+    uniq, agg = np.unique(agg * 4 + sector, return_inverse=True)
+    out = np.full(m.n, -1, dtype=np.int64)
+    out[free] = agg.reshape(-1)
+    return out, int(uniq.size)
+
+
+def _two_level(m, w, fixed, deg, aggregates):
+    """Additive two-level preconditioner ``r -> r / D + P A_c^-1 P^T r`` for the Dirichlet
+    Laplacian (``D`` its diagonal, ``P`` piecewise constant on :func:`_aggregates`,
+    ``A_c = P^T A P`` solved densely); symmetric positive definite, so CG may use it."""
+    inv = (1.0 / np.where(fixed, 1.0, deg))[:, None]
+    free = ~fixed
+    if not free.any():
+        return lambda r: r * inv
+    agg, nc = aggregates
+    i, j = m.edges[:, 0], m.edges[:, 1]
+    both = free[i] & free[j] & (agg[i] != agg[j])
+    ci, cj, wb = agg[i[both]], agg[j[both]], w[both]
+    one = free[i] != free[j]
+    cf = np.where(free[i[one]], agg[i[one]], agg[j[one]])
+    keys = np.concatenate((ci * nc + ci, cj * nc + cj, ci * nc + cj, cj * nc + ci, cf * nc + cf))
+    vals = np.concatenate((wb, wb, -wb, -wb, w[one]))
+    coarse = np.bincount(keys, weights=vals, minlength=nc * nc).reshape(nc, nc)
+    coarse_inv = np.linalg.inv(coarse + 1e-14 * np.trace(coarse) / nc * np.eye(nc))
+    lab = np.where(fixed, nc, agg)                      # fixed rows: a dummy aggregate
+    padded = np.zeros((nc + 1, nc))
+    padded[:nc] = coarse_inv
+
+    def precond(r):
+        rc = np.stack([np.bincount(lab, weights=r[:, c], minlength=nc + 1)[:nc]
+                       for c in range(r.shape[1])], axis=1)
+        z = r * inv
+        z += (padded @ rc)[lab]
+        return z
+
+    return precond
+
+
+def _solve_dirichlet(m, w, fixed, values, extra=None, x0=None, aggregates=None):
+    """Solve ``sum_j w_ij (x_j - x_i) + extra_i = 0`` at the free vertices with ``x = values``
+    at the fixed ones (columns of ``values``); returns the full ``(N, k)`` solution."""
+    apply, deg = _laplacian(m, w, fixed)
+    i, j = m.edges[:, 0], m.edges[:, 1]
+    k = values.shape[1]
+    known = np.where(fixed[:, None], values, 0.0)
+    b = np.zeros((m.n, k))
+    wb = w * (fixed[i] != fixed[j])
+    for c in range(k):
+        b[:, c] = (np.bincount(i, weights=wb * known[j, c], minlength=m.n)
+                   + np.bincount(j, weights=wb * known[i, c], minlength=m.n))
+    if extra is not None:
+        b += extra
+    b[fixed] = 0.0
+    x = np.zeros((m.n, k)) if x0 is None else np.where(fixed[:, None], 0.0, x0)
+    if aggregates is None:
+        aggregates = _aggregates(m, fixed, _coarse_bands(m.n))
+    x, _ = _cg(apply, b, x, _two_level(m, w, fixed, deg, aggregates))
+    return np.where(fixed[:, None], values, x)
+
+
+# ---------------------------------------------------------------------------- on the sphere
+
+def _normalize(x):
+    return x / np.linalg.norm(x, axis=1, keepdims=True)
+
+
+def _dets(s, f):
+    return np.einsum("ij,ij->i", s[f[:, 0]], np.cross(s[f[:, 1]], s[f[:, 2]]))
+
+
+def _bad(s, f):
+    with np.errstate(invalid="ignore"):
+        d = _dets(s, f)
+    return ~(d > DEGENERATE)
+
+
+def _mobius(s, mass, iterations=200):
+    """Moebius normalisation: repeat ``x -> ((1 - |c|^2)(x - c) - |x - c|^2 c) / |x - c|^2``
+    with ``c`` the mass-weighted centroid until it is at the origin."""
+    total = mass.sum()
+    for _ in range(iterations):
+        c = (mass[:, None] * s).sum(axis=0) / total
+        cc = float(c @ c)
+        if cc < 1e-18:
+            break
+        if cc > 0.99:                        # a big step in the same direction, stably
+            c = c * math.sqrt(0.99 / cc)
+            cc = 0.99
+        d = s - c
+        dd = np.einsum("ij,ij->i", d, d)
+        s = _normalize(((1.0 - cc) * d - dd[:, None] * c) / dd[:, None])
+    return s
+
+
+def _relax(m, s, iterations):
+    """Guarded relaxation of a fold-free embedding (see the module docstring).
+
+    Each sweep moves every vertex a step toward ``normalize(sum_t r_t (s_a + s_b + s_c))``
+    over its triangles, ``r_t = area_t / share_t``; a vertex whose fan's smallest ratio would
+    drop is held back (its step shortened, then cancelled; then its neighbours' steps too),
+    so the smallest ratio of every fan, hence of the whole embedding, never decreases and no
+    triangle can invert or degenerate.
+    """
+    f = m.f
+    share = 4.0 * math.pi * m.face_area / m.face_area.sum()
+    order, starts = m.corner_face, m.corner_ptr[:-1]
+    counts = np.diff(m.corner_ptr)
+    ratio = 0.5 * _dets(s, f) / share
+    for _ in range(iterations):
+        cen = s[f].sum(axis=1) * ratio[:, None]
+        target = _normalize(np.add.reduceat(cen[order], starts, axis=0))
+        fan_old = np.minimum.reduceat(ratio[order], starts)
+        step = np.full(m.n, _STEP)
+        for attempt in range(12):
+            prop = np.where((step > 0)[:, None], _normalize(s + step[:, None] * (target - s)),
+                            s)
+            new = 0.5 * _dets(prop, f) / share
+            worse = ~(np.minimum.reduceat(new[order], starts) >= fan_old)
+            if not worse.any():
+                break
+            if attempt < 2:
+                step[worse] *= 0.25
+            elif attempt < 4:
+                step[worse] = 0.0
+            else:                               # hold the whole fan of a worse vertex
+                faces = order[np.repeat(worse, counts)]
+                step[f[faces].reshape(-1)] = 0.0
+        else:
+            break
+        moved = float(np.linalg.norm(prop - s, axis=1).max())
+        s, ratio = prop, new
+        if moved < _SETTLED:
+            break
+    return s
+
+
+def _untangle(m, s, rounds=50):
+    """Move the vertices of inverted or degenerate triangles (and, if needed, a growing ring
+    around them) to the normalised mean of their neighbours until none is left."""
+    f = m.f
+    i, j = m.edges[:, 0], m.edges[:, 1]
+    count = np.bincount(i, minlength=m.n) + np.bincount(j, minlength=m.n)
+    bad = _bad(s, f)
+    best, fewest = s, int(np.count_nonzero(bad))
+    grow = 0
+    for r in range(rounds):
+        if not bad.any():
+            break
+        mark = np.zeros(m.n, bool)
+        mark[f[bad].reshape(-1)] = True
+        for _ in range(grow):
+            mark[np.concatenate((j[mark[i]], i[mark[j]]))] = True
+        mean = np.stack([np.bincount(i, weights=s[j, c], minlength=m.n)
+                         + np.bincount(j, weights=s[i, c], minlength=m.n) for c in range(3)],
+                        axis=1) / count[:, None]
+        s = s.copy()
+        s[mark] = _normalize(mean[mark])
+        bad = _bad(s, f)
+        if np.count_nonzero(bad) < fewest:
+            best, fewest = s, int(np.count_nonzero(bad))
+        if r % 5 == 4:
+            grow += 1
+    return best
+
+
+# ------------------------------------------------------------------------------- methods
+
+def _central(m, centre):
+    """Central projection from ``centre`` (normalised coordinates) or the kernel point."""
+    c = _kernel(m.v, m.f, "sphere_map", "central: ") if centre is None else centre
+    d = m.v - c
+    return _normalize(d)
+
+
+class _Harmonic:
+    """A Dirichlet problem ``sum_j w_ij (x_j + J_ij - x_i) = 0`` at the free vertices, for any
+    positive symmetric weights ``w`` (``J_ij`` the jumps across a cut), and the map from its
+    solution to the sphere."""
+
+    def __init__(self, m, fixed, values, cut, finish, x0=None, jumps=None):
+        self.m, self.fixed, self.values, self.finish = m, fixed, values, finish
+        self.cut = cut                    # edges left out (those of removed vertices)
+        self.jumps = jumps                # (x, y, edge ids): phi_y seen from x is +2 pi
+        self.x = x0
+        self.aggregates = None
+
+    def solve(self, w):
+        m = self.m
+        w = np.where(self.cut, 0.0, w)
+        extra = None
+        if self.jumps is not None:
+            jx, jy, eid = self.jumps
+            extra = np.zeros((m.n, self.values.shape[1]))
+            jw = 2 * math.pi * w[eid]
+            extra[:, 1] = (np.bincount(jx, weights=jw, minlength=m.n)
+                           - np.bincount(jy, weights=jw, minlength=m.n))
+        if self.aggregates is None:
+            self.aggregates = _aggregates(m, self.fixed, _coarse_bands(m.n))
+        self.x = _solve_dirichlet(m, w, self.fixed, self.values, extra, self.x,
+                                  self.aggregates)
+        return self.finish(self.x)
+
+
+def _tutte(m, vertex):
+    """Tutte's embedding of the mesh minus ``vertex`` as a :class:`_Harmonic` problem."""
+    if vertex is None:
+        a, b, da, db = m.sweep()
+        vertex = int(np.argmin(np.maximum(da, db) * (m.n + 1) + np.minimum(da, db)))
+    ring = np.array(m.fan(vertex))
+    fixed = np.zeros(m.n, bool)
+    fixed[ring] = True
+    fixed[vertex] = True
+    length = np.linalg.norm(m.v[np.roll(ring, -1)] - m.v[ring], axis=1)
+    theta = 2 * math.pi * np.concatenate(([0.0], np.cumsum(length)[:-1])) / length.sum()
+    values = np.zeros((m.n, 2))
+    # The ring runs counter-clockwise around the removed vertex (seen from outside), so the
+    # rest of the surface is on its right: clockwise in the plane keeps the other faces
+    # counter-clockwise there, and the inverse stereographic projection (which mirrors,
+    # seen from outside the sphere) makes them counter-clockwise on the sphere.
+    values[ring, 0], values[ring, 1] = np.cos(theta), np.sin(theta)
+
+    def finish(xy):
+        r2 = np.einsum("ij,ij->i", xy, xy)
+        s = np.stack((2 * xy[:, 0], 2 * xy[:, 1], r2 - 1.0), axis=1) / (r2 + 1.0)[:, None]
+        s[vertex] = (0.0, 0.0, 1.0)
+        return _mobius(s, m.mass)
+
+    return _Harmonic(m, fixed, values, (m.edges == vertex).any(axis=1), finish)
+
+
+def _flow(m, steps, delta=_FLOW_DELTA):
+    """Conformalized mean curvature flow, projected, Moebius-normalised and untangled."""
+    w = m.cotan()
+    i, j = m.edges[:, 0], m.edges[:, 1]
+    x = m.v.copy()
+    area = m.face_area.sum()
+    x = (x - (m.mass[:, None] * x).sum(0) / m.mass.sum()) / math.sqrt(area)
+    deg = np.bincount(i, weights=w, minlength=m.n) + np.bincount(j, weights=w, minlength=m.n)
+    for _ in range(steps):
+        fa = 0.5 * np.linalg.norm(_mesh.face_normals(x, m.f), axis=1)
+        mass = np.bincount(m.f.reshape(-1), weights=np.repeat(fa / 3.0, 3), minlength=m.n)
+
+        def apply(y, mass=mass):
+            out = (mass + delta * deg)[:, None] * y
+            for c in range(y.shape[1]):
+                out[:, c] -= delta * (np.bincount(i, weights=w * y[j, c], minlength=m.n)
+                                      + np.bincount(j, weights=w * y[i, c], minlength=m.n))
+            return out
+
+        inv = (1.0 / (mass + delta * np.maximum(deg, 0.0)))[:, None]
+        x, _ = _cg(apply, mass[:, None] * x, x, lambda r, inv=inv: r * inv, tol=1e-9,
+                   maxiter=2000)
+        fa = 0.5 * np.linalg.norm(_mesh.face_normals(x, m.f), axis=1)
+        mass = np.bincount(m.f.reshape(-1), weights=np.repeat(fa / 3.0, 3), minlength=m.n)
+        x = (x - (mass[:, None] * x).sum(0) / mass.sum()) / math.sqrt(fa.sum())
+    return _untangle(m, _mobius(_normalize(x), m.mass))
+
+
+def _polar(m, poles):
+    """The latitude / longitude problem between two poles as a :class:`_Harmonic` problem."""
+    func = "sphere_map"
+    if poles is None:
+        p, q, dp, dq = m.sweep()
+    else:
+        p, q = poles
+        dp, dq = m.bfs([p]), m.bfs([q])
+    if dp[q] < 3:
+        _validate.fail(func, f"polar: the poles are {dp[q]} edge(s) apart; at least 3 are "
+                             f"needed (the mesh is too small)")
+    ring_p, ring_q = m.fan(p), m.fan(q)
+    for ring, name in ((ring_p, p), (ring_q, q)):
+        inside = np.zeros(m.n, bool)
+        inside[ring] = True
+        chords = int(np.count_nonzero(inside[m.edges[:, 0]] & inside[m.edges[:, 1]]))
+        if chords != len(ring):
+            _validate.fail(func, f"polar: the neighbours of pole {name} are joined by "
+                                 f"{chords - len(ring)} chord edge(s) (a separating triangle)")
+    # a shortest path p = w0, w1, ..., wL = q
+    path = [p]
+    while path[-1] != q:
+        nb = m.neighbours(path[-1])
+        path.append(int(nb[np.argmin(dq[nb])]))
+    on_path = np.zeros(m.n, bool)
+    on_path[path] = True
+    # jumps across the cut: from a vertex x on the left of the path (seen travelling from
+    # p to q) to a path vertex y, phi_y appears as phi_y + 2 pi
+    jump_x, jump_y, ends = [], [], {}
+    for k in range(1, len(path) - 1):
+        fan = m.fan(path[k])
+        start = fan.index(path[k + 1])
+        fan = fan[start:] + fan[:start]
+        side = [x for x in fan[1:fan.index(path[k - 1])]
+                if not on_path[x] and x != p and x != q]
+        jump_x += side
+        jump_y += [path[k]] * len(side)
+        if k in (1, len(path) - 2):
+            ends[k] = set(side)
+    fixed = np.zeros(m.n, bool)
+    fixed[ring_p] = True
+    fixed[ring_q] = True
+    fixed[p] = fixed[q] = True
+    values = np.zeros((m.n, 2))
+    values[ring_q, 0] = 1.0
+    for ring, end in ((ring_p, 1), (ring_q, len(path) - 2)):
+        k = ring.index(path[end])
+        ring = ring[k:] + ring[:k]
+        if ring[1] in ends[end]:                  # go east: away from the left side
+            ring = ring[:1] + ring[1:][::-1]
+        ring = np.array(ring)
+        length = np.linalg.norm(m.v[np.roll(ring, -1)] - m.v[ring], axis=1)
+        values[ring, 1] = 2 * math.pi * np.concatenate(([0.0], np.cumsum(length)[:-1])) / \
+            length.sum()
+    eid = _edge_ids(m, np.array(jump_x, dtype=np.int64), np.array(jump_y, dtype=np.int64))
+    jumps = (np.array(jump_x, dtype=np.int64), np.array(jump_y, dtype=np.int64), eid)
+    x0 = np.zeros((m.n, 2))
+    x0[:, 0] = dp / np.maximum(dp + dq, 1)
+    cut = ((m.edges == p) | (m.edges == q)).any(axis=1)
+    return _Harmonic(m, fixed, values, cut, lambda sol: _polar_sphere(m, sol, p, q), x0,
+                     jumps)
+
+
+def _area_below(m, u, keep, levels):
+    """``A(x)``: the surface area where the piecewise-linear ``u`` is below each level ``x``,
+    over the faces ``keep``. A triangle whose sorted values are ``a <= b <= c`` has the
+    fraction ``(x - a)^2 / ((b - a)(c - a))`` below ``x`` for ``a <= x <= b`` and
+    ``1 - (c - x)^2 / ((c - a)(c - b))`` for ``b <= x <= c``."""
+    f = m.f[keep]
+    area = m.face_area[keep]
+    vals = np.sort(u[f], axis=1)
+    a, b, c = vals[:, 0], vals[:, 1], vals[:, 2]
+    whole = np.concatenate(([0.0], np.cumsum(area[np.argsort(c)])))
+    below = whole[np.searchsorted(np.sort(c), levels, side="right")]
+    lo = np.searchsorted(levels, a, side="right")
+    hi = np.searchsorted(levels, c, side="left")
+    count = np.maximum(hi - lo, 0)
+    tri = np.repeat(np.arange(f.shape[0]), count)
+    lev = np.repeat(lo - np.cumsum(count) + count, count) + np.arange(count.sum())
+    x = levels[lev]
+    at, bt, ct = a[tri], b[tri], c[tri]
+    first = x <= bt
+    with np.errstate(divide="ignore", invalid="ignore"):
+        frac = np.where(first, (x - at) ** 2 / ((bt - at) * (ct - at)),
+                        1.0 - (ct - x) ** 2 / ((ct - at) * (ct - bt)))
+    frac = np.clip(np.nan_to_num(frac), 0.0, 1.0)
+    return below + np.bincount(lev, weights=area[tri] * frac, minlength=levels.size)
+
+
+def _polar_sphere(m, sol, p, q):
+    """Latitude by area and longitude: the sphere points of a polar solution ``(u, phi)``.
+
+    ``cos theta = 1 - 2 A(u) / A`` with ``A(u)`` the area of the fan of ``p`` plus the area
+    of the annulus where the (piecewise-linear) latitude is below ``u``, computed exactly at
+    about a thousand levels (quantiles of ``u``) and interpolated linearly between them.
+    """
+    u, phi = sol[:, 0], sol[:, 1]
+    fan_p = (m.f == p).any(axis=1)
+    fan_q = (m.f == q).any(axis=1)
+    ring = ~(fan_p | fan_q)
+    inner = np.ones(m.n, bool)
+    inner[[p, q]] = False
+    levels = np.unique(np.concatenate(
+        ([0.0, 1.0], np.quantile(u[inner], np.linspace(0.0, 1.0, min(m.n, 1025))))))
+    below = m.face_area[fan_p].sum() + _area_below(m, u, ring, levels)
+    share = np.clip(np.interp(u, levels, below) / m.face_area.sum(), 0.0, 1.0)
+    cos_t = 1.0 - 2.0 * share
+    sin_t = np.sqrt(np.maximum(0.0, 1.0 - cos_t ** 2))
+    s = np.stack((sin_t * np.cos(phi), sin_t * np.sin(phi), cos_t), axis=1)
+    s[p], s[q] = (0.0, 0.0, 1.0), (0.0, 0.0, -1.0)
+    if np.count_nonzero(_dets(s, m.f) < 0) > m.f.shape[0] // 2:
+        s[:, 1] = -s[:, 1]
+    return s
+
+
+def _reweighted(m, problem, rounds):
+    """Solve a harmonic problem with the cotangent weights, then up to ``rounds`` times more
+    with weights ``w_ij c_i c_j``: each round divides ``c_i`` by the square root of the local
+    compression ``sigma_i = sqrt(target area / sphere area)`` around vertex ``i`` (smoothed
+    over its neighbours; ``c`` kept within ``e^+-5``). This is a symmetric form of Yoshizawa,
+    Belyaev and Seidel's stretch-minimising reweighting (``w_ij c_j`` at vertex ``i`` is the
+    same system); the weights stay positive, so the embedding theorems still hold. Every
+    result is untangled (:func:`_untangle`); returns the fold-free one whose worst triangle
+    is least crowded (``min det / (2 share)``), or the last one when none is fold-free."""
+    base = m.positive_weights()
+    i, j = m.edges[:, 0], m.edges[:, 1]
+    deg = np.bincount(i, minlength=m.n) + np.bincount(j, minlength=m.n)
+    share = 4 * math.pi * m.face_area / m.face_area.sum()
+    target = 4 * math.pi * m.mass / m.mass.sum()
+    log_c = np.zeros(m.n)
+    best, best_score, worse, s = None, -math.inf, 0, None
+    for _ in range(rounds + 1):
+        s = _untangle(m, problem.solve(base * np.exp(log_c[i] + log_c[j])))
+        det = _dets(s, m.f)
+        if (det > DEGENERATE).all():
+            score = float((0.5 * det / share).min())
+            if score > best_score:
+                best, best_score, worse = s, score, 0
+                if score >= _GOOD:
+                    break
+            else:
+                worse += 1
+                if worse >= 2:
+                    break
+        actual = np.bincount(m.f.reshape(-1), weights=np.repeat(np.maximum(det, 1e-300) / 6,
+                                                                  3), minlength=m.n)
+        log_ratio = np.log(target / actual)
+        for _ in range(3):
+            log_ratio = 0.5 * log_ratio + 0.5 * (
+                np.bincount(i, weights=log_ratio[j], minlength=m.n)
+                + np.bincount(j, weights=log_ratio[i], minlength=m.n)) / deg
+        log_c = np.clip(log_c - 0.25 * log_ratio, -5.0, 5.0)
+        log_c -= log_c.mean()
+    return s if best is None else best
+
+
+def _edge_ids(m, a, b):
+    keys = np.minimum(a, b) * m.n + np.maximum(a, b)
+    return np.searchsorted(m.edges[:, 0] * m.n + m.edges[:, 1], keys)
+
+
+# ----------------------------------------------------------------------------- public API
+
+def _prepare(vertices, faces, func):
+    """A validated closed, connected, manifold, genus-0, outward mesh as a :class:`_Mesh`."""
+    v, f = _mesh.mesh(vertices, faces, func)
+    g = topology._genus(v, f, func)
+    if g != 0:
+        _validate.fail(func, f"genus is {g} (chi = {2 - 2 * g}), not 0: the surface has {g} "
+                             f"hole(s) and cannot be mapped onto a sphere")
+    f = _mesh.closed_oriented(v, f, func, "mesh ")
+    area = 0.5 * np.linalg.norm(_mesh.face_normals(v, f), axis=1)
+    flat = np.flatnonzero(~(area > _mesh._FLAT * _mesh.diagonal(v) ** 2))
+    if flat.size:
+        _validate.fail(func, f"mesh has {flat.size} degenerate triangle(s) (zero area; first: "
+                             f"face {int(flat[0])})")
+    return _Mesh(v, f)
+
+
+def _index(value, n, func, name):
+    k = _validate.count(value, func, name)
+    if k >= n:
+        _validate.fail(func, f"{name} must be a vertex index in [0, {n}), got {k}")
+    return k
+
+
+def _options(m, options, func):
+    """Validated method options with their defaults (``centre`` in normalised coordinates)."""
+    out = {"relax": RELAX, "rounds": ROUNDS, "centre": None, "poles": None, "vertex": None,
+           "steps": FLOW_STEPS}
+    if "rounds" in options:
+        out["rounds"] = _validate.count(options["rounds"], func, "rounds")
+    if "relax" in options:
+        out["relax"] = _validate.count(options["relax"], func, "relax")
+    if options.get("centre") is not None:
+        c = _validate.vector(options["centre"], func, "centre")
+        out["centre"] = (c - m.offset) / m.scale
+    if options.get("poles") is not None:
+        value = options["poles"]
+        if isinstance(value, (str, bytes)) or np.ndim(value) != 1 or len(value) != 2:
+            _validate.fail(func, f"poles must be two vertex indices, got {value!r}")
+        p, q = (_index(x, m.n, func, "poles") for x in value)
+        if p == q:
+            _validate.fail(func, f"poles must be two different vertices, got {p} twice")
+        out["poles"] = (p, q)
+    if options.get("vertex") is not None:
+        out["vertex"] = _index(options["vertex"], m.n, func, "vertex")
+    if "steps" in options:
+        out["steps"] = _validate.count(options["steps"], func, "steps")
+        if out["steps"] < 1:
+            _validate.fail(func, "steps must be >= 1")
+    return out
+
+
+def _run(name, m, opts):
+    """The embedding of one method, untangled and relaxed; may still have fold-overs."""
+    with np.errstate(all="ignore"):
+        if name == "central":
+            c = opts["centre"]
+            if c is not None:
+                blocked = _blocking(m.v, m.f, c)
+                if blocked:
+                    _validate.fail("sphere_map", f"central: not star-shaped from centre: "
+                                                 f"{blocked} faces block visibility")
+            s = _central(m, c)
+        elif name == "polar":
+            s = _reweighted(m, _polar(m, opts["poles"]), opts["rounds"])
+        elif name == "tutte":
+            s = _reweighted(m, _tutte(m, opts["vertex"]), opts["rounds"])
+        else:
+            s = _flow(m, opts["steps"])
+        if not _bad(s, m.f).any() and opts["relax"]:
+            s = _relax(m, s, opts["relax"])
+    return s
+
+
+def sphere_map(vertices, faces, method="auto", **options):
+    """Unit vectors ``s_i`` mapping a closed genus-0 mesh onto the sphere with no fold-overs
+    (SPEC.md section 6, "Mapping to a sphere").
+
+    Every outward-oriented triangle keeps its orientation: ``det[s_a, s_b, s_c] > DEGENERATE``
+    (:func:`fold_overs` is 0). ``method``: ``"central"`` (projection from a kernel point; only
+    star-shaped meshes), ``"polar"`` (harmonic latitude and longitude between two poles,
+    latitude by area), ``"tutte"`` (Tutte embedding of the mesh minus a vertex, inverse
+    stereographic projection, Moebius normalisation), ``"flow"`` (conformalized mean
+    curvature flow) or ``"auto"``: the first of ``AUTO_ORDER`` that gives no fold-over. Each
+    result is relaxed on the sphere by a guarded step that never inverts a triangle
+    (``relax`` sweeps). ``options``: see ``OPTIONS``; an option no candidate method uses is
+    refused.
+
+    The mesh must be closed, manifold, connected, consistently oriented, of genus 0 and
+    without degenerate triangles; an inward-oriented mesh is turned outward (as
+    :func:`.star.kernel_point` does: the embedding is fold-free for ``faces[:, ::-1]``).
+    Returns a new ``(N, 3)`` float64 array. ValueError names the problem (e.g.
+    ``"sphere_map: genus is 1 ..."``, ``"sphere_map: mesh is open: 3 boundary edge(s) ..."``)
+    or, when no method succeeds, what each gave (``"... tutte: 3 fold-over(s) ..."``).
+    """
+    func = "sphere_map"
+    _validate.choice(method, METHODS, func, "method")
+    candidates = AUTO_ORDER if method == "auto" else (method,)
+    known = {k for name in candidates for k in OPTIONS[name]}
+    unknown = sorted(set(options) - known)
+    if unknown:
+        where = "any method" if method == "auto" else f"method {method!r}"
+        _validate.fail(func, f"option(s) {', '.join(unknown)} not used by {where}")
+    m = _prepare(vertices, faces, func)
+    opts = _options(m, options, func)
+    reasons = []
+    prefix = f"{func}: "
+    for name in candidates:
+        try:
+            s = _run(name, m, opts)
+        except ValueError as exc:
+            text = str(exc)
+            reasons.append(text[len(prefix):] if text.startswith(prefix) else text)
+            continue
+        bad = int(np.count_nonzero(_bad(s, m.f)))
+        if bad == 0:
+            return s
+        reasons.append(f"{name}: {bad} fold-over(s) of {m.f.shape[0]} triangles")
+    if len(reasons) == 1:
+        _validate.fail(func, reasons[0])
+    _validate.fail(func, "no method maps the mesh without fold-overs; tried "
+                         + "; ".join(reasons))
+
+
+def _unit_rows(value, func, name):
+    """Validated ``(N, 3)`` finite vectors normalised to unit length (zero rows stay 0)."""
+    arr = _validate.as_f64(_validate.points(value, func, name))
+    if arr.shape[0] == 0:
+        _validate.fail(func, f"{name} is empty")
+    big = np.abs(arr).max(axis=1)
+    safe = np.where(big > 0, big, 1.0)
+    scaled = arr / safe[:, None]
+    length = np.linalg.norm(scaled, axis=1)
+    return np.where((big > 0)[:, None], scaled / np.where(length > 0, length, 1.0)[:, None],
+                    0.0)
+
+
+def fold_overs(sphere_points, faces):
+    """Number of triangles that are inverted or degenerate on the sphere (SPEC.md section 6).
+
+    A triangle ``(a, b, c)`` (outward-oriented) of a sphere embedding is fine when the triple
+    product of its normalised points ``det[s_a, s_b, s_c] = s_a . (s_b x s_c)`` is greater
+    than ``DEGENERATE``; it is counted otherwise (a point of zero length counts its triangles
+    as degenerate). ``sphere_points`` ``(N, 3)`` (normalised here), ``faces`` ``(F, 3)``
+    indices. Returns a Python int.
+    """
+    func = "fold_overs"
+    s = _unit_rows(sphere_points, func, "sphere_points")
+    f = _mesh.faces(faces, s.shape[0], func)
+    return int(np.count_nonzero(_bad(s, f)))
+
+
+def area_ratios(sphere_points, faces):
+    """Spherical area of each triangle relative to the mean ``4 pi / F`` (SPEC.md section 6).
+
+    The signed area (spherical excess) of the geodesic triangle on unit vectors ``a, b, c`` is
+    ``E = 2 atan2(det[a, b, c], 1 + a.b + b.c + c.a)`` (Van Oosterom and Strackee); the ratios
+    ``E F / (4 pi)`` of a fold-free embedding are positive and average 1. They measure how
+    evenly an embedding spreads the vertices. Returns a new ``(F,)`` float64 array.
+    """
+    func = "area_ratios"
+    s = _unit_rows(sphere_points, func, "sphere_points")
+    f = _mesh.faces(faces, s.shape[0], func)
+    a, b, c = s[f[:, 0]], s[f[:, 1]], s[f[:, 2]]
+    det = np.einsum("ij,ij->i", a, np.cross(b, c))
+    den = (1.0 + np.einsum("ij,ij->i", a, b) + np.einsum("ij,ij->i", b, c)
+           + np.einsum("ij,ij->i", c, a))
+    return 2.0 * np.arctan2(det, den) * f.shape[0] / (4.0 * math.pi)
+
+
+def _rotation_onto(a, b):
+    """The smallest rotation taking unit vector ``a`` onto unit vector ``b``."""
+    axis = np.cross(a, b)
+    sin, cos = float(np.linalg.norm(axis)), float(a @ b)
+    if sin < 1e-15:
+        if cos > 0:
+            return np.eye(3)
+        helper = np.eye(3)[int(np.argmin(np.abs(a)))]
+        axis = np.cross(a, helper)
+        axis /= np.linalg.norm(axis)
+        return 2.0 * np.outer(axis, axis) - np.eye(3)       # half turn about axis
+    k = axis / sin
+    kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + sin * kx + (1.0 - cos) * (kx @ kx)
+
+
+def align_features(sphere_a, sphere_b, pairs):
+    """Rotate embedding A so that paired feature vertices best meet B's (SPEC.md section 6).
+
+    ``pairs`` ``(K, 2)`` integer rows ``(vertex of A, vertex of B)``. The rotation ``R``
+    (proper: ``det R = +1``) minimising ``sum_k |R a_k - b_k|^2`` is Kabsch's: with
+    ``H = sum_k a_k b_k^T = U S V^T``, ``R = V diag(1, 1, d) U^T``, ``d = sign det(V U^T)``;
+    with one pair it is the smallest rotation taking ``a_1`` onto ``b_1``. A rotation keeps
+    every triangle's orientation, so the result has the fold-overs of ``sphere_a`` (none for
+    an embedding from :func:`sphere_map`). Both embeddings are normalised to unit vectors.
+    Returns the new ``(N, 3)`` float64 ``R s_i`` of A.
+    """
+    func = "align_features"
+    a = _unit_rows(sphere_a, func, "sphere_a")
+    b = _unit_rows(sphere_b, func, "sphere_b")
+    arr = _validate.as_array(pairs, func, "pairs")
+    if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] == 0:
+        _validate.fail(func, f"pairs must have shape (K, 2) with K >= 1, got {arr.shape}")
+    if arr.dtype.kind not in "iu":
+        _validate.fail(func, f"pairs must be an integer array, got dtype {arr.dtype}")
+    if arr.dtype.kind == "u" and arr.max() > np.iinfo(np.int64).max:
+        _validate.fail(func, "pairs contains an index too large for int64")
+    arr = arr.astype(np.int64)
+    for col, pts, name in ((0, a, "A"), (1, b, "B")):
+        lo, hi = int(arr[:, col].min()), int(arr[:, col].max())
+        if lo < 0 or hi >= pts.shape[0]:
+            _validate.fail(func, f"pairs column {col} must hold vertex indices of {name} in "
+                                 f"[0, {pts.shape[0]}), got min {lo}, max {hi}")
+    pa, pb = a[arr[:, 0]], b[arr[:, 1]]
+    if not ((np.abs(pa).max(axis=1) > 0).all() and (np.abs(pb).max(axis=1) > 0).all()):
+        _validate.fail(func, "a paired vertex has a zero vector (not on the sphere)")
+    if arr.shape[0] == 1:
+        rot = _rotation_onto(pa[0], pb[0])
+    else:
+        u, _, vt = np.linalg.svd(pa.T @ pb)
+        d = 1.0 if np.linalg.det(vt.T @ u.T) > 0 else -1.0
+        rot = vt.T @ np.diag([1.0, 1.0, d]) @ u.T
+    return a @ rot.T

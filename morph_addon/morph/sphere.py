@@ -693,9 +693,11 @@ def _reweighted(m, problem, rounds):
     target = 4 * math.pi * m.mass / m.mass.sum()
     log_c = np.zeros(m.n)
     best, best_score, worse, s = None, -math.inf, 0, None
-    for _ in range(rounds + 1):
+    for round_ in range(rounds + 1):
         s = _untangle(m, problem.solve(base * np.exp(log_c[i] + log_c[j])))
         det = _dets(s, m.f)
+        if best is None and round_ >= 2:
+            break                           # three rounds and still fold-overs: give up
         if (det > DEGENERATE).all():
             score = float((0.5 * det / share).min())
             if score > best_score:

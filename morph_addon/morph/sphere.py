@@ -912,7 +912,65 @@ def _rotation_onto(a, b):
     return np.eye(3) + sin * kx + (1.0 - cos) * (kx @ kx)
 
 
-def align_features(sphere_a, sphere_b, pairs):
+def _rotate(points, omega):
+    """Each point rotated by its rotation vector (axis times angle), Rodrigues' formula."""
+    angle = np.linalg.norm(omega, axis=1)
+    safe = np.where(angle > 0, angle, 1.0)
+    k = omega / safe[:, None]
+    cos, sin = np.cos(angle)[:, None], np.sin(angle)[:, None]
+    kp = np.einsum("ij,ij->i", k, points)[:, None]
+    return _normalize(points * cos + np.cross(k, points) * sin + k * kp * (1.0 - cos))
+
+
+def _rotation_vectors(cur, target):
+    """Rotation vectors (about axes through the centre) taking unit ``cur`` onto ``target``
+    along great circles (any perpendicular axis for antipodal points)."""
+    axis = np.cross(cur, target)
+    sin = np.linalg.norm(axis, axis=1)
+    angle = np.arctan2(sin, np.einsum("ij,ij->i", cur, target))
+    helper = np.eye(3)[np.argmin(np.abs(cur), axis=1)]
+    other = np.cross(cur, helper)
+    axis = np.where((sin > 1e-15)[:, None], axis, other)
+    return axis / np.linalg.norm(axis, axis=1, keepdims=True) * angle[:, None]
+
+
+def _pull(s, f, idx, targets, width, steps=32, halvings=8):
+    """Move the points ``idx`` of a fold-free embedding exactly onto ``targets`` by a flow.
+
+    Every step rotates each point ``s_i`` by ``h * omega(s_i)``, ``omega`` the Gaussian radial
+    basis interpolant (``exp(-|x - y|^2 / width^2)``) of the rotation vectors still needed at
+    the feature points and ``h`` the fraction of the remaining way; a step that would invert
+    or degenerate a triangle is halved (up to ``halvings`` times). The last step lands on the
+    targets exactly. Returns ``(points, None)`` or ``(last fold-free points, fold-overs)``.
+    """
+    done = 0.0
+    h = 1.0 / steps
+    while True:
+        omega_k = _rotation_vectors(s[idx], targets)
+        if float(np.abs(omega_k).max()) == 0.0:
+            return s, None
+        feat = s[idx]
+        gram = np.exp(-np.sum((feat[:, None] - feat[None]) ** 2, axis=2) / width ** 2)
+        lam = np.linalg.solve(gram + 1e-12 * np.eye(len(idx)), omega_k)
+        field = np.exp(-np.sum((s[:, None] - feat[None]) ** 2, axis=2) / width ** 2) @ lam
+        frac = min(1.0, h / max(1e-300, 1.0 - done))
+        for _ in range(halvings + 1):
+            new = _rotate(s, frac * field)
+            if frac >= 1.0:
+                new[idx] = targets
+            bad = int(np.count_nonzero(_bad(new, f)))
+            if not bad:
+                break
+            frac *= 0.5
+        else:
+            return s, bad
+        done += frac * (1.0 - done)
+        s = new
+        if frac >= 1.0:
+            return s, None
+
+
+def align_features(sphere_a, sphere_b, pairs, faces_a=None):
     """Rotate embedding A so that paired feature vertices best meet B's (SPEC.md section 6).
 
     ``pairs`` ``(K, 2)`` integer rows ``(vertex of A, vertex of B)``. The rotation ``R``
@@ -921,7 +979,15 @@ def align_features(sphere_a, sphere_b, pairs):
     with one pair it is the smallest rotation taking ``a_1`` onto ``b_1``. A rotation keeps
     every triangle's orientation, so the result has the fold-overs of ``sphere_a`` (none for
     an embedding from :func:`sphere_map`). Both embeddings are normalised to unit vectors.
-    Returns the new ``(N, 3)`` float64 ``R s_i`` of A.
+
+    With ``faces_a`` (A's outward faces; ``sphere_a`` must be fold-free for them) the paired
+    vertices are then pulled exactly onto their partners (Alexa's merging of polyhedral
+    shapes with scattered features) by a flow that never creates a fold-over: small steps,
+    each rotating every point by a fraction of the Gaussian radial basis interpolant of the
+    rotation vectors the features still need, a step that would invert or degenerate a
+    triangle being halved. ValueError when a vertex of A is paired twice, two are paired with
+    one point, or the flow cannot go on without fold-overs.
+    Returns the new ``(N, 3)`` float64 unit vectors of A.
     """
     func = "align_features"
     a = _unit_rows(sphere_a, func, "sphere_a")
@@ -948,4 +1014,27 @@ def align_features(sphere_a, sphere_b, pairs):
         u, _, vt = np.linalg.svd(pa.T @ pb)
         d = 1.0 if np.linalg.det(vt.T @ u.T) > 0 else -1.0
         rot = vt.T @ np.diag([1.0, 1.0, d]) @ u.T
-    return a @ rot.T
+    out = a @ rot.T
+    if faces_a is None:
+        return out
+    f = _mesh.faces(faces_a, a.shape[0], func, "faces_a")
+    bad = int(np.count_nonzero(_bad(out, f)))
+    if bad:
+        _validate.fail(func, f"sphere_a has {bad} fold-over(s) for faces_a; pulling the "
+                             f"features needs a fold-free embedding")
+    rows = np.unique(arr, axis=0)
+    idx, first = np.unique(rows[:, 0], return_index=True)
+    if idx.size < rows.shape[0]:
+        _validate.fail(func, "a vertex of A is paired with two different vertices of B")
+    targets = b[rows[first, 1]]
+    close = np.linalg.norm(targets[:, None] - targets[None], axis=2)
+    np.fill_diagonal(close, np.inf)
+    if idx.size > 1 and float(close.min()) < 1e-9:
+        _validate.fail(func, "two vertices of A are paired with one point of B (they would "
+                             "meet)")
+    width = 1.0 if idx.size == 1 else float(np.clip(np.median(close.min(axis=1)), 0.3, 1.0))
+    pulled, bad = _pull(out, f, idx, targets, width)
+    if bad:
+        _validate.fail(func, f"cannot pull the features onto their partners without "
+                             f"fold-overs ({bad} at the smallest step)")
+    return pulled

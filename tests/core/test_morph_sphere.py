@@ -358,6 +358,43 @@ class TestAlignFeatures(unittest.TestCase):
                 if k >= 2:
                     np.testing.assert_allclose(out, b, atol=1e-9)
 
+    def test_pull_exactly(self):
+        v, f = _mesh("hand")
+        a, _ = _auto("hand")
+        rng = np.random.default_rng(7)
+        # B's embedding: A's rotated after a smooth warp, so the features of A are displaced
+        # from a rigid motion by up to ~0.1 radian; they are pulled onto B's exactly.
+        warp = S._rotate(a, 0.1 * np.tanh(a @ rng.standard_normal((3, 3))))
+        b = warp @ _random_rotation(8).T
+        self.assertEqual(S.fold_overs(b, f), 0)
+        idx = rng.choice(len(v), size=8, replace=False)
+        pairs = np.stack((idx, idx), axis=1)
+        rigid = S.align_features(a, b, pairs)
+        self.assertGreater(np.abs(rigid[idx] - b[idx]).max(), 1e-3)
+        out = S.align_features(a, b, pairs, f)
+        np.testing.assert_allclose(out[idx], b[idx], atol=1e-12)
+        self.assertEqual(S.fold_overs(out, f), 0)
+        np.testing.assert_allclose(np.linalg.norm(out, axis=1), 1.0, atol=1e-12)
+        self.assertGreater(S.area_ratios(out, f).min(), 0.05)
+        # pairs with different vertices of B, and a repeated pair
+        pairs = np.array([[idx[0], 5], [idx[1], 900], [idx[2], 1500], [idx[2], 1500]])
+        out = S.align_features(a, a, pairs, f)
+        np.testing.assert_allclose(out[idx[:3]], a[[5, 900, 1500]], atol=1e-12)
+        self.assertEqual(S.fold_overs(out, f), 0)
+        # Two neighbours trading places would collide on the way: refused.
+        i, j = f[0, 0], f[0, 1]
+        with self.assertRaisesRegex(ValueError, r"^align_features: cannot pull the features "
+                                                r"onto their partners without fold-overs"):
+            S.align_features(a, a, [[i, j], [j, i], [idx[3], idx[3]]], f)
+        with self.assertRaisesRegex(ValueError, r"^align_features: a vertex of A is paired "
+                                                r"with two different"):
+            S.align_features(a, a, [[i, j], [i, i]], f)
+        with self.assertRaisesRegex(ValueError, r"^align_features: two vertices of A are "
+                                                r"paired with one point of B"):
+            S.align_features(a, a, [[i, j], [j, j]], f)
+        with self.assertRaisesRegex(ValueError, r"^align_features: sphere_a has 1 fold-over"):
+            S.align_features(a, a, [[i, i]], np.concatenate((f[:1, ::-1], f[1:])))
+
     def test_one_pair_and_proper(self):
         s, f = star.sphere_directions(2)
         out = S.align_features(s, s, [[0, 17]])

@@ -37,7 +37,8 @@ object; together these cover most genus-0 surfaces met in practice:
   ``(M_t + delta L_0) x_{t+1} = M_t x_t``, ``L_0`` the cotangent stiffness matrix of the input
   and ``M_t`` the lumped mass matrix of the current surface (rescaled to unit area each step),
   flows a genus-0 surface towards a round sphere; the result is projected from its centroid,
-  Moebius-normalised and repaired (:func:`_untangle`).
+  Moebius-normalised and repaired (the vertices of inverted triangles, and rings around them,
+  moved to the mean of their neighbours).
 
 The weights of the harmonic methods (polar, tutte) are the cotangent weights
 ``(cot alpha + cot beta) / 2`` clamped below to a tenth of their mean (positive). Conformal
@@ -529,6 +530,8 @@ def _tutte(m, vertex):
         r2 = np.einsum("ij,ij->i", xy, xy)
         s = np.stack((2 * xy[:, 0], 2 * xy[:, 1], r2 - 1.0), axis=1) / (r2 + 1.0)[:, None]
         s[vertex] = (0.0, 0.0, 1.0)
+        if np.count_nonzero(_dets(s, m.f) < 0) > m.f.shape[0] // 2:
+            s[:, 1] = -s[:, 1]                # (a safeguard: mirrored if turned inside out)
         return _mobius(s, m.mass)
 
     return _Harmonic(m, fixed, values, (m.edges == vertex).any(axis=1), finish)
@@ -684,7 +687,8 @@ def _reweighted(m, problem, rounds):
     over its neighbours; ``c`` kept within ``e^+-5``). This is a symmetric form of Yoshizawa,
     Belyaev and Seidel's stretch-minimising reweighting (``w_ij c_j`` at vertex ``i`` is the
     same system); the weights stay positive, so the embedding theorems still hold. Every
-    result is untangled (:func:`_untangle`); returns the fold-free one whose worst triangle
+    result is untangled (:func:`_untangle`, against the chord-versus-arc effects of the map
+    to the sphere); returns the fold-free one whose worst triangle
     is least crowded (``min det / (2 share)``), or the last one when none is fold-free."""
     base = m.positive_weights()
     i, j = m.edges[:, 0], m.edges[:, 1]
@@ -696,8 +700,6 @@ def _reweighted(m, problem, rounds):
     for round_ in range(rounds + 1):
         s = _untangle(m, problem.solve(base * np.exp(log_c[i] + log_c[j])))
         det = _dets(s, m.f)
-        if best is None and round_ >= 2:
-            break                           # three rounds and still fold-overs: give up
         if (det > DEGENERATE).all():
             score = float((0.5 * det / share).min())
             if score > best_score:
@@ -708,6 +710,8 @@ def _reweighted(m, problem, rounds):
                 worse += 1
                 if worse >= 2:
                     break
+        elif best is None and round_ >= 2:
+            break                           # three rounds and still fold-overs: give up
         actual = np.bincount(m.f.reshape(-1), weights=np.repeat(np.maximum(det, 1e-300) / 6,
                                                                   3), minlength=m.n)
         log_ratio = np.log(target / actual)

@@ -29,16 +29,12 @@ def _object_mode_poll(cls, context, need_stack=True, baked=False):
     return True
 
 
-def baked_key_names(stack):
-    return [n for n in stack.bake_keys.split("\n") if n]
-
-
 def free_bake(obj):
     """Remove the baked shape keys and their keyframes; live evaluation resumes."""
     stack = obj.morph
     keys = obj.data.shape_keys
     if keys is not None:
-        for name in baked_key_names(stack):
+        for name in live.bake_key_names(stack):
             kb = keys.key_blocks.get(name)
             if kb is None:
                 continue

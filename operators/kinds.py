@@ -338,7 +338,9 @@ def _planar(co, ctx, matrix, deform_xy):
 
 
 def _check_invertible(matrix, what):
-    if abs(np.linalg.det(matrix[:3, :3])) < 1e-12:
+    if not np.isfinite(matrix).all():
+        raise DeformerError(f"{what} has a non-finite transform")
+    if not abs(np.linalg.det(matrix[:3, :3])) >= 1e-12:
         raise DeformerError(f"{what} has zero scale")
 
 
@@ -390,9 +392,18 @@ def orthonormal_frame(matrix):
     """The rigid frame of a placement: its origin, its X axis, its XY plane (Gram-Schmidt);
     scale and shear removed, so 2D maths done there are rigid in the world."""
     m = np.asarray(matrix, dtype=np.float64)
-    x = m[:3, 0] / np.linalg.norm(m[:3, 0])
+    if not np.isfinite(m).all():
+        raise DeformerError("the plane's frame is not a finite matrix: press Bind")
+    x = m[:3, 0]
+    x_len = np.linalg.norm(x)
+    if not x_len > 1e-12:
+        raise DeformerError("the plane's frame has no X axis (zero scale): press Bind")
+    x = x / x_len
     y = m[:3, 1] - np.dot(m[:3, 1], x) * x
-    y /= np.linalg.norm(y)
+    y_len = np.linalg.norm(y)
+    if not y_len > 1e-12:
+        raise DeformerError("the plane's frame is flat (X and Y axes parallel): press Bind")
+    y = y / y_len
     frame = np.identity(4)
     frame[:3, 0], frame[:3, 1], frame[:3, 2], frame[:3, 3] = x, y, np.cross(x, y), m[:3, 3]
     return frame
@@ -447,9 +458,12 @@ class Polyline(Kind):
             return
         matrix = np.array(curve.matrix_world, dtype=np.float64)
         world = np.array(obj.matrix_world, dtype=np.float64)
-        if abs(np.linalg.det(matrix[:3, :3])) < 1e-12 or abs(np.linalg.det(world[:3, :3])) < 1e-12:
-            return
-        frame = orthonormal_frame(matrix)
+        try:
+            _check_invertible(matrix, "the curve")
+            _check_invertible(world, "the object")
+            frame = orthonormal_frame(matrix)
+        except DeformerError:
+            return          # stays unbound: the deformer reports it
         d.polyline_frame = tuple((np.linalg.inv(world) @ frame).ravel())   # row-major
         in_frame = lattices.to_local(frame, lattices.to_world(matrix, points))
         for p in in_frame:

@@ -189,9 +189,15 @@ def read_group_weights(obj, name):
     return weights
 
 
+def bake_key_names(stack):
+    """The baked keys the stack lists; only names Bake makes count, so a stale or crafted
+    list can never claim (or let Free Bake remove) a key of the user's."""
+    return [n for n in stack.bake_keys.split("\n") if n.startswith(BAKE_PREFIX)]
+
+
 def morph_key_names(stack):
     names = {stack.live_key} if stack.live_key else set()
-    names.update(n for n in stack.bake_keys.split("\n") if n)
+    names.update(bake_key_names(stack))
     return names
 
 

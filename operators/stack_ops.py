@@ -178,9 +178,10 @@ class MORPH_OT_duplicate_deformer(_ActiveDeformerOperator, bpy.types.Operator):
     def execute(self, context):
         obj = context.object
         stack = obj.morph
-        source = stack.active
         index = stack.active_index
         d = stack.deformers.add()
+        # Adding may reallocate the collection: fetch the source only now.
+        source = stack.deformers[index]
         with live.suspended():
             copy_settings(source, d)
         d.new_uid()

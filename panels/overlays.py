@@ -108,8 +108,11 @@ def polyline_segments(context):
                 local = curves.points_local(curve)
             except curves.CurveError:
                 continue
-            lines = boundary_lines(lattices.to_world(np.array(curve.matrix_world), local),
-                                   np.array(curve.matrix_world), _half_size(obj))
+            try:
+                lines = boundary_lines(lattices.to_world(np.array(curve.matrix_world), local),
+                                       np.array(curve.matrix_world), _half_size(obj))
+            except kinds.DeformerError:
+                continue
             if lines is not None:
                 out.append(lines)
     return np.concatenate(out).astype(np.float32) if out else np.zeros((0, 3), np.float32)

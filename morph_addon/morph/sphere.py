@@ -61,7 +61,7 @@ never decreases and no triangle can invert.
 
 Sparse linear systems are solved in numpy: conjugate gradients with a matrix-free product
 over the edge list (``np.bincount``) and an additive two-level preconditioner (Jacobi plus a
-dense coarse solve on aggregates: pieces of bands of hop distance, split in quadrants).
+dense coarse solve on aggregates: the connected pieces of the cells of a cubic grid).
 :func:`align_features` rotates one embedding so that paired feature vertices of two objects
 coincide best (Kabsch), as in Alexa's feature-aligned morphing. Every function returns new
 arrays and raises ``ValueError("<function>: <problem>")`` on bad input.
@@ -122,16 +122,11 @@ FLOW_STEPS = 20
 """Default number of conformalized mean curvature flow steps."""
 
 _FLOW_DELTA = 0.1            # flow time step (the surface is rescaled to unit area)
-_CG_TOL = 1e-9               # relative residual of the linear solves
+_CG_TOL = 1e-8               # relative residual of the linear solves
 _CG_MAX = 20000
 _STEP = 0.5                  # relaxation step toward the target
 _SETTLED = 1e-7              # relaxation stops when no vertex moves farther (radians)
 _GOOD = 0.5                  # reweighting stops once every triangle has half its share
-
-
-def _coarse_bands(n):
-    """Number of bands of the coarse space of the preconditioner for ``n`` vertices."""
-    return max(4, min(150, n // 128))
 
 
 # --------------------------------------------------------------------------- mesh structure
@@ -274,38 +269,23 @@ def _cg(apply, b, x, precond, tol=_CG_TOL, maxiter=_CG_MAX):
     return x, maxiter
 
 
-def _aggregates(m, fixed, most):
-    """Aggregates of the free vertices for a coarse space: the connected pieces of bands
-    ``floor(d / h)`` of the hop distance ``d`` to the fixed vertices (rings of a tube), ``h``
-    grown until there are at most ``most``. Returns ``(labels (N,), count)``, ``-1`` for the
-    fixed vertices."""
-    d = m.bfs(np.flatnonzero(fixed))
+def _aggregates(m, fixed, size=32, most=600):
+    """Aggregates of the free vertices for the coarse space of :func:`_two_level`: the
+    connected pieces of the cells of a cubic grid whose cells hold about ``size`` vertices'
+    worth of surface (grown until there are at most ``most``). Returns ``(labels (N,),
+    count)``, ``-1`` for the fixed vertices."""
     free = ~fixed
     i, j = m.edges[:, 0], m.edges[:, 1]
-    h = max(1, int(d.max()) // most)
+    h = math.sqrt(m.face_area.sum() * size / m.n)
     while True:
-        band = d // h
-        same = free[i] & free[j] & (band[i] == band[j])
+        _, cell = np.unique(np.floor(m.v / h).astype(np.int64), axis=0, return_inverse=True)
+        cell = cell.reshape(-1)
+        same = free[i] & free[j] & (cell[i] == cell[j])
         labels = topology._components(m.n, i[same], j[same])
         uniq, agg = np.unique(labels[free], return_inverse=True)
-        if uniq.size <= most or h > d.max():
+        if uniq.size <= most:
             break
-        h *= 2
-    agg = agg.reshape(-1)
-    nc = int(uniq.size)
-    # split each piece into four sectors by its two main axes (quadrants of a ring)
-    idx = np.flatnonzero(free)
-    pos = m.v[idx]
-    count = np.bincount(agg, minlength=nc)
-    centre = np.stack([np.bincount(agg, weights=pos[:, c], minlength=nc) for c in range(3)],
-                      axis=1) / count[:, None]
-    off = pos - centre[agg]
-    cov = np.stack([np.bincount(agg, weights=off[:, a] * off[:, b], minlength=nc)
-                    for a in range(3) for b in range(3)], axis=1).reshape(nc, 3, 3)
-    axes = np.linalg.eigh(cov)[1]                       # ascending eigenvalues
-    sector = (2 * (np.einsum("ij,ij->i", off, axes[agg, :, 2]) > 0)
-              + (np.einsum("ij,ij->i", off, axes[agg, :, 1]) > 0))
-    uniq, agg = np.unique(agg * 4 + sector, return_inverse=True)
+        h *= 1.25
     out = np.full(m.n, -1, dtype=np.int64)
     out[free] = agg.reshape(-1)
     return out, int(uniq.size)
@@ -360,7 +340,7 @@ def _solve_dirichlet(m, w, fixed, values, extra=None, x0=None, aggregates=None):
     b[fixed] = 0.0
     x = np.zeros((m.n, k)) if x0 is None else np.where(fixed[:, None], 0.0, x0)
     if aggregates is None:
-        aggregates = _aggregates(m, fixed, _coarse_bands(m.n))
+        aggregates = _aggregates(m, fixed)
     x, _ = _cg(apply, b, x, _two_level(m, w, fixed, deg, aggregates))
     return np.where(fixed[:, None], values, x)
 
@@ -502,7 +482,7 @@ class _Harmonic:
             extra[:, 1] = (np.bincount(jx, weights=jw, minlength=m.n)
                            - np.bincount(jy, weights=jw, minlength=m.n))
         if self.aggregates is None:
-            self.aggregates = _aggregates(m, self.fixed, _coarse_bands(m.n))
+            self.aggregates = _aggregates(m, self.fixed)
         self.x = _solve_dirichlet(m, w, self.fixed, self.values, extra, self.x,
                                   self.aggregates)
         return self.finish(self.x)
@@ -719,7 +699,7 @@ def _reweighted(m, problem, rounds):
             log_ratio = 0.5 * log_ratio + 0.5 * (
                 np.bincount(i, weights=log_ratio[j], minlength=m.n)
                 + np.bincount(j, weights=log_ratio[i], minlength=m.n)) / deg
-        log_c = np.clip(log_c - 0.25 * log_ratio, -5.0, 5.0)
+        log_c = np.clip(log_c - 0.5 * log_ratio, -7.0, 7.0)
         log_c -= log_c.mean()
     return s if best is None else best
 

@@ -44,20 +44,22 @@ The weights of the harmonic methods (polar, tutte) are the cotangent weights
 ``(cot alpha + cot beta) / 2`` clamped below to a tenth of their mean (positive). Conformal
 maps squeeze protrusions (fingers) exponentially, so these methods are repeated with weights
 ``w_ij c_i c_j`` (a symmetric form of Yoshizawa, Belyaev and Seidel's stretch-minimising
-reweighting, 2004): ``c_i`` is multiplied each round by ``(sphere area / target area)^(1/4)``
-around vertex ``i``, the target being the vertex's share of ``4 pi`` by surface area. The
-weights stay positive, so the embedding theorems hold in every round; the round whose worst
-triangle is least crowded is kept.
+reweighting, 2004): each round divides ``c_i`` by the local compression
+``sigma_i = sqrt(target area / sphere area)`` around vertex ``i`` (smoothed), the target being
+the vertex's share of ``4 pi`` by surface area. The weights stay positive, so the embedding
+theorems hold in every round; the round whose worst triangle is least crowded is kept.
 
 The Moebius normalisation repeats ``x -> ((1 - |c|^2)(x - c) - |x - c|^2 c) / |x - c|^2``
 (a conformal map of the sphere taking ``c`` to the centre) with ``c`` the centroid of the
 vertices weighted by their surface areas, until ``c`` is at the origin.
 
 Every method ends with a guarded relaxation on the sphere (``relax`` sweeps): each vertex
-moves toward ``normalize(sum_t r_t (s_a + s_b + s_c))`` over its triangles ``t``, ``r_t`` the
-ratio of the triangle's area on the sphere to its share of ``4 pi``, so crowded triangles
-grow; a vertex whose fan's smallest ratio would drop is held back, so the smallest ratio
-never decreases and no triangle can invert.
+takes a Gauss-Newton step of ``sum_t (log r_t)^2`` over its triangles ``t``, ``r_t`` the
+ratio of the triangle's area on the sphere to its share of ``4 pi`` by surface area, so
+crowded triangles grow and stretched ones shrink; a step that would raise its fan's energy,
+or take any triangle's ratio below the smallest (or above the largest) of the sweep before,
+or make it thinner than the thinnest, is shortened and finally not taken, so no triangle can
+invert.
 
 Sparse linear systems are solved in numpy: conjugate gradients with a matrix-free product
 over the edge list (``np.bincount``) and an additive two-level preconditioner (Jacobi plus a
@@ -112,7 +114,7 @@ DEGENERATE = 1e-13
 """A triangle is a fold-over when ``det[s_a, s_b, s_c] <= DEGENERATE`` (the triple product of
 its unit vectors, about twice its area on the unit sphere)."""
 
-RELAX = 300
+RELAX = 100
 """Default number of relaxation sweeps (the relaxation stops earlier once settled)."""
 
 ROUNDS = 12
@@ -124,8 +126,7 @@ FLOW_STEPS = 20
 _FLOW_DELTA = 0.1            # flow time step (the surface is rescaled to unit area)
 _CG_TOL = 1e-8               # relative residual of the linear solves
 _CG_MAX = 20000
-_STEP = 0.5                  # relaxation step toward the target
-_SETTLED = 1e-7              # relaxation stops when no vertex moves farther (radians)
+_SETTLED = 0.01             # relaxation stops when a sweep gains less than 1 %
 _GOOD = 0.5                  # reweighting stops once every triangle has half its share
 
 
@@ -379,44 +380,70 @@ def _mobius(s, mass, iterations=200):
     return s
 
 
+def _shape(s, f):
+    """Shape quality ``4 sqrt(3) area / (sum of squared edges)`` of the chord triangles (1 for
+    an equilateral triangle, 0 for a flat one)."""
+    p = s[f]
+    e = p[:, [1, 2, 0]] - p
+    area = 0.5 * np.linalg.norm(np.cross(e[:, 0], -e[:, 2]), axis=1)
+    return 4.0 * math.sqrt(3.0) * area / np.einsum("ijk,ijk->i", e, e)
+
+
 def _relax(m, s, iterations):
     """Guarded relaxation of a fold-free embedding (see the module docstring).
 
-    Each sweep moves every vertex a step toward ``normalize(sum_t r_t (s_a + s_b + s_c))``
-    over its triangles, ``r_t = area_t / share_t``; a vertex whose fan's smallest ratio would
-    drop is held back (its step shortened, then cancelled; then its neighbours' steps too),
-    so the smallest ratio of every fan, hence of the whole embedding, never decreases and no
-    triangle can invert or degenerate.
+    Each sweep gives every vertex the Gauss-Newton step, in its tangent plane, of its fan's
+    energy ``E_i = sum_t (log r_t)^2`` (``r_t`` a triangle's area on the sphere over its
+    share), all vertices at once. A vertex whose fan energy would rise is held back (its step
+    shortened, then cancelled), and so are the corners of any triangle whose ratio would
+    leave ``[min r, max r]`` of the sweep before or whose shape quality (:func:`_shape`)
+    would drop below the smallest before, so the smallest ratio never drops (no triangle can
+    invert or degenerate), the largest never grows and the thinnest gets no thinner. Stops when a sweep
+    lowers ``sum_t (log r_t)^2`` by less than 1 %.
     """
     f = m.f
     share = 4.0 * math.pi * m.face_area / m.face_area.sum()
     order, starts = m.corner_face, m.corner_ptr[:-1]
-    counts = np.diff(m.corner_ptr)
+    corner = np.argsort(f.reshape(-1), kind="stable") % 3     # which corner of order[c]
+    nxt, prv = (corner + 1) % 3, (corner + 2) % 3
+    eye = np.eye(3)
     ratio = 0.5 * _dets(s, f) / share
+    shape = _shape(s, f)
+    energy = float((np.log(ratio) ** 2).sum())
     for _ in range(iterations):
-        cen = s[f].sum(axis=1) * ratio[:, None]
-        target = _normalize(np.add.reduceat(cen[order], starts, axis=0))
-        fan_old = np.minimum.reduceat(ratio[order], starts)
-        step = np.full(m.n, _STEP)
-        for attempt in range(12):
-            prop = np.where((step > 0)[:, None], _normalize(s + step[:, None] * (target - s)),
-                            s)
+        floor, ceiling, thin = float(ratio.min()), float(ratio.max()), float(shape.min())
+        p = s[f]
+        normal = _normalize(p.sum(axis=1))[order]
+        grad_area = 0.5 * np.cross(normal, p[order, prv] - p[order, nxt])   # dA_t / ds_i
+        area = (ratio * share)[order]
+        log_r = np.log(ratio)[order]
+        g = np.add.reduceat((2.0 * log_r / area)[:, None] * grad_area, starts, axis=0)
+        h = np.add.reduceat((2.0 / area ** 2)[:, None, None] * grad_area[:, :, None]
+                            * grad_area[:, None, :], starts, axis=0)
+        proj = eye - s[:, :, None] * s[:, None, :]            # onto the tangent plane
+        ht = proj @ h @ proj + (s[:, :, None] * s[:, None, :]
+                                * np.trace(h, axis1=1, axis2=2)[:, None, None])
+        step = -np.linalg.solve(ht, (proj @ g[:, :, None]))[:, :, 0]
+        fan_old = np.add.reduceat(log_r ** 2, starts)
+        scale = np.ones(m.n)
+        for attempt in range(20):
+            moving = scale > 0
+            prop = np.where(moving[:, None], _normalize(s + scale[:, None] * step), s)
             new = 0.5 * _dets(prop, f) / share
-            worse = ~(np.minimum.reduceat(new[order], starts) >= fan_old)
-            if not worse.any():
+            new_shape = _shape(prop, f)
+            out = ~((new >= floor) & (new <= ceiling) & (new_shape >= thin))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                fan_new = np.add.reduceat(np.log(new)[order] ** 2, starts)
+            worse = ~(fan_new <= fan_old) & moving
+            if not out.any() and not worse.any():
                 break
-            if attempt < 2:
-                step[worse] *= 0.25
-            elif attempt < 4:
-                step[worse] = 0.0
-            else:                               # hold the whole fan of a worse vertex
-                faces = order[np.repeat(worse, counts)]
-                step[f[faces].reshape(-1)] = 0.0
+            scale[worse] = 0.0 if attempt >= 3 else 0.25 * scale[worse]
+            scale[f[out].reshape(-1)] = 0.0
         else:
             break
-        moved = float(np.linalg.norm(prop - s, axis=1).max())
-        s, ratio = prop, new
-        if moved < _SETTLED:
+        s, ratio, shape = prop, new, new_shape
+        previous, energy = energy, float((np.log(ratio) ** 2).sum())
+        if not energy < (1.0 - _SETTLED) * previous:
             break
     return s
 
@@ -662,9 +689,11 @@ def _polar_sphere(m, sol, p, q):
 
 def _reweighted(m, problem, rounds):
     """Solve a harmonic problem with the cotangent weights, then up to ``rounds`` times more
-    with weights ``w_ij c_i c_j``: each round divides ``c_i`` by the square root of the local
-    compression ``sigma_i = sqrt(target area / sphere area)`` around vertex ``i`` (smoothed
-    over its neighbours; ``c`` kept within ``e^+-5``). This is a symmetric form of Yoshizawa,
+    with weights ``w_ij c_i c_j``: each round divides ``c_i`` by the local compression
+    ``sigma_i = sqrt(target area / sphere area)`` around vertex ``i`` (its logarithm smoothed
+    over the neighbours; ``c`` kept within ``e^+-7``). It stops after two rounds without
+    improvement, once every triangle has half its share, or after three rounds without a
+    fold-free result. This is a symmetric form of Yoshizawa,
     Belyaev and Seidel's stretch-minimising reweighting (``w_ij c_j`` at vertex ``i`` is the
     same system); the weights stay positive, so the embedding theorems still hold. Every
     result is untangled (:func:`_untangle`, against the chord-versus-arc effects of the map
@@ -793,8 +822,9 @@ def sphere_map(vertices, faces, method="auto", **options):
     star-shaped meshes), ``"polar"`` (harmonic latitude and longitude between two poles,
     latitude by area), ``"tutte"`` (Tutte embedding of the mesh minus a vertex, inverse
     stereographic projection, Moebius normalisation), ``"flow"`` (conformalized mean
-    curvature flow) or ``"auto"``: the first of ``AUTO_ORDER`` that gives no fold-over. Each
-    result is relaxed on the sphere by a guarded step that never inverts a triangle
+    curvature flow) or ``"auto"``: the first of ``AUTO_ORDER`` that gives no fold-over. The
+    harmonic methods are repeated with reweighted edges (``rounds``) to spread protrusions
+    out; each result is relaxed on the sphere by a guarded step that never inverts a triangle
     (``relax`` sweeps). ``options``: see ``OPTIONS``; an option no candidate method uses is
     refused.
 

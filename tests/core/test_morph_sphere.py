@@ -240,6 +240,19 @@ class TestSphereMap(unittest.TestCase):
                                                 r"of 4736 triangles$"):
             S.sphere_map(*_mesh("helix"), "tutte")
 
+    def test_relaxation_is_guarded(self):
+        # The relaxation starts from the unrelaxed embedding; the smallest ratio of a
+        # triangle's sphere area to its share never drops, and it does spread the vertices.
+        for name, method in (("hand", "tutte"), ("u_block", "polar"), ("hand", "polar")):
+            with self.subTest(mesh=name, method=method):
+                v, f = _mesh(name)
+                before = S.sphere_map(v, f, method, relax=0)
+                after = S.sphere_map(v, f, method)
+                self.check_embedding(name, after, v, f)
+                low, high = _share_ratios(v, f, before).min(), _share_ratios(v, f, after).min()
+                self.assertGreaterEqual(high, low)
+                self.assertGreater(np.abs(after - before).max(), 1e-3)
+
     def test_flow(self):
         for name in ("bent_tube", "u_block", "hand"):
             with self.subTest(mesh=name):
@@ -376,10 +389,17 @@ class TestAlignFeatures(unittest.TestCase):
         self.assertEqual(S.fold_overs(out, f), 0)
         np.testing.assert_allclose(np.linalg.norm(out, axis=1), 1.0, atol=1e-12)
         self.assertGreater(S.area_ratios(out, f).min(), 0.05)
-        # pairs with different vertices of B, and a repeated pair
-        pairs = np.array([[idx[0], 5], [idx[1], 900], [idx[2], 1500], [idx[2], 1500]])
-        out = S.align_features(a, a, pairs, f)
-        np.testing.assert_allclose(out[idx[:3]], a[[5, 900, 1500]], atol=1e-12)
+        # pairs with other vertices of B (the nearest neighbour of each feature, B being A
+        # rotated), and a repeated pair
+        b = a @ _random_rotation(9).T
+        near = []
+        for k in idx[:4]:
+            ring = np.unique(f[(f == k).any(axis=1)])
+            ring = ring[ring != k]
+            near.append(int(ring[np.argmax(a[ring] @ a[k])]))
+        pairs = np.concatenate((np.stack((idx[:4], near), axis=1), [[idx[0], near[0]]]))
+        out = S.align_features(a, b, pairs, f)
+        np.testing.assert_allclose(out[idx[:4]], b[near], atol=1e-12)
         self.assertEqual(S.fold_overs(out, f), 0)
         # Two neighbours trading places would collide on the way: refused.
         i, j = f[0, 0], f[0, 1]

@@ -309,7 +309,10 @@ def _two_level(m, w, fixed, deg, aggregates):
     keys = np.concatenate((ci * nc + ci, cj * nc + cj, ci * nc + cj, cj * nc + ci, cf * nc + cf))
     vals = np.concatenate((wb, wb, -wb, -wb, w[one]))
     coarse = np.bincount(keys, weights=vals, minlength=nc * nc).reshape(nc, nc)
-    coarse_inv = np.linalg.inv(coarse + 1e-14 * np.trace(coarse) / nc * np.eye(nc))
+    try:
+        coarse_inv = np.linalg.inv(coarse + 1e-14 * np.trace(coarse) / nc * np.eye(nc))
+    except np.linalg.LinAlgError:
+        return lambda r: r * inv
     lab = np.where(fixed, nc, agg)                      # fixed rows: a dummy aggregate
     padded = np.zeros((nc + 1, nc))
     padded[:nc] = coarse_inv
@@ -423,7 +426,12 @@ def _relax(m, s, iterations):
         proj = eye - s[:, :, None] * s[:, None, :]            # onto the tangent plane
         ht = proj @ h @ proj + (s[:, :, None] * s[:, None, :]
                                 * np.trace(h, axis1=1, axis2=2)[:, None, None])
-        step = -np.linalg.solve(ht, (proj @ g[:, :, None]))[:, :, 0]
+        tiny = 1e-12 * np.trace(ht, axis1=1, axis2=2)[:, None, None] * eye
+        try:
+            step = -np.linalg.solve(ht + tiny, (proj @ g[:, :, None]))[:, :, 0]
+        except np.linalg.LinAlgError:
+            break
+        step = np.where(np.isfinite(step), step, 0.0)
         fan_old = np.add.reduceat(log_r ** 2, starts)
         scale = np.ones(m.n)
         for attempt in range(20):
@@ -955,7 +963,7 @@ def _pull(s, f, idx, targets, width, steps=32, halvings=8):
     basis interpolant (``exp(-|x - y|^2 / width^2)``) of the rotation vectors still needed at
     the feature points and ``h`` the fraction of the remaining way; a step that would invert
     or degenerate a triangle is halved (up to ``halvings`` times). The last step lands on the
-    targets exactly. Returns ``(points, None)`` or ``(last fold-free points, fold-overs)``.
+    targets exactly. Returns ``(points, None)`` or ``(last fold-free points, why not)``.
     """
     done = 0.0
     h = 1.0 / steps
@@ -965,7 +973,10 @@ def _pull(s, f, idx, targets, width, steps=32, halvings=8):
             return s, None
         feat = s[idx]
         gram = np.exp(-np.sum((feat[:, None] - feat[None]) ** 2, axis=2) / width ** 2)
-        lam = np.linalg.solve(gram + 1e-12 * np.eye(len(idx)), omega_k)
+        try:
+            lam = np.linalg.solve(gram + 1e-12 * np.eye(len(idx)), omega_k)
+        except np.linalg.LinAlgError:
+            return s, "the features are too close together"
         field = np.exp(-np.sum((s[:, None] - feat[None]) ** 2, axis=2) / width ** 2) @ lam
         frac = min(1.0, h / max(1e-300, 1.0 - done))
         for _ in range(halvings + 1):
@@ -977,7 +988,7 @@ def _pull(s, f, idx, targets, width, steps=32, halvings=8):
                 break
             frac *= 0.5
         else:
-            return s, bad
+            return s, f"{bad} fold-over(s) at the smallest step"
         done += frac * (1.0 - done)
         s = new
         if frac >= 1.0:
@@ -1047,8 +1058,9 @@ def align_features(sphere_a, sphere_b, pairs, faces_a=None):
         _validate.fail(func, "two vertices of A are paired with one point of B (they would "
                              "meet)")
     width = 1.0 if idx.size == 1 else float(np.clip(np.median(close.min(axis=1)), 0.3, 1.0))
-    pulled, bad = _pull(out, f, idx, targets, width)
-    if bad:
+    with np.errstate(all="ignore"):
+        pulled, why = _pull(out, f, idx, targets, width)
+    if why is not None:
         _validate.fail(func, f"cannot pull the features onto their partners without "
-                             f"fold-overs ({bad} at the smallest step)")
+                             f"fold-overs ({why})")
     return pulled

@@ -65,8 +65,10 @@ Sparse linear systems are solved in numpy: conjugate gradients with a matrix-fre
 over the edge list (``np.bincount``) and an additive two-level preconditioner (Jacobi plus a
 dense coarse solve on aggregates: the connected pieces of the cells of a cubic grid).
 :func:`align_features` rotates one embedding so that paired feature vertices of two objects
-coincide best (Kabsch), as in Alexa's feature-aligned morphing. Every function returns new
-arrays and raises ``ValueError("<function>: <problem>")`` on bad input.
+coincide best (Kabsch) and, given the faces, pulls them together exactly by a flow that never
+folds a triangle (Alexa's merging of polyhedral shapes with scattered features).
+:func:`area_ratios` measures how evenly an embedding spreads the vertices. Every function
+returns new arrays and raises ``ValueError("<function>: <problem>")`` on bad input.
 """
 
 import math
@@ -126,7 +128,7 @@ FLOW_STEPS = 20
 _FLOW_DELTA = 0.1            # flow time step (the surface is rescaled to unit area)
 _CG_TOL = 1e-8               # relative residual of the linear solves
 _CG_MAX = 20000
-_SETTLED = 0.01             # relaxation stops when a sweep gains less than 1 %
+_SETTLED = 0.01              # relaxation stops when a sweep gains less than 1 %
 _GOOD = 0.5                  # reweighting stops once every triangle has half its share
 
 

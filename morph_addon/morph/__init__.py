@@ -12,6 +12,12 @@ methods, all on triangle meshes ``(vertices (N, 3), faces (F, 3) int)``:
   directions of a subdivided icosahedron, ``p_d(t) = (1-t)(c_A + r_A d) + t(c_B + r_B d)``;
 * :mod:`.axial` - axial slices: principal axes, slices at equal axis parameter, rays at
   equal angles from a reference vector, rings joined into a capped tube;
+* :mod:`.sphere` - mapping a closed genus-0 mesh onto the unit sphere with no fold-overs
+  (central projection, polar harmonic map, Tutte embedding, conformalized curvature flow),
+  feature alignment;
+* :mod:`.overlay` - the common topology of two sphere-mapped meshes (the overlay of their
+  spherical triangulations) mapped back onto both;
+* :mod:`.sphere_morph` - morphing by mapping to a sphere;
 * :mod:`.auto` - :func:`morph` and :func:`correspond`, choosing the method;
 * :mod:`.sampling` - surface sampling and the symmetric surface distance used to measure
   endpoint fidelity.
@@ -20,10 +26,13 @@ NumPy only; every function returns new arrays and raises ``ValueError("<function
 <problem>")`` on bad input.
 """
 
-from . import auto, axial, sampling, same, star, topology
+from . import auto, axial, overlay, sampling, same, sphere, sphere_morph, star, topology
 from .auto import METHODS, correspond, morph
 from .axial import axial_morph, axial_targets, principal_axis
+from .overlay import common_topology
 from .same import interpolate_same, same_topology
+from .sphere import align_features, area_ratios, fold_overs, sphere_map
+from .sphere_morph import sphere_morph, sphere_targets
 from .sampling import point_mesh_distance, sample_surface, surface_distance, triangle_areas
 from .star import (is_star_shaped, kernel_point, ray_mesh_hits, sphere_directions,
                    star_morph, star_targets)
@@ -32,10 +41,14 @@ from .topology import (boundary_edge_count, connected_components, edges, euler_c
                        validate_closed_genus0)
 
 __all__ = [
-    "auto", "axial", "sampling", "same", "star", "topology",
+    "auto", "axial", "overlay", "sampling", "same", "sphere", "sphere_morph", "star",
+    "topology",
     "METHODS", "correspond", "morph",
     "axial_morph", "axial_targets", "principal_axis",
+    "common_topology",
     "interpolate_same", "same_topology",
+    "align_features", "area_ratios", "fold_overs", "sphere_map",
+    "sphere_morph", "sphere_targets",
     "point_mesh_distance", "sample_surface", "surface_distance", "triangle_areas",
     "is_star_shaped", "kernel_point", "ray_mesh_hits", "sphere_directions", "star_morph",
     "star_targets",

@@ -4,24 +4,26 @@
 Every method builds two models of the objects on one common topology (the correspondence
 problem) and interpolates them linearly, ``p(t) = (1 - t) A' + t B'`` (the interpolation
 problem). ``"auto"`` takes the first method that applies: same topology, then star-shaped,
-then axial slices.
+then axial slices, then mapping to a sphere.
 """
 
 from .. import _validate
 from . import _mesh
 from .axial import axial_targets
 from .same import _difference, _lerp
+from .sphere_morph import sphere_targets
 from .star import star_targets
 
 __all__ = ["METHODS", "OPTIONS", "correspond", "morph"]
 
-METHODS = ("auto", "same", "star", "axial")
+METHODS = ("auto", "same", "star", "axial", "sphere")
 """Method names accepted by :func:`morph` and :func:`correspond`."""
 
 OPTIONS = {
     "same": (),
     "star": ("subdivisions", "centre_a", "centre_b"),
     "axial": ("slices", "rays", "axis_a", "axis_b", "reference", "margin"),
+    "sphere": ("mapping", "features", "pull_features"),
 }
 """Keyword options of each method (``"auto"`` accepts all and passes each method its own)."""
 
@@ -35,6 +37,8 @@ def _run(name, va, fa, vb, fb, options, func):
         return va.copy(), vb.copy(), fa.copy()
     if name == "star":
         return star_targets(va, fa, vb, fb, _func=func, **own)
+    if name == "sphere":
+        return sphere_targets(va, fa, vb, fb, _func=func, **own)
     return axial_targets(va, fa, vb, fb, _func=func, **own)
 
 
@@ -45,8 +49,9 @@ def correspond(vertices_a, faces_a, vertices_b, faces_b, method="auto", **option
     is the one used; ``(1 - t) points_a + t points_b`` is the morph at ``t`` (so the two
     arrays are the shape keys of the morph). ``method``: ``"same"`` (identical face lists,
     :func:`~.same.interpolate_same`), ``"star"`` (:func:`~.star.star_morph`), ``"axial"``
-    (:func:`~.axial.axial_morph`) or ``"auto"``: same topology when it holds, else star-shaped
-    when both meshes are, else axial slices; when none applies ValueError lists each method
+    (:func:`~.axial.axial_morph`), ``"sphere"`` (:func:`~.sphere_morph.sphere_morph`) or
+    ``"auto"``: same topology when it holds, else star-shaped when both meshes are, else
+    axial slices, else mapping to a sphere; when none applies ValueError lists each method
     tried and why it failed. ``options`` are the keyword options of the methods (see
     ``OPTIONS``); an option no candidate method uses is refused.
     """
@@ -56,7 +61,7 @@ def correspond(vertices_a, faces_a, vertices_b, faces_b, method="auto", **option
 
 def _correspond(vertices_a, faces_a, vertices_b, faces_b, method, options, func):
     _validate.choice(method, METHODS, func, "method")
-    candidates = ("same", "star", "axial") if method == "auto" else (method,)
+    candidates = ("same", "star", "axial", "sphere") if method == "auto" else (method,)
     known = {k for name in candidates for k in OPTIONS[name]}
     unknown = sorted(set(options) - known)
     if unknown:
@@ -79,7 +84,7 @@ def morph(vertices_a, faces_a, vertices_b, faces_b, t=0.5, method="auto", **opti
     """The intermediate object at ``t``: ``p(t) = (1 - t) A' + t B'`` (SPEC.md section 6).
 
     ``A'``, ``B'`` and the common faces are those of :func:`correspond` with the same
-    ``method`` (``"auto"``, ``"same"``, ``"star"`` or ``"axial"``) and ``options``; ``t`` in
+    ``method`` (``"auto"``, ``"same"``, ``"star"``, ``"axial"`` or ``"sphere"``) and ``options``; ``t`` in
     ``[0, 1]``. Returns new ``(vertices (K, 3) float64, faces (T, 3) int64)``. With
     ``"auto"`` a ValueError names every method tried and why it failed, e.g. ``"morph: no
     method applies; tried same: topologies differ: ...; star: mesh A: not star-shaped: 12

@@ -406,6 +406,19 @@ def inconsistent_objects():
     obj.morph.bake_keys = "MorphBake.0001\nWide"
     expect[obj.name] = ("Baked",)
 
+    for name, target, change in (("BlendMissingKey", 1, {"key": "Nope"}),
+                                 ("BlendNaNPoint", 2, {"point": (nan, 0.0)}),
+                                 ("BlendOwnKey", 1, {"key": "Morph"})):
+        obj = add_cylinder(vertices=8, name=name)
+        for key in ("Wide", "Tall", "Thin"):
+            user_key(obj, key, value=0.0)
+        activate(obj)
+        assert bpy.ops.morph.add_blend_space(dimensions='2D') == {'FINISHED'}
+        for prop, value in change.items():
+            setattr(obj.morph.deformers[0].blend_targets[target], prop, value)
+    expect.update(BlendMissingKey=("not found",), BlendNaNPoint=("not finite",),
+                  BlendOwnKey=("Morph's own",))
+
     curve = bpy.data.curves.new("C", 'CURVE')
     curve_obj = bpy.data.objects.new("CurveWithStack", curve)
     bpy.context.scene.collection.objects.link(curve_obj)
@@ -446,15 +459,42 @@ class TestInconsistentData(HostileFileCase, unittest.TestCase):
         # The FFD whose stored vertex count is stale binds to the mesh as it is.
         self.assertEqual(self.report["objects"]["FFDBoundCount"]["problems"], [])
 
-    # BUG: a zero or NaN polyline_frame makes kinds.orthonormal_frame / _check_invertible print numpy RuntimeWarnings
-    @unittest.expectedFailure
     def test_no_numpy_warnings_in_the_console(self):
         self.assertNotIn("RuntimeWarning", self.proc.stderr)
 
-    # BUG: Free Bake removes every key named in bake_keys, a user's key too (data loss on a crafted or stale list)
-    @unittest.expectedFailure
     def test_free_bake_removes_only_bake_keys(self):
         self.assertIn("Wide", self.report["extra"]["keys after free bake"])
+
+
+class TestHostileSizes(unittest.TestCase):
+    """Sizes a file can hold but the add-on bounds: refused before the work grows with
+    them (numpy's peak memory while the stack evaluates, traced; not a time)."""
+
+    def setUp(self):
+        reset_scene()
+
+    # BUG: kinds.BlendSpace.points builds a K x K distance matrix before the core refuses K > 256 (quadratic memory: 2000 targets ~180 MB, 20000 ~18 GB)
+    @unittest.expectedFailure
+    def test_a_blend_space_with_2000_targets_is_refused_in_bounded_memory(self):
+        import tracemalloc
+        obj = add_cylinder(vertices=8, name="ManyTargets")
+        for key in ("Wide", "Tall", "Thin"):
+            user_key(obj, key, value=0.0)
+        activate(obj)
+        assert bpy.ops.morph.add_blend_space(dimensions='2D') == {'FINISHED'}
+        d = obj.morph.deformers[0]
+        with live().suspended():
+            for i in range(2000):
+                target = d.blend_targets.add()
+                target.point = (math.cos(i) * (i + 2), math.sin(i) * (i + 2))
+        tracemalloc.start()
+        try:
+            live().evaluate_object(obj, force=True)
+            peak = tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+        self.assertIn("at most", live().status(obj, d) or "")
+        self.assertLess(peak, 20 * 2 ** 20, f"numpy peak {peak / 2 ** 20:.0f} MB")
 
 
 if __name__ == "__main__":

@@ -120,6 +120,19 @@ def build_polyline(obj):
     end.keyframe_insert("co", frame=LAST_FRAME)
 
 
+def build_blend_space(obj):
+    """Three user shape keys around the base (2D), the position keyframed."""
+    for name, scale in (("Wide", (1.6, 1.0, 1.0)), ("Tall", (1.0, 1.0, 1.5)),
+                        ("Thin", (0.5, 0.5, 1.0))):
+        if obj.data.shape_keys is None:
+            obj.shape_key_add(name="Basis", from_mix=False)
+        kb = obj.shape_key_add(name=name, from_mix=False)
+        co = rest_positions(obj) * scale
+        kb.points.foreach_set("co", co.astype(np.float32).ravel())
+    assert bpy.ops.morph.add_blend_space(dimensions='2D') == {'FINISHED'}
+    key_deformer(obj, obj.morph.deformers[-1], "blend_position", (0.0, 0.0), (0.5, 0.3))
+
+
 def build_stack(obj):
     """Several kinds on one object: an FFD's input changes every frame (it rebinds)."""
     key_deformer(obj, add_deformer('TWIST'), "twist_factor", 0.0, 1.0)
@@ -137,6 +150,7 @@ KIND_SCENE = (
     ("K_FFD", ('FFD',), column, build_ffd),
     ("K_Grid", ('GRID2D',), sheet, build_grid2d),
     ("K_Polyline", ('POLYLINE',), strip, build_polyline),
+    ("K_Blend", ('BLEND_SPACE',), column, build_blend_space),
     ("K_Stack", ('TWIST', 'FFD', 'TAPER'), column, build_stack),
 )
 KIND_OBJECTS = tuple(row[0] for row in KIND_SCENE)
@@ -406,10 +420,11 @@ EDITABLE = {
     'FFD': [("ffd_outside", "enum", ('KEEP', 'FALLOFF'))],
     'GRID2D': [],
     'POLYLINE': [],
+    'BLEND_SPACE': [("blend_position", "value", ("(0.5, 0.0)", "(1.0, 0.0)"))],
 }
 COMMON = [("strength", "float", (0.25, 0.5, 1.0))]
 KEYFRAMED = {'TAPER': "end_scale", 'TWIST': "twist_factor", 'BEND': "bend_rate",
-             'MATRIX_FIELD': "param_a"}
+             'MATRIX_FIELD': "param_a", 'BLEND_SPACE': "blend_position"}
 SIMPLE_KINDS = ('TAPER', 'TWIST', 'BEND', 'MATRIX_FIELD', 'WARP')
 
 
@@ -469,8 +484,10 @@ class RandomSession:
         d = stack.active
         try:
             if op == "add":
-                choice = rng.choice(SIMPLE_KINDS + ('FFD', 'GRID2D', 'POLYLINE'))
-                if choice == 'FFD':
+                choice = rng.choice(SIMPLE_KINDS + ('FFD', 'GRID2D', 'POLYLINE', 'BLEND_SPACE'))
+                if choice == 'BLEND_SPACE':
+                    label, result = "add blend space", morph_op("add_blend_space")
+                elif choice == 'FFD':
                     label, result = "add FFD", morph_op("add_ffd", resolution=(2, 3, 2))
                 elif choice == 'GRID2D':
                     label, result = "add 2D grid", morph_op("add_grid2d", cells=(2, 1),
@@ -608,11 +625,10 @@ class TestRandomUndo(MorphTestCase):
 
 
 class TestDuplicateInAGrowingStack(MorphTestCase):
-    """Found by the random undo sequence (seed 3 before the fix): Duplicate on a stack of
-    8 deformers reads the source deformer after ``deformers.add()`` moved the items."""
+    """Found by the random undo sequence (seed 3, fixed in 2458c07): Duplicate on a stack of
+    8 deformers read the source deformer after ``deformers.add()`` had moved the items
+    (a hang or a segfault, so it runs in a fresh process)."""
 
-    # BUG: duplicate_deformer keeps `source` across deformers.add() (use after free: hang/segfault at 8 deformers)
-    @unittest.expectedFailure
     def test_duplicate_at_every_stack_size_in_a_fresh_process(self):
         script = textwrap.dedent(f"""
             import faulthandler, os, sys, bpy
@@ -895,3 +911,32 @@ class TestMeshChangedUnderBoundDeformer(MorphTestCase):
         if live().status(obj) is None:
             self.assertClose(evaluated_positions(obj), shown, atol=1e-5,
                              msg="Convert to Mesh changed the shape without a message")
+
+
+class TestLoadScript(MorphTestCase):
+    """Item 8: bench/load.py's functions at tiny sizes (the script works; its figures are
+    measurements, printed by the script, not checked here)."""
+
+    def test_load_and_memory_functions_at_tiny_size(self):
+        from bench import load
+        memory = load.run_memory(vertices=400, frames=4)
+        self.assertEqual(memory["result"], ['FINISHED'])
+        self.assertEqual(memory["baked_keys"], 4)
+        self.assertEqual(memory["problems"], [])
+        self.assertEqual(memory["tracebacks"], [])
+        self.assertEqual(memory["shape_keys_bytes"], 4 * memory["vertices"] * 12)
+        self.assertGreater(memory["frame_arrays_bytes"], memory["vertices"] * 12,
+                           "one evaluation's arrays are traced")
+        self.assertGreater(memory["peak_after"], 0)
+        result = load.run_load(objects=2, vertices=64, frames=3)
+        self.assertEqual((result["objects"], result["frames"]), (2, 3))
+        self.assertEqual((len(result["with_ms"]), len(result["without_ms"])), (3, 3))
+        self.assertEqual(result["problems"], {})
+        self.assertEqual(result["tracebacks"], [])
+        objs = [o for o in bpy.data.objects if o.type == 'MESH' and o.name.startswith("Load.")]
+        self.assertEqual(len(objs), 2)
+        self.assertEqual([d.kind for d in objs[0].morph.deformers], ['FFD', 'TWIST', 'TAPER'])
+        bpy.context.scene.frame_set(50)
+        self.assertNotClose(evaluated_positions(objs[0]), rest_positions(objs[0]))
+        load.print_memory(memory)
+        load.print_load(result)

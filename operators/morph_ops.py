@@ -21,13 +21,28 @@ METHODS = (
     ('SAME', "Same Topology", "The objects share vertices and faces: interpolate vertices"),
     ('STAR', "Star-Shaped", "Sample both surfaces by rays from a kernel point"),
     ('AXIAL', "Axial Slices", "Slices along each object's axis, sampled by rays at equal angles"),
+    ('SPHERE', "Sphere Mapping",
+     "Map both objects onto a sphere without overlaps and merge their meshes there (closed "
+     "genus-0 objects of any shape; two objects at a time)"),
 )
-CORE_METHOD = {'AUTO': "auto", 'SAME': "same", 'STAR': "star", 'AXIAL': "axial"}
+CORE_METHOD = {'AUTO': "auto", 'SAME': "same", 'STAR': "star", 'AXIAL': "axial",
+               'SPHERE': "sphere"}
+MAPPINGS = (
+    ('AUTO', "Auto", "The first mapping that gives no fold-over: central, polar, Tutte, flow"),
+    ('CENTRAL', "Central Projection", "Project from a point of the kernel (star-shaped only)"),
+    ('POLAR', "Polar", "Harmonic latitude and longitude between two poles, latitude by area "
+                       "(long, branching and coiled shapes)"),
+    ('TUTTE', "Tutte", "Tutte embedding, inverse stereographic projection, Moebius centring"),
+    ('FLOW', "Curvature Flow", "Conformalized mean curvature flow onto a sphere"),
+)
+FEATURE_PREFIX = "Feature"
 FACTOR = "morph_factor"
 
 
-def triangle_mesh(obj, depsgraph):
-    """World-space (vertices, triangles) of the object as shown (modifiers, Morph stack)."""
+def triangle_mesh(obj, depsgraph, features=False):
+    """World-space (vertices, triangles) of the object as shown (modifiers, Morph stack);
+    with ``features`` also ``{group name: vertex}`` for its vertex groups named
+    "Feature..." (the vertex of highest weight of each, on the evaluated mesh)."""
     evaluated = obj.evaluated_get(depsgraph)
     mesh = evaluated.to_mesh()
     try:
@@ -36,11 +51,29 @@ def triangle_mesh(obj, depsgraph):
         mesh.vertices.foreach_get("co", co)
         tris = np.empty(len(mesh.loop_triangles) * 3, dtype=np.int64)
         mesh.loop_triangles.foreach_get("vertices", tris)
+        found = feature_vertices(obj, mesh) if features else {}
     finally:
         evaluated.to_mesh_clear()
     m = np.array(obj.matrix_world, dtype=np.float64)
     co = co.reshape(-1, 3).astype(np.float64) @ m[:3, :3].T + m[:3, 3]
+    if features:
+        return co, tris.reshape(-1, 3), found
     return co, tris.reshape(-1, 3)
+
+
+def feature_vertices(obj, mesh):
+    """``{group name: vertex index}``: for each of the object's "Feature..." vertex groups
+    the vertex of ``mesh`` with the highest weight in it (groups without vertices skipped)."""
+    wanted = {g.index: g.name for g in obj.vertex_groups if g.name.startswith(FEATURE_PREFIX)}
+    best = {}
+    if not wanted:
+        return best
+    for v in mesh.vertices:
+        for g in v.groups:
+            name = wanted.get(g.group)
+            if name is not None and g.weight > 0.0 and g.weight > best.get(name, (0.0, -1))[0]:
+                best[name] = (g.weight, v.index)
+    return {name: index for name, (_, index) in best.items()}
 
 
 class MORPH_OT_morph_objects(SteppedOperator, bpy.types.Operator):
@@ -58,6 +91,14 @@ class MORPH_OT_morph_objects(SteppedOperator, bpy.types.Operator):
                         description="Slices along the axis (axial method)")
     rays: IntProperty(name="Rays per Slice", default=64, min=3, max=1024,
                       description="Rays at equal angles in each slice (axial method)")
+    mapping: EnumProperty(name="Sphere Mapping", items=MAPPINGS, default='AUTO',
+                          description="How each object is mapped onto the sphere (Sphere "
+                                      "Mapping method)")
+    use_features: BoolProperty(
+        name="Feature Pairs", default=True,
+        description="Vertex groups named \"Feature...\" present on both objects pair their "
+                    "highest-weight vertices: the maps are turned and pulled so that each "
+                    "pair meets (Sphere Mapping method)")
     animate: BoolProperty(name="Animate", default=True,
                           description="Keyframe the morph factor over the scene's frame range")
 
@@ -78,14 +119,28 @@ class MORPH_OT_morph_objects(SteppedOperator, bpy.types.Operator):
             return False
         return True
 
-    def _options(self, method):
+    def _options(self, method, features=None):
+        sphere = {"mapping": self.mapping.lower()}
+        if features is not None:
+            sphere["features"] = features
         if method == "star":
             return {"subdivisions": self.subdivisions}
         if method == "axial":
             return {"slices": self.slices, "rays": self.rays}
+        if method == "sphere":
+            return sphere
         if method == "auto":
-            return {"subdivisions": self.subdivisions, "slices": self.slices, "rays": self.rays}
+            return {"subdivisions": self.subdivisions, "slices": self.slices, "rays": self.rays,
+                    **sphere}
         return {}
+
+    def _features(self, i):
+        """Feature pairs (vertex of the first, vertex of object i) from groups named alike."""
+        if not self.use_features:
+            return None
+        mine, theirs = self._source[2], self._meshes[i][2]
+        names = sorted(set(mine) & set(theirs))
+        return [[mine[n], theirs[n]] for n in names] or None
 
     # In steps, shared by execute (scripts) and the modal run (UI: progress, Esc cancels;
     # nothing is created before the last step).
@@ -93,10 +148,14 @@ class MORPH_OT_morph_objects(SteppedOperator, bpy.types.Operator):
         self._first = context.object
         self._others = sorted((o for o in context.selected_objects
                                if o.type == 'MESH' and o != self._first), key=lambda o: o.name)
-        depsgraph = context.evaluated_depsgraph_get()
-        self._source = triangle_mesh(self._first, depsgraph)
-        self._meshes = [triangle_mesh(o, depsgraph) for o in self._others]
         self._method = CORE_METHOD[self.method]
+        if self._method == "sphere" and len(self._others) > 1:
+            self.report({'ERROR'}, "Sphere Mapping morphs two objects at a time: select two "
+                                   "(or use Star-Shaped or Axial Slices for a sequence)")
+            return False
+        depsgraph = context.evaluated_depsgraph_get()
+        self._source = triangle_mesh(self._first, depsgraph, features=True)
+        self._meshes = [triangle_mesh(o, depsgraph, features=True) for o in self._others]
         self._base = self._faces = self._used = None
         self._targets = []
         context.window_manager.progress_begin(0, len(self._others))
@@ -106,10 +165,21 @@ class MORPH_OT_morph_objects(SteppedOperator, bpy.types.Operator):
         """Correspond the first object with the next one; True when all are done."""
         i = len(self._targets)
         other = self._others[i]
-        va, fa = self._source
-        vb, fb = self._meshes[i]
-        pa, pb, tris, used = morphing.correspond(va, fa, vb, fb, method=self._method,
-                                                 **self._options(self._method))
+        va, fa, _ = self._source
+        vb, fb, _ = self._meshes[i]
+        features = self._features(i)
+        options = self._options(self._method, features)
+        try:
+            pa, pb, tris, used = morphing.correspond(va, fa, vb, fb, method=self._method,
+                                                     **options)
+        except ValueError as exc:
+            if features is None or "align_features" not in str(exc):
+                raise
+            # The pairs cannot be pulled together without overlaps: they only turn the maps.
+            pa, pb, tris, used = morphing.correspond(va, fa, vb, fb, method=self._method,
+                                                     pull_features=False, **options)
+            self.report({'WARNING'}, f"Feature pairs of '{other.name}' only orient the "
+                                     f"sphere maps: {exc}")
         if self._base is None:
             self._base, self._faces, self._used = pa, tris, used
             self._method = used   # every further pair on the same sampling

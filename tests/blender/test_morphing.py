@@ -21,6 +21,17 @@ def select(objects, active):
     bpy.context.view_layer.objects.active = active
 
 
+def mesh_object(name, vertices, faces, location=(0.0, 0.0, 0.0), scale=1.0):
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata((np.asarray(vertices) * scale).tolist(), [], np.asarray(faces).tolist())
+    mesh.validate()
+    obj = bpy.data.objects.new(name, mesh)
+    obj.location = location
+    bpy.context.scene.collection.objects.link(obj)
+    bpy.context.view_layer.update()
+    return obj
+
+
 def key_points(obj, name):
     kb = obj.data.shape_keys.key_blocks[name]
     co = np.empty(len(kb.points) * 3, np.float32)
@@ -97,6 +108,57 @@ class TestMorphObjects(MorphTestCase):
             obj.update_tag()
             self.assertClose(evaluated_positions(obj), expected, atol=1e-5, msg=str(f))
 
+    def test_sphere_mapping_of_a_non_star_shaped_object(self):
+        from tests.core import nonstar_meshes
+        sampling = core("morph").sampling
+        u = mesh_object("U", *nonstar_meshes.u_block(), location=(0.0, 0.0, 0.0), scale=0.2)
+        bpy.ops.mesh.primitive_uv_sphere_add(segments=24, ring_count=12, radius=1.0,
+                                             location=(1.0, 0.0, 0.5))
+        ball = bpy.context.object
+        # A feature pair: the U's highest vertex and the ball's lowest.
+        va, _ = world_mesh(u)
+        vb, _ = world_mesh(ball)
+        ia, ib = int(np.argmax(va[:, 2])), int(np.argmin(vb[:, 2]))
+        u.vertex_groups.new(name="Feature tip").add([ia], 1.0, 'REPLACE')
+        ball.vertex_groups.new(name="Feature tip").add([ib], 1.0, 'REPLACE')
+        select([u, ball], u)
+        with self.assertRaises(RuntimeError) as caught:
+            bpy.ops.morph.morph_objects(method='STAR')
+        self.assertIn("star", str(caught.exception).lower())
+        self.assertEqual(bpy.ops.morph.morph_objects(method='SPHERE'), {'FINISHED'})
+        obj = bpy.context.object
+        self.assertEqual([kb.name for kb in obj.data.shape_keys.key_blocks], ["U", "Sphere"])
+        a, b = key_points(obj, "U"), key_points(obj, "Sphere")
+        faces = np.array([p.vertices[:] for p in obj.data.polygons])
+        for points, source in ((a, u), (b, ball)):
+            vs, fs = world_mesh(source)
+            diag = np.linalg.norm(vs.max(0) - vs.min(0))
+            self.assertLess(sampling.surface_distance(points, faces, vs, fs) / diag, 0.01)
+        np.testing.assert_allclose(a[ia], va[ia], atol=1e-5)
+        np.testing.assert_allclose(b[ia], vb[ib], atol=1e-5, err_msg="the feature pair meets")
+        scene = self.scene
+        scene.frame_set((scene.frame_start + scene.frame_end) // 2)
+        f = obj["morph_factor"]
+        self.assertGreater(f, 0.1)
+        self.assertClose(evaluated_positions(obj), (1 - f) * a + f * b, atol=1e-5)
+
+    def test_sphere_mapping_refuses_a_torus_and_sequences(self):
+        bpy.ops.mesh.primitive_torus_add()
+        torus = bpy.context.object
+        bpy.ops.mesh.primitive_uv_sphere_add(location=(3, 0, 0))
+        sphere = bpy.context.object
+        bpy.ops.mesh.primitive_cube_add(location=(6, 0, 0))
+        cube = bpy.context.object
+        select([torus, sphere], torus)
+        with self.assertRaises(RuntimeError) as caught:
+            bpy.ops.morph.morph_objects(method='SPHERE')
+        self.assertIn("genus", str(caught.exception))
+        select([sphere, torus, cube], sphere)
+        with self.assertRaises(RuntimeError) as caught:
+            bpy.ops.morph.morph_objects(method='SPHERE')
+        self.assertIn("two objects at a time", str(caught.exception))
+        self.assertEqual(len(bpy.data.objects), 3)
+
     def test_escape_cancels_and_leaves_nothing(self):
         import types
         bpy.ops.mesh.primitive_uv_sphere_add(segments=16, ring_count=8)
@@ -109,8 +171,9 @@ class TestMorphObjects(MorphTestCase):
         before = (len(bpy.data.objects), len(bpy.data.meshes))
         cls = bpy.types.MORPH_OT_morph_objects
         op = types.SimpleNamespace(method='STAR', subdivisions=2, slices=8, rays=8,
-                                   animate=True, report=lambda *args: None)
-        for name in ("_start", "_step", "_abort", "_finish", "_options", "_build"):
+                                   mapping='AUTO', use_features=True, animate=True,
+                                   report=lambda *args: None)
+        for name in ("_start", "_step", "_abort", "_finish", "_options", "_features", "_build"):
             setattr(op, name, types.MethodType(getattr(cls, name), op))
         for name in ("step_errors", "failure_prefix", "cancel_message", "steps_per_tick"):
             setattr(op, name, getattr(cls, name))

@@ -27,14 +27,17 @@ Construction (all vectorised except one lock-step loop):
 1. each B vertex is located in A's triangulation (triangles bucketed on a multi-level grid
    of the sphere; a candidate contains ``p`` when ``n_k . p >= 0`` for the unit normals
    ``n_k`` of its three sides); a B vertex closer than ``SNAP`` times the local edge length
-   to an A vertex is merged with it, one close to an A edge is snapped onto that edge's
-   great circle; then A vertices close to B edges are snapped onto them (a move that would
-   fold a triangle over is not made);
-2. every B edge, split at the A vertices on it, is walked through A's triangles from its
-   start to its end (all arcs in lock step): with ``n = b0 x b1`` and ``s_k = n . v_k`` the
-   arc leaves a triangle through the side ``(v_k, v_k+1)`` with ``s_k < 0 <= s_k+1``; the
-   crossing is ``x = (a0 x a1) x n`` (on the side of ``a0 + a1``), normalised;
-3. the A edges and B arcs, split at the points on them, form a planar graph; the half-edges
+   to an A vertex is merged with it (moved onto it), one close to an A edge is moved onto
+   that edge's great circle (a move that would fold a B triangle over is not made);
+2. each A vertex is located in B's (moved) triangulation; one close to a B edge lies on it:
+   A's map never moves, the B edge is split there into two arcs (bent by less than the
+   tolerance);
+3. every piece of B edge, a great-circle arc between two such nodes ``p, q``, is walked
+   through A's triangles from the one it leaves ``p`` through to the one holding ``q`` (all
+   arcs in lock step): with ``n = p x q`` and ``s_k = n . v_k`` the arc leaves a triangle
+   through the side ``(v_k, v_k+1)`` with ``s_k < 0 <= s_k+1``; the crossing is
+   ``x = (a0 x a1) x n`` (on the side of ``a0 + a1``), normalised;
+4. the A edges and B arcs, split at the points on them, form a planar graph; the half-edges
    at each vertex are sorted by angle in its tangent plane and the faces are the cycles of
    ``next(u -> v) = the edge clockwise before (v -> u) at v``; each face is cut into a fan
    from the corner that maximises its smallest triangle quality ``det / sum |edge|^2``.
@@ -55,10 +58,10 @@ __all__ = ["SNAP", "common_topology"]
 SNAP = 1e-2
 """Snapping tolerance, relative to the shortest sphere edge at the vertices involved: a B
 vertex nearer than ``SNAP * L`` to an A vertex is merged with it, one nearer than
-``SNAP * L / 2`` to an A edge lies on it (and A vertices on B edges likewise). Features
-smaller than this (sliver triangles of the overlay) are removed; the sphere points move by
-at most this much, which changes the correspondence imperceptibly and the endpoints not at
-all."""
+``SNAP * L / 2`` to an A edge lies on it, and so does an A vertex near a B edge. Features
+smaller than this (the slivers and tiny triangles near-coincidences would make) do not
+arise; B's sphere points move by at most this much, which changes the correspondence
+imperceptibly and the endpoints not at all."""
 
 _UNIT = 1e-4       # accepted | |s| - 1 | of the sphere points (float32 input)
 _COVER = 1e-6      # accepted relative error of the total spherical area 4 pi
@@ -289,13 +292,15 @@ def _bary(p, a, b, c):
     return w / np.where(total > 0, total, 1.0)
 
 
-def _near(p, short_p, where, dist, tri):
+def _near(p, short_p, where, dist, tri, edge_short_p=True):
     """For points ``p`` located in triangles ``where`` of ``tri`` (side distances ``dist``):
     the vertex of that triangle each is nearer than ``SNAP * L`` to (else -1; one point at
     most per vertex, the nearest), the side it is nearer than ``tol = SNAP * L / 2`` to with
     its foot (projection onto the side's great circle) inside the side and farther than
     ``tol`` from both ends (else -1), and that foot. ``L`` is the shortest edge at the point
-    and at the vertex (the side's two vertices). The two tests are independent.
+    and at the vertex (the side's two vertices; for the side test without the point's own
+    when ``edge_short_p`` is false: a point that does not move folds nothing). The two tests
+    are independent.
     """
     rows = np.arange(p.shape[0])
     corners = tri.f[where]
@@ -317,7 +322,9 @@ def _near(p, short_p, where, dist, tri):
     foot = _unit(p - _dot(p, n)[:, None] * n)
     su, sw = tri.s[u], tri.s[w]
     nuw = np.cross(su, sw)
-    tol = 0.5 * SNAP * np.minimum(short_p, np.minimum(tri.short[u], tri.short[w]))
+    tol = 0.5 * SNAP * np.minimum(tri.short[u], tri.short[w])
+    if edge_short_p:
+        tol = np.minimum(tol, 0.5 * SNAP * short_p)
     inside = ((_dot(np.cross(foot, sw), nuw) > 0) & (_dot(np.cross(su, foot), nuw) > 0)
               & (np.linalg.norm(foot - su, axis=1) > tol)
               & (np.linalg.norm(foot - sw, axis=1) > tol))
@@ -523,6 +530,18 @@ def common_topology(vertices_a, faces_a, sphere_a, vertices_b, faces_b, sphere_b
     if mir_a != mir_b:
         _validate.fail(func, "sphere_a and sphere_b have opposite handedness (one map is "
                              "mirrored relative to its outward faces)")
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        # a numerical breakdown shows as NaN or a failed check below, never as a warning
+        pa, pb, tris = _overlay(va, fa, sa, vb, fb, sb, func)
+    pa = _validate.finite_result(pa, func, what="points_a")
+    pb = _validate.finite_result(pb, func, what="points_b")
+    if mir_a:
+        tris = tris[:, ::-1]
+    return pa, pb, np.ascontiguousarray(tris, dtype=np.int64)
+
+
+def _overlay(va, fa, sa, vb, fb, sb, func):
+    """The overlay of validated meshes with positive sphere maps (see common_topology)."""
     na, nb = va.shape[0], vb.shape[0]
     ta, tb = _Tri(sa, fa), _Tri(sb, fb)
 
@@ -547,7 +566,7 @@ def common_topology(vertices_a, faces_a, sphere_a, vertices_b, faces_b, sphere_b
     mb = np.flatnonzero(b_vert >= 0)
     merged_a[b_vert[mb]] = mb
     where_a, dist_a = _locate(sa, tb, func, "sphere_a")
-    a_edge = _near(sa, ta.short, where_a, dist_a, tb)[1]
+    a_edge = _near(sa, ta.short, where_a, dist_a, tb, edge_short_p=False)[1]
     a_edge[merged_a >= 0] = -1
     sb = tb.s
 
@@ -616,7 +635,7 @@ def common_topology(vertices_a, faces_a, sphere_a, vertices_b, faces_b, sphere_b
     det = _tri_det(nodes_s, tris)
     cover = float(_spherical_area(nodes_s, tris).sum()) / (4.0 * math.pi)
     if not (det > 0).all() or not abs(cover - 1.0) <= _COVER:
-        _validate.fail(func, f"the overlay is inconsistent ({int(np.count_nonzero(det <= 0))} "
+        _validate.fail(func, f"the overlay is inconsistent ({int(np.count_nonzero(~(det > 0)))} "
                              f"triangle(s) flat or folded on the sphere, covering it "
                              f"{cover:.6g} times); the sphere maps are numerically too "
                              f"degenerate")
@@ -655,8 +674,5 @@ def common_topology(vertices_a, faces_a, sphere_a, vertices_b, faces_b, sphere_b
     idx_b[node_c, :2] = tb.e[cross_b]
     w_b[node_c, 0], w_b[node_c, 1] = wb0, wb1
 
-    points_a = np.einsum("kj,kjd->kd", w_a, va[idx_a])
-    points_b = np.einsum("kj,kjd->kd", w_b, vb[idx_b])
-    if mir_a:
-        tris = tris[:, ::-1]
-    return points_a, points_b, np.ascontiguousarray(tris, dtype=np.int64)
+    return (np.einsum("kj,kjd->kd", w_a, va[idx_a]), np.einsum("kj,kjd->kd", w_b, vb[idx_b]),
+            tris)

@@ -27,7 +27,7 @@ import warnings
 import numpy as np
 
 from morph_addon import blend_space, expr, ffd, global_deform, grid2d, polyline, warp
-from morph_addon.morph import axial, same, star, topology
+from morph_addon.morph import axial, overlay, same, sphere, spherical, star, topology
 
 BASE_SEED = int(os.environ.get("MORPH_FUZZ_SEED", "20240611"))
 _LONG = os.environ.get("MORPH_FUZZ_LONG", "")
@@ -941,6 +941,65 @@ def case_star_morph(g):
     return (va, fa, vb, fb, g.scalar(0, 1)), kw, mesh_result
 
 
+def case_sphere_map(g):
+    v, f = g.mesh()
+    method = g.pick(list(sphere.METHODS)) if g.p(0.9) else g.garbage()
+    kw = {"method": method}
+    if g.p(0.2) and method in ("auto", "polar", "tutte"):
+        kw["rounds"] = g.pick([0, 1, 2, -1, g.garbage()])
+    if g.p(0.2):
+        kw["relax"] = g.pick([0, 3, -2, g.garbage()])
+    return (v, f), kw, n_by_3
+
+
+def _sphere_of(g):
+    """A tiny mesh and its central projection (fold-free for the convex ones), sometimes
+    broken."""
+    v, f = g.pick(MESHES)
+    v = np.asarray(v, float)
+    s = (v - v.mean(0)) / np.linalg.norm(v - v.mean(0), axis=1, keepdims=True)
+    if g.p(0.2):
+        s = g.pick([g.garbage(), s[:-1], s * 2.0, s[:, :2], -s])
+    return v, f, s
+
+
+def case_fold_overs(g):
+    v, f, s = _sphere_of(g)
+    return (s, f if g.p(0.9) else g.garbage()), {}, None
+
+
+def case_area_ratios(g):
+    v, f, s = _sphere_of(g)
+    return (s, f if g.p(0.9) else g.garbage()), {}, None
+
+
+def case_align_features(g):
+    va, fa, sa = _sphere_of(g)
+    vb, fb, sb = _sphere_of(g)
+    n = min(len(np.atleast_1d(sa)), len(np.atleast_1d(sb)))
+    pairs = g.pick([np.array([[0, 0]]), np.array([[0, 1], [2, 3]]), g.garbage(),
+                    np.array([[0, n + 5]]), np.array([[0, 0], [0, 1]]), np.zeros((0, 2), int)])
+    kw = {"faces_a": fa} if g.p(0.5) else {}
+    return (sa, sb, pairs), kw, None
+
+
+def case_common_topology(g):
+    va, fa, sa = _sphere_of(g)
+    vb, fb, sb = _sphere_of(g)
+    return (va, fa, sa, vb, fb, sb), {}, None
+
+
+def case_sphere_morph(g):
+    va, fa = g.mesh()
+    vb, fb = g.mesh()
+    kw = {}
+    if g.p(0.3):
+        kw["mapping"] = g.pick(list(sphere.METHODS) + [g.garbage()])
+    if g.p(0.2):
+        kw["features"] = g.pick([[[0, 0]], g.garbage(), [[0, 99]]])
+    return (va, fa, vb, fb, g.scalar(0, 1)), kw, mesh_result
+
+
 def case_principal_axis(g):
     return (g.mesh()[0] if g.p(0.6) else g.points(),), {}, None
 
@@ -1016,6 +1075,12 @@ FUNCTIONS = [
     ("star_morph", star.star_morph, case_star_morph, 60, True),
     ("principal_axis", axial.principal_axis, case_principal_axis, 80, True),
     ("axial_morph", axial.axial_morph, case_axial_morph, 60, True),
+    ("sphere_map", sphere.sphere_map, case_sphere_map, 100, True),
+    ("fold_overs", sphere.fold_overs, case_fold_overs, 80, True),
+    ("area_ratios", sphere.area_ratios, case_area_ratios, 80, True),
+    ("align_features", sphere.align_features, case_align_features, 80, True),
+    ("common_topology", overlay.common_topology, case_common_topology, 80, True),
+    ("sphere_morph", spherical.sphere_morph, case_sphere_morph, 60, True),
 ]
 
 

@@ -45,11 +45,15 @@ class TestMorph(unittest.TestCase):
         pa, pb, f, method = M.correspond(*a, *b, slices=10, rays=12)
         self.assertEqual(method, "axial")
         self.assertEqual(pa.shape, (122, 3))
+        # The U is neither star-shaped nor axial: auto maps it to a sphere.
+        pa, pb, f, method = M.correspond(*u, *CYL, slices=8, rays=8)
+        self.assertEqual(method, "sphere")
+        torus = meshes.torus(n_major=16, n_minor=8)
         with self.assertRaisesRegex(ValueError, r"^morph: no method applies; tried same: "
-                                                r"topologies differ: .*; star: mesh A: not "
-                                                r"star-shaped: [0-9]+ faces block visibility.*; "
-                                                r"axial: mesh A: slice [0-9]+ "):
-            M.morph(*u, *CYL)
+                                                r"topologies differ: .*; star: mesh A: .*; "
+                                                r"axial: mesh A: .*; sphere: mesh A: "
+                                                r"sphere_map: genus is 1"):
+            M.morph(*torus, *CYL)
 
     def test_explicit_methods(self):
         v, f = M.morph(*CYL, *VASE, 0.5, method="axial", slices=8, rays=10)
@@ -64,8 +68,9 @@ class TestMorph(unittest.TestCase):
         with self.assertRaisesRegex(ValueError, r"^morph: option\(s\) bogus not used by any"):
             M.morph(*CYL, *VASE, bogus=1)
         with self.assertRaisesRegex(ValueError, r"^morph: method must be one of 'auto', "
-                                                r"'same', 'star', 'axial', got 'sphere'"):
-            M.morph(*CYL, *VASE, method="sphere")
+                                                r"'same', 'star', 'axial', 'sphere', got "
+                                                r"'warp'"):
+            M.morph(*CYL, *VASE, method="warp")
         with self.assertRaisesRegex(ValueError, r"^morph: mesh B faces must have shape"):
             M.morph(*CYL, VASE[0], VASE[1][:, :2])
         with self.assertRaisesRegex(ValueError, r"^morph: t must be in"):

@@ -28,7 +28,8 @@ class Exhibit:
     """One technique: ``build(ctx)`` makes its objects (ctx: :class:`Context`); ``view``
     is (target offset, width, elevation) of its picture; ``still`` the frame pictured;
     ``animated`` whether it moves over FRAMES; ``needs()`` returns why it cannot be built
-    with this add-on ("" when it can)."""
+    with this add-on ("" when it can). An exhibit with ``needs`` (a feature that may not
+    have landed) is optional: if it fails to build, it is skipped with a note."""
 
     def __init__(self, key, title, build, view, still=MID, animated=True, needs=None,
                  spec=""):
@@ -39,6 +40,7 @@ class Exhibit:
         self.still = still
         self.animated = animated
         self.needs = needs or (lambda: "")
+        self.optional = needs is not None
         self.spec = spec
 
 
@@ -84,12 +86,27 @@ def build(exhibit, origin=(0.0, 0.0, 0.0), cameras=None):
     view = kit.View(Vector(origin) + Vector(offset), width, elevation)
     ctx = Context(origin, view)
     scene.frame_set(FRAMES[0])
-    exhibit.build(ctx)
+    try:
+        exhibit.build(ctx)
+    except Exception as exc:            # noqa: BLE001 - an optional exhibit must not stop the demo
+        if exhibit.optional:
+            print(f"Demo: skipping '{exhibit.title}': it failed to build: {exc}")
+            _remove_collection(coll)
+            return None
+        raise
     if bpy.context.object is not None and bpy.context.object.mode != 'OBJECT':
         bpy.ops.object.mode_set(mode='OBJECT')
     kit.label(exhibit.title, view.top(), size=0.075 * view.height, elevation=elevation)
     cam = kit.camera(f"Camera {exhibit.title}", view, cameras or coll)
     return Built(exhibit, coll, cam, view)
+
+
+def _remove_collection(coll):
+    if bpy.context.object is not None and bpy.context.object.mode != 'OBJECT':
+        bpy.ops.object.mode_set(mode='OBJECT')
+    for obj in list(coll.all_objects):
+        bpy.data.objects.remove(obj)
+    bpy.data.collections.remove(coll)
 
 
 # ------------------------------------------------------------------------ availability
@@ -283,32 +300,54 @@ def _bulge_moves(lat, k, factor=0.8):
     return moves
 
 
+def _bend_moves(lat, angle):
+    """Control points of a lattice bent about its Y axis toward +X by ``angle`` over its
+    height (each layer turned about a pivot on the +X side, like Barr's bend), as offsets
+    in lattice space."""
+    rest = kit.lattice_points(lat)
+    lo, hi = rest.reshape(-1, 3).min(0), rest.reshape(-1, 3).max(0)
+    bpy.context.view_layer.update()
+    scale = np.array(lat.matrix_world.decompose()[2])
+    q = rest * scale                                  # lattice space, true proportions
+    height = (hi[2] - lo[2]) * scale[2]
+    radius = height / angle
+    pivot = hi[0] * scale[0] + radius
+    base = lo[2] * scale[2]
+    theta = (q[..., 2] - base) / radius
+    r = pivot - q[..., 0]
+    bent = q.copy()
+    bent[..., 0] = pivot - r * np.cos(theta)
+    bent[..., 2] = base + r * np.sin(theta)
+    offsets = (bent - q) / scale
+    u, v, w = rest.shape[:3]
+    return {(i, j, k): tuple(offsets[i, j, k]) for i in range(u) for j in range(v)
+            for k in range(w)}
+
+
 def _ffd_column(c, x, name, colour, depth=2.6):
     return kit.column(c.p(x), radius=0.45, depth=depth, cuts=36, name=name, colour=colour)
 
 
 def build_ffd_sequence(c):
-    _ffd_column(c, -2.9, "FFD original", "original")
-    c.caption("original", -2.9, -0.2, -0.35)
+    _ffd_column(c, -3.3, "FFD original", "original")
+    c.caption("original", -3.3, -0.2, -0.35)
     # Bulging.
-    obj = _ffd_column(c, -0.7, "FFD bulge", "deformed")
+    obj = _ffd_column(c, -1.4, "FFD bulge", "deformed")
     _d, bulge = _ffd(obj, (3, 3, 3))
     kit.key_lattice(bulge, _bulge_moves(bulge, 1), amounts=(0, 1, 1, 1, 0))
     kit.lattice_standin(bulge)
-    c.caption("1: bulging", -0.7, -0.2, -0.35)
+    c.caption("1: bulging", -1.4, -0.2, -0.35)
     # Bulging, then bending: a second FFD on the first one's result.
-    obj = _ffd_column(c, 1.5, "FFD bulge then bend", "deformed")
+    obj = _ffd_column(c, 0.5, "FFD bulge then bend", "deformed")
     _d, bulge = _ffd(obj, (3, 3, 3))
     kit.key_lattice(bulge, _bulge_moves(bulge, 1), amounts=(0, 1, 1, 1, 0))
     _d, bend = _ffd(obj, (2, 2, 4))
     bend.scale.x *= 1.6            # wide enough for the bulge
     bend.scale.y *= 1.6
-    moves = {(i, j, k): (0.8 * (k / 3) ** 2, 0.0, -0.08 * (k / 3) ** 2)
-             for i in range(2) for j in range(2) for k in range(4)}
-    kit.key_lattice(bend, moves, amounts=(0, 0, 1, 0, 0))
+    kit.key_lattice(bend, _bend_moves(bend, math.radians(75.0)), amounts=(0, 0, 1, 0, 0))
     kit.lattice_standin(bulge, radius=0.009)
     kit.lattice_standin(bend, "control_2")
-    c.caption("2: then bending", 1.9, -0.2, -0.35)
+    c.caption("2: then bending", 1.3, -0.2, -0.35)
 
 
 def build_ffd_hierarchy(c):
@@ -542,7 +581,7 @@ def build_axial(c):
         lo, hi = points[-2], points[-1]
         axis = hi - lo
         loops_v, loops_f = kit.tubes(loops, 0.014, sides=5, closed=True)
-        ends = np.array([lo - 0.15 * axis, hi + 0.15 * axis]) + shift
+        ends = np.array([lo - 0.06 * axis, hi + 0.12 * axis]) + shift
         axis_v, axis_f = kit.tubes([np.linspace(ends[0], ends[1], RAYS)], 0.012, sides=5)
         return (np.concatenate([loops_v, axis_v]),
                 np.concatenate([loops_f, axis_f + len(loops_v)]))
@@ -556,9 +595,9 @@ def build_axial(c):
     middle = kit.shape_keyed("Halfway slices", va, faces, [("Object 2", vb)], "ring")
     kit.follow_factor(middle, "Object 2", morphed)
     _side_by_side(c, a, b, spacing=2.4)
-    c.caption("object 1: slices", -2.4, -0.2, -0.35)
-    c.caption("halfway", 0.0, -0.2, -0.35)
-    c.caption("object 2: slices", 2.4, -0.2, -0.35)
+    c.caption("object 1: slices", -2.4, -0.2, -0.5)
+    c.caption("halfway", 0.0, -0.2, -0.5)
+    c.caption("object 2: slices", 2.4, -0.2, -0.5)
 
 
 def build_sphere_map(c):
@@ -663,7 +702,7 @@ EXHIBITS = [
     Exhibit("ffd_hierarchy", "Hierarchical FFD: coarse + fine", build_ffd_hierarchy,
             ((0, 0, 1.35), 8.4, 14), still=25, spec="5"),
     Exhibit("ffd_tool", "An FFD tool travelling over the object", build_ffd_tool,
-            ((0.1, 0, 1.6), 7.4, 12), still=57, spec="5"),
+            ((0.1, 0, 1.6), 7.4, 12), still=33, spec="5"),
     Exhibit("ffd_through", "An object moving through an FFD tool", build_ffd_through,
             ((0, 0, 1.2), 6.4, 14), still=33, spec="5"),
     Exhibit("ffd_jiggle", "A simulated, jiggling lattice", build_ffd_jiggle,
@@ -677,7 +716,7 @@ EXHIBITS = [
     Exhibit("sphere", "Morph: mapping to a sphere", build_sphere_map, ((0, 0, 1.0), 8.0, 14),
             still=HALFWAY, needs=_has_method('SPHERE'), spec="6"),
     Exhibit("blend_space", "Blend space: shape keys mixed at a 2D position",
-            build_blend_space, ((0, 0, 1.3), 8.0, 12), still=7,
+            build_blend_space, ((0, 0, 1.3), 8.0, 12), still=13,
             needs=_has_kind('BLEND_SPACE'), spec="0"),
 ]
 

@@ -202,10 +202,10 @@ def stats(pixels):
 
 # ---------------------------------------------------------------------------- animation
 
-def animation_frames(built_list, frames, tile=TILE_SIZE, columns=4, gap=4, aa='FXAA',
+def animation_frames(built_list, frames, tile=TILE_SIZE, columns=4, gap=4, aa='5',
                      progress=None):
     """One tiled picture (uint8) per frame: every exhibit of ``built_list`` through its
-    camera, anti-aliased with ``aa`` (FXAA: one pass, enough for small tiles)."""
+    camera, anti-aliased with ``aa`` samples (fewer than the stills': small tiles)."""
     scenes = [picture_scene(b) for b in built_list]
     out = []
     with tempfile.TemporaryDirectory(prefix="morph-demo-") as tmp:

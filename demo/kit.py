@@ -10,7 +10,7 @@ import math
 
 import bpy
 import numpy as np
-from mathutils import Vector
+from mathutils import Matrix, Vector
 
 FRAMES = (1, 97)      # frame 97 repeats frame 1: a loop plays frames 1..96
 MID = (FRAMES[0] + FRAMES[1]) // 2
@@ -381,9 +381,10 @@ def poly_curve(name, polylines, radius, colour, cyclic=False):
     return link(obj)
 
 
-def lattice_lines(lat):
-    """The rows of a lattice's rest grid along each of its axes (its control net)."""
-    grid = lattice_points(lat)
+def lattice_lines(lat, scale=(1.0, 1.0, 1.0)):
+    """The rows of a lattice's rest grid along each of its axes (its control net), its
+    coordinates multiplied by ``scale``."""
+    grid = lattice_points(lat) * np.asarray(scale)
     u, v, w = grid.shape[:3]
     lines = [grid[:, j, k] for j in range(v) for k in range(w)]
     lines += [grid[i, :, k] for i in range(u) for k in range(w)]
@@ -394,13 +395,17 @@ def lattice_lines(lat):
 
 def lattice_standin(lat, colour="control", radius=0.012, carried_by=()):
     """A visible copy of a lattice's control net that follows its points (keyframed,
-    simulated, shape keys): its rest grid as beveled poly lines, parented to the lattice
-    and deformed by Blender's Lattice modifier with linear interpolation, which maps each
-    rest point exactly onto its control point. ``carried_by``: further lattices applied
-    after it (a coarse parent of degree 1, where linear is exact too)."""
-    obj = poly_curve(f"{lat.name} (shown)", lattice_lines(lat), radius, colour)
+    simulated, shape keys): its rest grid as beveled poly lines deformed by Blender's
+    Lattice modifier with linear interpolation, which maps each rest point exactly onto
+    its control point. Parented to the lattice without its scale (round tubes of
+    ``radius``), so it travels with it. ``carried_by``: further lattices applied after it
+    (a coarse parent of degree 1, where linear is exact too)."""
+    bpy.context.view_layer.update()
+    _loc, _rot, scale = lat.matrix_world.decompose()
+    obj = poly_curve(f"{lat.name} (shown)", lattice_lines(lat, scale), radius, colour)
     obj.parent = lat
-    obj.matrix_parent_inverse.identity()
+    obj.matrix_parent_inverse = Matrix.Diagonal((*scale, 1.0)).inverted()
+    obj.matrix_basis = Matrix.Identity(4)
     for data in [lat.data] + [c.data for c in carried_by]:
         data.interpolation_type_u = data.interpolation_type_v = 'KEY_LINEAR'
         data.interpolation_type_w = 'KEY_LINEAR'

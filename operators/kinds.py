@@ -541,6 +541,9 @@ class BlendSpace(Kind):
         if len(pts) < 2:
             raise DeformerError(f"{d.name}: a blend space needs at least 2 targets "
                                 "(add targets, or use Add Blend Space)")
+        if len(pts) > blend_space.MAX_POINTS:
+            raise DeformerError(f"{d.name}: {len(pts)} targets, a blend space takes at most "
+                                f"{blend_space.MAX_POINTS}")
         if d.blend_dimensions == '1D':
             pts[:, 1] = 0.0
         if not np.all(np.isfinite(pts)):

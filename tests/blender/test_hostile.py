@@ -473,8 +473,6 @@ class TestHostileSizes(unittest.TestCase):
     def setUp(self):
         reset_scene()
 
-    # BUG: kinds.BlendSpace.points builds a K x K distance matrix before the core refuses K > 256 (quadratic memory: 2000 targets ~180 MB, 20000 ~18 GB)
-    @unittest.expectedFailure
     def test_a_blend_space_with_2000_targets_is_refused_in_bounded_memory(self):
         import tracemalloc
         obj = add_cylinder(vertices=8, name="ManyTargets")

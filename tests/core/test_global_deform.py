@@ -452,8 +452,8 @@ class TestPackage(unittest.TestCase):
 
     def test_all_and_docstrings(self):
         self.assertEqual(sorted(morph_addon.__all__),
-                         ["expr", "ffd", "global_deform", "grid2d", "morph", "polyline",
-                          "warp"])
+                         ["blend_space", "expr", "ffd", "global_deform", "grid2d", "morph",
+                          "polyline", "warp"])
         public = {
             morph_addon.ffd: ["local_coords", "lattice_points", "bernstein", "deform",
                               "derivative", "FFD", "enforce_continuity", "continuity_jump",
@@ -473,7 +473,11 @@ class TestPackage(unittest.TestCase):
                                 "star_targets", "star_morph", "principal_axis",
                                 "axial_targets", "axial_morph", "correspond", "morph",
                                 "triangle_areas", "sample_surface", "point_mesh_distance",
-                                "surface_distance"],
+                                "surface_distance", "sphere_map", "fold_overs",
+                                "area_ratios", "align_features", "common_topology",
+                                "sphere_targets", "sphere_morph"],
+            morph_addon.blend_space: ["triangulate", "weights", "weights_1d", "mix",
+                                      "default_layout", "is_collinear"],
         }
         for module, names in public.items():
             for name in names:

@@ -74,6 +74,7 @@ class ObjectCache:
         self.ffd_last_good = {}     # uid -> last finite world control points
         self.shape_keys = {}        # key name -> (rest it was read with, revision, float32
         #                             (N, 3)): blend-space targets, re-read with the rest
+        self.applied_notice = None  # why the stack was switched off (result in the mesh)
 
     def drop_bindings(self):
         self.edges = None
@@ -368,6 +369,30 @@ def _rescue_reference(obj, cache):
                "it is now the Basis (the rest shape before it could not be recovered)"))
 
 
+def _result_applied(obj, cache):
+    """Every shape key is gone while the stack had its live key. If the mesh is no longer
+    the rest shape Morph knows, the result went into it (Convert to Mesh, Delete All Shape
+    Keys with Apply Mix): the stack is switched off so it does not deform a second time,
+    and the message says so. Keys deleted without applying leave the rest shape: the stack
+    rebuilds its key as usual (None)."""
+    stack = obj.morph
+    if obj.data.shape_keys is not None or not stack.live_key:
+        return None
+    stack.live_key = ""
+    stack.created_basis = False
+    ref = cache.reference
+    n = len(obj.data.vertices)
+    if ref is not None and ref.shape[0] == n and np.array_equal(read_positions(obj.data), ref):
+        return None
+    stack.enabled = False
+    cache.signature = None
+    cache.touched = True
+    cache.applied_notice = ("The stack's result is now in the mesh (its shape keys were "
+                            "removed, e.g. by Convert to Mesh): the stack was switched off "
+                            "so it does not deform twice; switch it on to deform this mesh")
+    return cache.applied_notice
+
+
 def ensure_live_key(obj):
     kb = live_key(obj)
     if kb is not None:
@@ -501,6 +526,9 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
         cache.drop_weights()
     _follow_live_key(obj, cache)
     notice = _rescue_reference(obj, cache)
+    if _result_applied(obj, cache):
+        _set_status(okey, "", cache.applied_notice)
+        return
     keys = mesh.shape_keys
     if keys is not None and not keys.use_relative:
         _set_status(okey, "", "Absolute shape keys (Relative off) are not supported: turn "
@@ -513,8 +541,9 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
             _write(obj, read_rest(obj)[1])
             cache.signature = ("off", n)
         _set_status(okey, "", "Baked: free the bake to edit the stack live" if stack.baked
-                    else None)
+                    else None if stack.enabled else cache.applied_notice)
         return
+    cache.applied_notice = None
     if n == 0:
         _set_status(okey, "", "The mesh has no vertices: nothing to deform")
         return

@@ -23,7 +23,7 @@ import numpy as np
 from tests.blender.support import (
     ADDON_MODULE, MorphTestCase, activate, add_cylinder, add_deformer, add_grid,
     addon_handler_counts, addon_module, captured_stderr, core, ensure_enabled,
-    evaluated_positions, live, path, reset_scene, rest_positions, run_fresh, select_only,
+    evaluated_positions, live, path, reset_scene, rest_positions, run_fresh, select_only, settle,
     tracebacks,
 )
 
@@ -894,10 +894,8 @@ class TestMeshChangedUnderBoundDeformer(MorphTestCase):
             obj = bpy.data.objects["C"]
             self.scene.frame_set(13)
         self.assertEqual(tracebacks(cap.text), [])
-        self.assertIn("rebind", live().status(obj) or "")
+        self.assertIn("switched off", live().status(obj) or "")
 
-    # BUG: Convert to Mesh bakes the stack's result into the mesh, and the stack then deforms it again (twice), silently
-    @unittest.expectedFailure
     def test_convert_to_mesh_keeps_what_was_shown_or_says_why(self):
         obj = column("C")
         add_deformer('TWIST', twist_factor=0.8)
@@ -908,9 +906,29 @@ class TestMeshChangedUnderBoundDeformer(MorphTestCase):
         self.assertEqual(bpy.ops.object.convert(target='MESH'), {'FINISHED'})
         obj = bpy.data.objects["C"]
         settle()
-        if live().status(obj) is None:
-            self.assertClose(evaluated_positions(obj), shown, atol=1e-5,
-                             msg="Convert to Mesh changed the shape without a message")
+        self.assertClose(evaluated_positions(obj), shown, atol=1e-5,
+                         msg="Convert to Mesh changed the shape")
+        self.assertIn("switched off", live().status(obj) or "")
+        self.assertFalse(obj.morph.enabled)
+        self.scene.frame_set(5)
+        self.assertIn("switched off", live().status(obj) or "", "the message stays")
+        # Switched on again, the stack deforms the converted mesh (as the user asked).
+        obj.morph.enabled = True
+        settle()
+        self.assertIsNone(live().status(obj))
+        self.assertNotClose(evaluated_positions(obj), shown)
+
+    def test_deleting_all_shape_keys_rebuilds_the_live_key(self):
+        obj = column("D")
+        add_deformer('TWIST', twist_factor=0.8)
+        settle()
+        shown = evaluated_positions(obj)
+        activate(obj)
+        self.assertEqual(bpy.ops.object.shape_key_remove(all=True, apply_mix=False),
+                         {'FINISHED'})
+        settle()
+        self.assertTrue(obj.morph.enabled)
+        self.assertClose(evaluated_positions(obj), shown, atol=1e-5)
 
 
 class TestLoadScript(MorphTestCase):

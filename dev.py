@@ -5,6 +5,7 @@
     python dev.py build [--blender 5.3]
     python dev.py test  [--blender 5.3 --blender 4.2 ...] [-k PATTERN] [-v]
     python dev.py demo  [-- ARGS FOR demo/make_demo.py]
+    python dev.py load  [-- ARGS FOR bench/load.py]
 
 Blender itself comes from PyPI as a Python module (the ``bpy`` wheel). Every Blender
 version of ``MATRIX`` gets its own virtual environment, ``.venv/bpy-<bpy version>/``,
@@ -830,6 +831,18 @@ def _args_bench(parser: argparse.ArgumentParser) -> None:
          _args_bench)
 def cmd_bench(args: argparse.Namespace) -> int:
     return _run_with_addon(args, REPO / "bench" / "bench.py", args.bench_args)
+
+
+def _args_load(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("load_args", nargs=argparse.REMAINDER,
+                        help="arguments for bench/load.py after --, e.g. -- --quick")
+    _add_python_overrides(parser)
+
+
+@command("load and memory run: 200 objects with Morph stacks playing, a 500-frame bake",
+         _args_load)
+def cmd_load(args: argparse.Namespace) -> int:
+    return _run_with_addon(args, REPO / "bench" / "load.py", args.load_args)
 
 
 # ----------------------------------------------------------------------------

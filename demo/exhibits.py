@@ -347,7 +347,7 @@ def build_ffd_sequence(c):
     kit.key_lattice(bend, _bend_moves(bend, math.radians(75.0)), amounts=(0, 0, 1, 0, 0))
     kit.lattice_standin(bulge, radius=0.009)
     kit.lattice_standin(bend, "control_2")
-    c.caption("2: then bending", 1.3, -0.2, -0.35)
+    c.caption("2: then bending", 0.7, -0.2, -0.35)
 
 
 def build_ffd_hierarchy(c):
@@ -601,24 +601,33 @@ def build_axial(c):
 
 
 def build_sphere_map(c):
-    # A U-shaped tube (a column bent by Morph, then applied): neither star-shaped nor
-    # sliceable along one axis.
-    u = kit.column(c.p(0, 0, 0.3), radius=0.35, depth=3.2, cuts=40, name="U shape",
+    # An arch (a column bent by Morph, then applied): neither star-shaped nor sliceable
+    # into star-shaped slices along one axis.
+    u = kit.column(c.p(0, 0, 0.3), radius=0.3, depth=2.6, cuts=40, name="Arch",
                    colour="source_a")
-    kit.deformer(u, 'BEND', bend_rate=math.pi / 3.2, bend_center=-1.6, bend_direction='X')
+    kit.deformer(u, 'BEND', bend_rate=math.pi / 2.6, bend_center=-1.3, bend_direction='X')
     kit.activate(u)
     assert bpy.ops.morph.apply_stack() == {'FINISHED'}
     co = kit.vertices(u)
     lo, hi = co.min(0), co.max(0)
-    shift = Vector(c.p(0, 0, 1.0)) - (u.matrix_world @ Vector((lo + hi) / 2))
-    u.location += shift
-    b = kit.uv_sphere(c.p(0, 0, 1.0), radius=0.9, name="Sphere (sphere map)",
+    u.location += Vector(c.p(0, 0, 1.0)) - (u.matrix_world @ Vector((lo + hi) / 2))
+    b = kit.uv_sphere(c.p(0, 0, 1.0), radius=0.85, name="Sphere (sphere map)",
                       colour="source_b")
+    # Feature pairs (vertex groups "Feature ..." on both): the arch's feet meet the
+    # sphere's left and right sides.
+    middle = (lo[0] + hi[0]) / 2
+    feet = [int(np.argmin(np.where(side, co[:, 2], np.inf)))
+            for side in (co[:, 0] < middle, co[:, 0] >= middle)]
+    ball = kit.vertices(b)
+    sides = [int(np.argmin(ball[:, 0])), int(np.argmax(ball[:, 0]))]
+    for name, i, j in zip(("Feature left", "Feature right"), feet, sides):
+        u.vertex_groups.new(name=name).add([i], 1.0, 'REPLACE')
+        b.vertex_groups.new(name=name).add([j], 1.0, 'REPLACE')
     _morph(u, b, 'SPHERE')
-    _side_by_side(c, u, b)
-    c.caption("object 1 (genus 0, not star-shaped)", -2.6, -0.2, -0.3)
-    c.caption("halfway, via a common sphere", 0.0, -0.2, -0.3)
-    c.caption("object 2", 2.6, -0.2, -0.3)
+    _side_by_side(c, u, b, spacing=2.9)
+    c.caption("object 1: not star-shaped", -2.9, -0.2, -0.3)
+    c.caption("halfway", 0.0, -0.2, -0.3)
+    c.caption("object 2", 2.9, -0.2, -0.3)
 
 
 BLEND_TARGETS = (
@@ -713,7 +722,7 @@ EXHIBITS = [
             still=HALFWAY, spec="6"),
     Exhibit("axial", "Morph: axial slices", build_axial, ((0, 0, 1.3), 7.6, 14),
             still=HALFWAY, spec="6"),
-    Exhibit("sphere", "Morph: mapping to a sphere", build_sphere_map, ((0, 0, 1.0), 8.0, 14),
+    Exhibit("sphere", "Morph: mapping to a sphere", build_sphere_map, ((0, 0, 1.0), 8.8, 14),
             still=HALFWAY, needs=_has_method('SPHERE'), spec="6"),
     Exhibit("blend_space", "Blend space: shape keys mixed at a 2D position",
             build_blend_space, ((0, 0, 1.3), 8.0, 12), still=13,

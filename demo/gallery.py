@@ -42,6 +42,7 @@ def setup_render(scene, size=STILL_SIZE):
     scene.render.use_compositing = False      # nothing to composite: skip the pass
     scene.render.use_sequencer = False
     scene.render.dither_intensity = 0.0       # flat colours: smaller files, exact tests
+    no_stamps(scene)
     scene.render.resolution_x, scene.render.resolution_y = size
     scene.render.resolution_percentage = 100
     settings = scene.render.image_settings
@@ -51,6 +52,14 @@ def setup_render(scene, size=STILL_SIZE):
     settings.color_mode = 'RGB'
     settings.color_depth = '8'
     settings.compression = 90
+
+
+def no_stamps(scene):
+    """No date, file name or render time written into the images and videos (the same
+    input gives the same bytes)."""
+    for prop in scene.render.bl_rna.properties:
+        if prop.identifier.startswith("use_stamp") and not prop.is_readonly:
+            setattr(scene.render, prop.identifier, False)
 
 
 def picture_scene(built, main=None):
@@ -251,6 +260,7 @@ def write_mp4(frames, path, fps):
             scene.render.resolution_x, scene.render.resolution_y = w, h
             scene.render.resolution_percentage = 100
             scene.view_settings.view_transform = 'Standard'
+            no_stamps(scene)
             settings = scene.render.image_settings
             if hasattr(settings, "media_type"):
                 settings.media_type = 'VIDEO'

@@ -25,6 +25,7 @@ Options (after ``--`` with dev.py): ``--only KEY,KEY`` build just those exhibits
 import argparse
 import math
 import os
+import re
 import sys
 import time
 
@@ -100,6 +101,9 @@ def picture_name(n, built):
 
 def render_gallery(scene, built, out):
     os.makedirs(out, exist_ok=True)
+    for name in os.listdir(out):          # pictures of an earlier run (numbers may shift)
+        if re.fullmatch(r"\d\d_[a-z0-9_]+\.png", name):
+            os.remove(os.path.join(out, name))
     paths = []
     for n, b in enumerate(built):
         path = os.path.join(out, picture_name(n, b))

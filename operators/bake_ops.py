@@ -103,15 +103,17 @@ class MORPH_OT_bake_stack(SteppedOperator, bpy.types.Operator):
         """Bake the next frame; True when all are baked."""
         scene, obj = context.scene, self._obj
         frame = self._frames[len(self._names)]
-        scene.frame_set(frame)
-        live.evaluate_object(obj, scene=scene)
-        src = live.live_key(obj)
-        if src is None:
+        with live.suspended():          # no live evaluation of the frame change ...
+            scene.frame_set(frame)
+        result = []
+        with live.redirected(obj, result.append):   # ... the result straight to the bake
+            live.evaluate_object(obj, force=True, scene=scene)
+        if not result:
             raise RuntimeError("the stack produced no result")
         trouble = live.problems(obj)
         if trouble:
             raise RuntimeError(f"frame {frame}: {trouble[0]}")
-        co = live.read_points(src.points, len(obj.data.vertices))
+        co = np.ascontiguousarray(result[-1], dtype=np.float32)
         kb = obj.shape_key_add(name=f"{live.BAKE_PREFIX}{frame:04d}", from_mix=False)
         kb.points.foreach_set("co", co.ravel())
         self._names.append(kb.name)

@@ -412,7 +412,33 @@ def ensure_live_key(obj):
     return kb
 
 
+_sinks = {}     # object key -> callable receiving the result instead of the live key
+
+
+class redirected:
+    """``with live.redirected(obj, sink):`` evaluations of ``obj`` hand their result
+    (float32-convertible (N, 3), what the live key would hold) to ``sink`` and write no
+    shape key (Bake: writing the live key every frame makes Blender copy every baked key
+    again, so a bake would take time quadratic in its length)."""
+
+    def __init__(self, obj, sink):
+        self._key, self._sink = object_key(obj), sink
+
+    def __enter__(self):
+        _sinks[self._key] = self._sink
+
+    def __exit__(self, *_exc):
+        _sinks.pop(self._key, None)
+        cache = _caches.get(self._key)
+        if cache is not None:
+            cache.signature = None      # the live key was not written meanwhile
+
+
 def _write(obj, coords):
+    sink = _sinks.get(object_key(obj))
+    if sink is not None:
+        sink(coords)
+        return
     kb = ensure_live_key(obj)
     keys = obj.data.shape_keys
     _enforce_live_key_settings(kb, keys)

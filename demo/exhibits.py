@@ -14,7 +14,7 @@ import math
 
 import bpy
 import numpy as np
-from mathutils import Matrix, Vector
+from mathutils import Vector
 
 from . import kit
 from .kit import FRAMES, MID
@@ -29,7 +29,8 @@ class Exhibit:
     is (target offset, width, elevation) of its picture; ``still`` the frame pictured;
     ``animated`` whether it moves over FRAMES; ``needs()`` returns why it cannot be built
     with this add-on ("" when it can). An exhibit with ``needs`` (a feature that may not
-    have landed) is optional: if it fails to build, it is skipped with a note."""
+    have landed) is optional: if it fails to build, it is skipped with a note. ``spec``:
+    the section of SPEC.md it shows."""
 
     def __init__(self, key, title, build, view, still=MID, animated=True, needs=None,
                  spec=""):

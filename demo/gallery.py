@@ -13,7 +13,7 @@ import tempfile
 import bpy
 import numpy as np
 
-from . import gif, kit
+from . import kit
 
 STILL_SIZE = (640, 400)
 STILL_AA = '8'

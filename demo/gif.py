@@ -1,7 +1,8 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """A small animated-GIF writer (numpy + Python, no other package): one global palette of at
-most 255 colours (median cut), LZW-compressed frames, and frame differencing (pixels that did not change
-are transparent, each frame cropped to the box that changed), looping forever.
+most 255 colours (median cut), LZW-compressed frames, and frame differencing (pixels that
+did not change are transparent, each frame cropped to the box that changed), looping
+forever.
 
 ``write(path, frames, delay_cs)`` with frames as (H, W, 3) uint8 arrays. ``decode(data)``
 reads such a file back (used by the tests to check the encoder)."""

@@ -18,8 +18,9 @@ Open the .blend in Blender with Morph installed and press Play: the sidebar's Mo
 shows each object's stack; every parameter that moves is keyframed. Each exhibit has a
 camera ("Camera <title>") to look through.
 
-Options (after ``--`` with dev.py): ``--only KEY,KEY`` build just those exhibits,
-``--no-gallery``, ``--no-animation``, ``--out DIR`` (default docs/gallery).
+Options (after ``--`` with dev.py): ``--only KEY,KEY`` build just those exhibits (their
+.blend and pictures go to demo/gallery/, not committed), ``--no-gallery``, ``--no-animation``,
+``--out DIR``. The same run gives the same files, byte for byte.
 """
 
 import argparse
@@ -95,18 +96,22 @@ def build_scene(chosen):
     return scene, built
 
 
-def picture_name(n, built):
-    return f"{n + 1:02d}_{built.exhibit.key}.png"
+def picture_name(built):
+    """``<nn>_<key>.png``, numbered by the exhibit's place in the table (stable names)."""
+    return f"{exhibits.EXHIBITS.index(built.exhibit) + 1:02d}_{built.exhibit.key}.png"
 
 
-def render_gallery(scene, built, out):
+def render_gallery(scene, built, out, replace=True):
+    """The pictures, contact sheet and overview in ``out``; ``replace``: remove pictures
+    of an earlier run first (exhibits that were skipped then or now)."""
     os.makedirs(out, exist_ok=True)
-    for name in os.listdir(out):          # pictures of an earlier run (numbers may shift)
-        if re.fullmatch(r"\d\d_[a-z0-9_]+\.png", name):
-            os.remove(os.path.join(out, name))
+    if replace:
+        for name in os.listdir(out):
+            if re.fullmatch(r"\d\d_[a-z0-9_]+\.png", name):
+                os.remove(os.path.join(out, name))
     paths = []
-    for n, b in enumerate(built):
-        path = os.path.join(out, picture_name(n, b))
+    for b in built:
+        path = os.path.join(out, picture_name(b))
         gallery.render_exhibit(b, path, gallery.STILL_SIZE)
         paths.append(path)
         print(f"Gallery: {path}")
@@ -147,7 +152,8 @@ def parse_args(argv):
                         ", ".join(exhibits.BY_KEY))
     parser.add_argument("--no-gallery", action="store_true")
     parser.add_argument("--no-animation", action="store_true")
-    parser.add_argument("--out", default=os.path.join(REPO, "docs", "gallery"))
+    parser.add_argument("--out", help="where the pictures go (default docs/gallery, or "
+                        "demo/gallery with --only)")
     return parser.parse_args(argv)
 
 
@@ -164,14 +170,18 @@ def main(argv=None):
                      f"{', '.join(exhibits.BY_KEY)}")
         chosen = [exhibits.BY_KEY[k] for k in keys]
     scene, built = build_scene(chosen)
-    blend = os.path.join(HERE, "morph_demo.blend")
+    out = args.out or os.path.join(*((HERE, "gallery") if args.only else (REPO, "docs", "gallery")))
+    # A partial scene (--only) does not replace the full demo file.
+    blend = os.path.join(HERE, "gallery" if args.only else "", "morph_demo.blend")
+    os.makedirs(os.path.dirname(blend), exist_ok=True)
     bpy.ops.wm.save_as_mainfile(filepath=blend, compress=True)
     print(f"Demo scene: {blend} ({len(built)} exhibits, built in "
           f"{time.monotonic() - t_start:.0f} s)")
     if not args.no_gallery:
-        render_gallery(scene, built, args.out)
+        render_gallery(scene, built, out, replace=not args.only)
     if not args.no_animation:
-        render_animation(scene, built, args.out)
+        os.makedirs(out, exist_ok=True)
+        render_animation(scene, built, out)
     gallery.remove_picture_scenes(built)
     gallery.set_frame(scene, kit.MID)
     print(f"Demo: done in {time.monotonic() - t_start:.0f} s")

@@ -448,8 +448,11 @@ def _write(obj, coords):
         cache.live_pointer = kb.as_pointer()
     if not _in_frame_change:
         _own_writes.add(object_key(obj))
+    # Tagging the Key is enough: it re-evaluates the object's mesh with the new key data
+    # (Blender 5.x's foreach_set tags it as well, 4.2's does not). Tagging the Mesh too
+    # only made Blender copy the mesh datablock again every frame (bench/output_probe.py:
+    # 0.058 -> 0.046 ms per frame_set on a 256-vertex grid in 5.3, 0.036 -> 0.031 in 4.2).
     keys.update_tag()
-    obj.data.update_tag()
 
 
 def remove_live_key(obj):

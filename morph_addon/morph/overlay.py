@@ -55,7 +55,7 @@ from . import _mesh
 
 __all__ = ["SNAP", "common_topology"]
 
-SNAP = 1e-2
+SNAP = 5e-2
 """Snapping tolerance, relative to the shortest sphere edge at the vertices involved: a B
 vertex nearer than ``SNAP * L`` to an A vertex is merged with it, one nearer than
 ``SNAP * L / 2`` to an A edge lies on it, and so does an A vertex near a B edge. Features
@@ -179,6 +179,13 @@ class _Tri:
 
 # ------------------------------------------------------------------------ point location
 
+def _order(minor, major):
+    """Indices sorting by ``major`` (integers), ties by ``minor``: ``np.lexsort((minor,
+    major))``, as a sort of ``minor`` then a stable (radix) sort of ``major``, much faster."""
+    first = np.argsort(minor)
+    return first[np.argsort(major[first], kind="stable")]
+
+
 def _ranges(left, count):
     """Concatenated ``arange(left[i], left[i] + count[i])`` and the row of each entry."""
     total = int(count.sum())
@@ -191,7 +198,7 @@ def _best(rows, score, size):
     """Per row the index (into ``rows``) of the highest score, -1 where a row has none."""
     out = np.full(size, -1, dtype=np.int64)
     if rows.size:
-        order = np.lexsort((-score, rows))
+        order = _order(-score, rows)
         first = np.r_[True, rows[order][1:] != rows[order][:-1]]
         out[rows[order[first]]] = order[first]
     return out
@@ -292,15 +299,14 @@ def _bary(p, a, b, c):
     return w / np.where(total > 0, total, 1.0)
 
 
-def _near(p, short_p, where, dist, tri, edge_short_p=True):
+def _near(p, short_p, where, dist, tri):
     """For points ``p`` located in triangles ``where`` of ``tri`` (side distances ``dist``):
     the vertex of that triangle each is nearer than ``SNAP * L`` to (else -1; one point at
     most per vertex, the nearest), the side it is nearer than ``tol = SNAP * L / 2`` to with
     its foot (projection onto the side's great circle) inside the side and farther than
     ``tol`` from both ends (else -1), and that foot. ``L`` is the shortest edge at the point
-    and at the vertex (the side's two vertices; for the side test without the point's own
-    when ``edge_short_p`` is false: a point that does not move folds nothing). The two tests
-    are independent.
+    and at the vertex (the side's two vertices): on the scale of both meshes, so that a move
+    or a bend never reaches past a neighbouring vertex. The two tests are independent.
     """
     rows = np.arange(p.shape[0])
     corners = tri.f[where]
@@ -311,7 +317,7 @@ def _near(p, short_p, where, dist, tri, edge_short_p=True):
     near_v = dmin < SNAP * np.minimum(short_p, tri.short[vid])
     cand = np.flatnonzero(near_v)
     if cand.size:
-        order = cand[np.lexsort((dmin[cand], vid[cand]))]
+        order = cand[_order(dmin[cand], vid[cand])]
         dup = np.r_[False, vid[order][1:] == vid[order][:-1]]
         near_v[order[dup]] = False
     ke = np.argmin(np.abs(dist), axis=1)
@@ -322,9 +328,7 @@ def _near(p, short_p, where, dist, tri, edge_short_p=True):
     foot = _unit(p - _dot(p, n)[:, None] * n)
     su, sw = tri.s[u], tri.s[w]
     nuw = np.cross(su, sw)
-    tol = 0.5 * SNAP * np.minimum(tri.short[u], tri.short[w])
-    if edge_short_p:
-        tol = np.minimum(tol, 0.5 * SNAP * short_p)
+    tol = 0.5 * SNAP * np.minimum(short_p, np.minimum(tri.short[u], tri.short[w]))
     inside = ((_dot(np.cross(foot, sw), nuw) > 0) & (_dot(np.cross(su, foot), nuw) > 0)
               & (np.linalg.norm(foot - su, axis=1) > tol)
               & (np.linalg.norm(foot - sw, axis=1) > tol))
@@ -421,7 +425,7 @@ def _walk(cur, normal, end_type, end_idx, ta, func):
 
 def _chains(group, key, node):
     """Consecutive ``(node, node)`` pairs along each group ordered by key."""
-    order = np.lexsort((key, group))
+    order = _order(key, group)
     g, n = group[order], node[order]
     same = g[1:] == g[:-1]
     return np.stack((n[:-1][same], n[1:][same]), axis=1), g[:-1][same]
@@ -442,7 +446,7 @@ def _faces(s, edges, func):
     e2 = np.cross(s, e1)
     nv = np.cross(s[org], s[dst])          # normal of the arc; tangent is nv x s[org]
     angle = np.arctan2(-_dot(nv, e1[org]), _dot(nv, e2[org]))
-    order = np.lexsort((angle, org))
+    order = _order(angle, org)
     pos = np.empty(2 * m, dtype=np.int64)
     pos[order] = np.arange(2 * m)
     count = np.bincount(org, minlength=k)
@@ -566,7 +570,7 @@ def _overlay(va, fa, sa, vb, fb, sb, func):
     mb = np.flatnonzero(b_vert >= 0)
     merged_a[b_vert[mb]] = mb
     where_a, dist_a = _locate(sa, tb, func, "sphere_a")
-    a_edge = _near(sa, ta.short, where_a, dist_a, tb, edge_short_p=False)[1]
+    a_edge = _near(sa, ta.short, where_a, dist_a, tb)[1]
     a_edge[merged_a >= 0] = -1
     sb = tb.s
 

@@ -418,8 +418,11 @@ _sinks = {}     # object key -> callable receiving the result instead of the liv
 class redirected:
     """``with live.redirected(obj, sink):`` evaluations of ``obj`` hand their result
     (float32-convertible (N, 3), what the live key would hold) to ``sink`` and write no
-    shape key (Bake: writing the live key every frame makes Blender copy every baked key
-    again, so a bake would take time quadratic in its length)."""
+    shape key (Bake: the result goes straight into its baked key, and the live key is not
+    written as well). Note: writing any key's points tags the whole Key datablock, so
+    Blender copies every key made so far at the next frame change; a long bake of a big
+    mesh still slows down as it goes (measured: 16 ms a frame at the start, 160 ms after
+    200 frames of a 100k-vertex mesh), the same as baking with plain bpy calls."""
 
     def __init__(self, obj, sink):
         self._key, self._sink = object_key(obj), sink

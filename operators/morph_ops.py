@@ -142,6 +142,20 @@ class MORPH_OT_morph_objects(SteppedOperator, bpy.types.Operator):
         names = sorted(set(mine) & set(theirs))
         return [[mine[n], theirs[n]] for n in names] or None
 
+    def draw(self, _context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.prop(self, "method")
+        if self.method in {'AUTO', 'STAR'}:
+            layout.prop(self, "subdivisions")
+        if self.method in {'AUTO', 'AXIAL'}:
+            layout.prop(self, "slices")
+            layout.prop(self, "rays")
+        if self.method in {'AUTO', 'SPHERE'}:
+            layout.prop(self, "mapping")
+            layout.prop(self, "use_features")
+        layout.prop(self, "animate")
+
     # In steps, shared by execute (scripts) and the modal run (UI: progress, Esc cancels;
     # nothing is created before the last step).
     def _start(self, context):

@@ -199,6 +199,20 @@ class TestSidebar(MorphTestCase):
                       if n.startswith("MORPH_OT_")}
         self.assertEqual(registered - found, set(), "operators in no menu")
 
+    def test_morph_objects_shows_the_options_of_its_method(self):
+        cls = bpy.types.MORPH_OT_morph_objects
+        for method, shown, hidden in (('SPHERE', {"mapping", "use_features"}, {"slices"}),
+                                      ('STAR', {"subdivisions"}, {"mapping", "rays"}),
+                                      ('AUTO', {"subdivisions", "slices", "mapping"}, set())):
+            log = []
+            panel = Drawer(log)
+            panel.method = method
+            panel.bl_rna = _operator_rna("morph.morph_objects")
+            cls.draw(panel, bpy.context)
+            drawn = {e[1] for e in log if e[0] == "prop"}
+            self.assertLessEqual(shown | {"method", "animate"}, drawn, method)
+            self.assertFalse(hidden & drawn, method)
+
     def test_every_operator_and_property_has_a_tooltip(self):
         props = addon_module("operators.props")
         for cls in props.classes:

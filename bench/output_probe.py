@@ -8,7 +8,8 @@ builders, same process, sides alternating) and prints figures; it changes nothin
 
 Sections (``--only`` words, default all):
 
-- ``count``: mesh evaluations per ``frame_set`` with an animated deformer. A marker ID
+- ``count``: mesh evaluations per ``frame_set`` with an animated deformer (and in the
+  idle case: a stack with nothing animated). A marker ID
   property is put on the evaluated mesh; Blender drops it when it evaluates the mesh again,
   so checking it in a ``frame_change_post`` handler that runs before Morph's (the frame's
   first evaluation, "pass 0") and after ``frame_set`` (the re-evaluation of what the
@@ -21,8 +22,13 @@ Sections (``--only`` words, default all):
   with the tags Morph used to add, without them, tags alone, no shape keys, more keys),
   writing in ``frame_change_pre`` instead of ``_post``, and the native modifier.
 - ``alt``: other output paths: the live key written into the depsgraph's evaluated copy
-  (is it kept?), and a mesh attribute read by a Geometry Nodes Set Position modifier.
-- ``ratios``: ``bench.measure`` for taper, twist, bend and warp (Morph / native).
+  (is it kept?), and Geometry Nodes Set Position modifiers reading the offsets from an
+  attribute of the object's mesh or from a separate helper mesh.
+- ``maths``: the core deform functions alone: time, share of the input/output checks,
+  and the same call split over two threads.
+- ``ratios``: Morph / native for taper, twist, bend and warp, timed as ``bench.measure``
+  does, with Morph's write as it is and as it was before (the Mesh tagged too),
+  alternating in one process.
 
 Run with the add-on installed from a freshly built zip: ``SCRIPT=bench/output_probe.py
 /tmp/quick.sh 53`` (options in the environment: ``PROBE_ONLY=count,floor``,
@@ -118,9 +124,9 @@ def count_evaluations(side, frames=6):
     without its handler) and the native modifier's object."""
     print("\n== count: mesh evaluations per frame_set (marker on the evaluated mesh) ==")
     h = handlers()
-    for name in ("taper", "warp"):
+    for name in ("taper", "warp", "idle"):
         scene = fresh_scene()
-        morph, native = CASES[name](side)
+        morph, native = (bench.case_idle if name == "idle" else CASES[name])(side)
         for label, obj, with_handler in (("Morph", morph, True),
                                          ("Morph, its handler removed", morph, False),
                                          ("native", native, True)):
@@ -385,6 +391,28 @@ def _offset_node_group():
     return group
 
 
+def _helper_node_group(helper):
+    """Set Position offset = the helper object's vertex positions, by vertex index."""
+    group = bpy.data.node_groups.new("MorphProbeHelper", 'GeometryNodeTree')
+    group.interface.new_socket("Geometry", in_out='INPUT', socket_type='NodeSocketGeometry')
+    group.interface.new_socket("Geometry", in_out='OUTPUT', socket_type='NodeSocketGeometry')
+    nodes, links = group.nodes, group.links
+    gin, gout = nodes.new("NodeGroupInput"), nodes.new("NodeGroupOutput")
+    info = nodes.new("GeometryNodeObjectInfo")
+    info.inputs["Object"].default_value = helper
+    sample = nodes.new("GeometryNodeSampleIndex")
+    sample.data_type, sample.domain = 'FLOAT_VECTOR', 'POINT'
+    position, index = nodes.new("GeometryNodeInputPosition"), nodes.new("GeometryNodeInputIndex")
+    setpos = nodes.new("GeometryNodeSetPosition")
+    links.new(info.outputs["Geometry"], sample.inputs["Geometry"])
+    links.new(position.outputs[0], sample.inputs["Value"])
+    links.new(index.outputs[0], sample.inputs["Index"])
+    links.new(gin.outputs[0], setpos.inputs["Geometry"])
+    links.new(sample.outputs[0], setpos.inputs["Offset"])
+    links.new(setpos.outputs["Geometry"], gout.inputs[0])
+    return group
+
+
 def alternatives(side, rounds, per_round=7):
     print(f"\n== alt: other output paths ({side * side:,} vertices) ==")
     scene = fresh_scene()
@@ -407,12 +435,19 @@ def alternatives(side, rounds, per_round=7):
           f"DATA tag {tagged:.2f} (0.50 = followed); the evaluated key holds {kept:.2f} "
           f"after that update (0.00: overwritten from the original)")
     bpy.data.objects.remove(obj)
-    # 2. Mesh attribute + Geometry Nodes Set Position, vs the live key, same grid size.
+    # 2. Geometry Nodes instead of a shape key, vs the live key, same grid size: the offsets
+    # (result - rest) as an attribute of the object's own mesh, or as the positions of a
+    # separate helper mesh read with Object Info + Sample Index (the object's mesh unwritten).
     key_obj, kb, co = _key_grid(side, "KeyPath")
-    gn_obj = bench.grid(side, "AttrPath")
-    attr = gn_obj.data.attributes.new("morph_offset", 'FLOAT_VECTOR', 'POINT')
-    mod = gn_obj.modifiers.new("Offset", 'NODES')
-    mod.node_group = _offset_node_group()
+    attr_obj = bench.grid(side, "AttrPath")
+    attr = attr_obj.data.attributes.new("morph_offset", 'FLOAT_VECTOR', 'POINT')
+    attr_obj.modifiers.new("Offset", 'NODES').node_group = _offset_node_group()
+    helper_obj = bench.grid(side, "HelperPath")
+    helper_mesh = bpy.data.meshes.new("MorphProbeOffsets")
+    helper_mesh.vertices.add(len(co) // 3)
+    helper = bpy.data.objects.new("MorphProbeOffsets", helper_mesh)
+    scene.collection.objects.link(helper)
+    helper_obj.modifiers.new("Offset", 'NODES').node_group = _helper_node_group(helper)
     offsets = [np.zeros_like(co), np.zeros_like(co)]
     offsets[1][2::3] = 0.25
     targets = [co, co + offsets[1]]
@@ -422,50 +457,142 @@ def alternatives(side, rounds, per_round=7):
         state["i"] += 1
         if state["which"] == "key":
             kb.points.foreach_set("co", targets[state["i"] % 2])
+            key_obj.data.shape_keys.update_tag()
         elif state["which"] == "attr":
             attr.data.foreach_set("vector", offsets[state["i"] % 2])
+        elif state["which"] == "helper":
+            helper_mesh.vertices.foreach_set("co", offsets[state["i"] % 2])
+            helper_mesh.update_tag()
 
+    paths = (("key", key_obj, "live shape key (write + Key tag, as Morph)"),
+             ("attr", attr_obj, "attribute of the object's mesh + GN Set Position"),
+             ("helper", helper_obj, "helper mesh + GN Object Info/Sample Index"))
     bpy.app.handlers.frame_change_post.append(handler)
     frames = Frames()
-    results = {"key": [], "attr": []}
-    cpu = {"key": [], "attr": []}
+    results = {which: [] for which, _o, _l in paths}
+    cpu = {which: [] for which, _o, _l in paths}
+    shown = (key_obj, attr_obj, helper_obj)
     try:
-        for which, obj in (("key", key_obj), ("attr", gn_obj)):
-            bench.only_visible((key_obj, gn_obj), obj)
+        for which, obj, label in paths:
+            bench.only_visible(shown, obj)
             state["which"] = which
             zs = []
             for _ in range(2):
                 scene.frame_set(frames())
                 zs.append(obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
                           .data.vertices[0].co.z)
-            print(f"  (check) {which}: evaluated mesh follows the write: "
+            print(f"  (check) {label}: evaluated mesh follows the write: "
                   f"{abs(zs[1] - zs[0]) > 0.2}")
         for _ in range(rounds):
-            for which, obj in (("key", key_obj), ("attr", gn_obj)):
-                bench.only_visible((key_obj, gn_obj), obj)
+            for which, obj, label in paths:
+                bench.only_visible(shown, obj)
                 state["which"] = which
                 frame_ms(scene, obj, frames())
                 results[which] += [frame_ms(scene, obj, frames(), cpu[which])
                                    for _ in range(per_round)]
     finally:
         bpy.app.handlers.frame_change_post.remove(handler)
-    print(f"  live shape key (foreach_set only)               {spread(results['key'])}  "
-          f"|  CPU {statistics.median(cpu['key']):6.3f}")
-    print(f"  mesh attribute + Geometry Nodes Set Position    {spread(results['attr'])}  "
-          f"|  CPU {statistics.median(cpu['attr']):6.3f}")
+    for which, _obj, label in paths:
+        print(f"  {label:52s} {spread(results[which])}  |  CPU "
+              f"{statistics.median(cpu[which]):6.3f}")
+
+
+# -- maths -------------------------------------------------------------------------
+def maths(side, runs=41):
+    """The core deform functions on the bench's rest points: their time, the share of the
+    input and output checks of ``_validate``, and the same call split over two threads
+    (numpy releases the GIL) for the pointwise kinds, to show what the maths could gain."""
+    from concurrent.futures import ThreadPoolExecutor
+    print(f"\n== maths: core deform functions on {side * side:,} float32 points, ms, median "
+          f"[quartiles] p10 of {runs} runs ==")
+    core = bench.addon("morph_addon.global_deform")
+    validate = bench.addon("morph_addon._validate")
+    scene = fresh_scene()
+    morph, _native = CASES["twist"](side)
+    co = np.empty(len(morph.data.vertices) * 3, dtype=np.float32)
+    morph.data.vertices.foreach_get("co", co)
+    co = co.reshape(-1, 3)
+    calls = {"taper": lambda c: core.taper(c, axis=2, start_scale=0.3, end_scale=1.0),
+             "twist": lambda c: core.twist(c, 1.3, axis=2),
+             "bend": lambda c: core.bend(c, 0.6, axis=2, direction=0)}
+    pool = ThreadPoolExecutor(2)
+
+    def timed(func):
+        times = []
+        for _ in range(runs):
+            start = time.perf_counter()
+            func()
+            times.append((time.perf_counter() - start) * 1000.0)
+        return times
+
+    halves = (co[: len(co) // 2], co[len(co) // 2:])
+    for name, call in calls.items():
+        whole = timed(lambda: call(co))
+        print(f"  {name:6s} one call                      {spread(whole)}")
+        if name != "taper":      # taper's extent is global: halves would differ
+            split = timed(lambda: np.concatenate(list(pool.map(call, halves))))
+            same = np.array_equal(np.concatenate(list(pool.map(call, halves))), call(co))
+            print(f"  {name:6s} two halves in two threads     {spread(split)} "
+                  f"(bit-identical: {same})")
+    print(f"  input check  _validate.points          "
+          f"{spread(timed(lambda: validate.points(co, 'probe')))}")
+    print(f"  output check _validate.finite_result   "
+          f"{spread(timed(lambda: validate.finite_result(co, 'probe', co.dtype)))}")
+    print(f"  np.isfinite(out).all() (live._apply)   "
+          f"{spread(timed(lambda: np.all(np.isfinite(co))))}")
+    print(f"  one copy of the points                  {spread(timed(co.copy))}")
+    pool.shutdown()
 
 
 # -- ratios ------------------------------------------------------------------------
 def ratios(side, rounds, frames=7):
-    print(f"\n== ratios: bench.measure, {side * side:,} vertices, {rounds} rounds x "
-          f"{frames} frames ==")
+    """Morph / native per case as bench.measure takes it (frame_set until the evaluated
+    mesh), the three sides alternating each round in one process: Morph as it is now,
+    Morph writing as it did before (the Mesh tagged after each write too), the native
+    modifier."""
+    print(f"\n== ratios: {side * side:,} vertices, {rounds} rounds x {frames} frames, sides "
+          f"alternating; ms: median [quartiles] p10 of the frames ==")
+    lv = live()
+    write = lv._write
+
+    def write_before(obj, coords):
+        write(obj, coords)
+        if obj.data.shape_keys is not None:
+            obj.data.update_tag()
+
     for name in ("taper", "twist", "bend", "warp"):
-        count, ms, _ = bench.measure(CASES[name], side, rounds, frames)
-        print(f"  {name:6s} Morph {ms['morph']:6.2f} ms, native {ms['native']:6.2f} ms, "
-              f"ratio {ms['morph'] / ms['native']:.2f}", flush=True)
+        scene = fresh_scene()
+        morph, native = CASES[name](side)
+        sides = (("after", morph, write), ("before", morph, write_before),
+                 ("native", native, write))
+        times = {label: [] for label, _obj, _w in sides}
+        cpu = {label: [] for label, _obj, _w in sides}
+        frame = Frames()
+        try:
+            for _ in range(rounds):
+                for label, obj, writer in sides:
+                    lv._write = writer
+                    bench.only_visible((morph, native), obj)
+                    for _ in range(2):
+                        frame_ms(scene, obj, frame())
+                    for _ in range(frames):
+                        times[label].append(frame_ms(scene, obj, frame(), cpu[label]))
+        finally:
+            lv._write = write
+        if lv.problems(morph):
+            raise SystemExit(f"probe: Morph did not evaluate: {lv.problems(morph)}")
+        med = {k: statistics.median(v) for k, v in times.items()}
+        med_cpu = {k: statistics.median(v) for k, v in cpu.items()}
+        for label in times:
+            print(f"  {name:6s} {label:7s} {spread(times[label])}  |  CPU "
+                  f"{med_cpu[label]:6.3f}")
+        print(f"  {name:6s} ratio before {med['before'] / med['native']:.2f}, after "
+              f"{med['after'] / med['native']:.2f} (CPU time: before "
+              f"{med_cpu['before'] / med_cpu['native']:.2f}, after "
+              f"{med_cpu['after'] / med_cpu['native']:.2f})", flush=True)
 
 
-SECTIONS = ("count", "split", "floor", "alt", "ratios")
+SECTIONS = ("count", "split", "floor", "alt", "maths", "ratios")
 
 
 def main():
@@ -486,8 +613,10 @@ def main():
         floor_split(args.side, args.rounds)
     if "alt" in only:
         alternatives(args.side, args.rounds)
+    if "maths" in only:
+        maths(args.side)
     if "ratios" in only:
-        ratios(args.side, max(3, args.rounds // 3))
+        ratios(args.side, args.rounds)
 
 
 main()

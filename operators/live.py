@@ -21,6 +21,14 @@ Evaluation is skipped when nothing it depends on changed (a signature of all
 parameters, frame matrices, time when used, user key values and render/viewport),
 and bindings (hop distances, vertex-group weights, the rest shape itself) are cached
 per object and recomputed only when their inputs change.
+
+What a frame change costs (measured by ``bench/output_probe.py``): Blender evaluates
+the mesh once per frame, after ``frame_change_post`` writes the live key (animating a
+deformer parameter does not make it evaluate the mesh before); a frame where nothing
+changed writes nothing and evaluates nothing. That one evaluation is the price of the
+shape-key route that a modifier would not pay: copying every key block of the object's
+Key, mixing the keys into a copy of the positions, the bounds (about 1.2-1.5 ms at 262k
+vertices in Blender 5.3, plus about 0.2 ms per further shape key).
 """
 
 import math

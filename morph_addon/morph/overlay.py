@@ -66,6 +66,7 @@ imperceptibly and the endpoints not at all."""
 _UNIT = 1e-4       # accepted | |s| - 1 | of the sphere points (float32 input)
 _COVER = 1e-6      # accepted relative error of the total spherical area 4 pi
 _COVERED = 1e-9    # a located point may lie this far (sine distance) outside its triangle
+_ON = 1e-13        # ... and a walk stops where it lies no farther outside than this
 _MIN_CELL = 2.0 ** -19
 
 
@@ -204,78 +205,95 @@ def _best(rows, score, size):
     return out
 
 
+def _nearest_centroid(p, cen):
+    """Per point the index of a near triangle centroid: centroids bucketed on a grid of
+    cells of about their spacing; a point whose cell holds none looks again with cells
+    twice as large (its nearest centroid in the first non-empty cell)."""
+    out = np.empty(p.shape[0], dtype=np.int64)
+    todo = np.arange(p.shape[0])
+    cell = max(math.sqrt(4.0 * math.pi / cen.shape[0]), _MIN_CELL)
+    while todo.size:
+        if cell >= 4.0:                       # one cell holds everything: nearest of all
+            out[todo] = np.argmax(p[todo] @ cen.T, axis=1) if todo.size * cen.shape[0] \
+                <= (1 << 24) else _nearest_chunked(p[todo], cen)
+            break
+        off = int(1.0 / cell) + 2
+        size = 2 * off + 2
+        c = np.floor(cen / cell).astype(np.int64) + off
+        keys = (c[:, 0] * size + c[:, 1]) * size + c[:, 2]
+        order = np.argsort(keys, kind="stable")
+        keys = keys[order]
+        c = np.floor(p[todo] / cell).astype(np.int64) + off
+        kp = (c[:, 0] * size + c[:, 1]) * size + c[:, 2]
+        left = np.searchsorted(keys, kp, "left")
+        count = np.searchsorted(keys, kp, "right") - left
+        found = count > 0
+        idx, rows = _ranges(left[found], count[found])
+        cand = order[idx]
+        score = _dot(p[todo[found]][rows], cen[cand])
+        out[todo[found]] = cand[_best(rows, score, int(found.sum()))]
+        todo = todo[~found]
+        cell *= 2.0
+    return out
+
+
+def _nearest_chunked(p, cen):
+    out = np.empty(p.shape[0], dtype=np.int64)
+    chunk = max(1, (1 << 22) // cen.shape[0])
+    for lo in range(0, p.shape[0], chunk):
+        out[lo:lo + chunk] = np.argmax(p[lo:lo + chunk] @ cen.T, axis=1)
+    return out
+
+
 def _locate(p, tri, func, what):
     """The triangle of ``tri`` containing each sphere point of ``p`` and the signed sine
     distances ``n_k . p`` (``(P, 3)``, >= 0 inside) to its three sides.
 
-    Triangles are bucketed on a multi-level grid of cells: a triangle whose bounding box
-    (of the flat triangle and of its scaling onto the sphere) spans ``ext`` is put in the
-    cells of level ``ceil(log2(ext / h0))`` (cells of side ``h0 2^level``) it overlaps, at
-    most 27; each point tests the triangles of its cell at every level and keeps the one it
-    is deepest inside. A point no candidate contains is tested against every triangle.
+    Each point starts in the triangle whose centroid ``c`` is nearest (bucketed centroids)
+    and walks along the great-circle arc from ``c`` to ``p`` through the triangulation (all
+    points in lock step, leaving each triangle through the side ``(v_k, v_k+1)`` with
+    ``s_k < 0 <= s_k+1``, ``s_k = (c x p) . v_k``) until a triangle holds ``p`` (``n_k . p >=
+    0`` for its three side normals ``n_k``, up to round-off). The cost follows the length
+    of the walks, not the shape of the triangles (long slivers cost no more). A point whose
+    walk does not end is tested against every triangle.
     """
     s, f, nrm = tri.s, tri.f, tri.nrm
-    corners = s[f]
-    det = _tri_det(s, f)
-    flat = np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0],
-                                   corners[:, 2] - corners[:, 0]), axis=1)
-    height = np.maximum(det / flat, 1e-300)            # distance of the plane from the centre
-    far = np.clip(corners / height[:, None, None], -1.0, 1.0)
-    lo = np.minimum(corners.min(axis=1), far.min(axis=1)) - 1e-9
-    hi = np.maximum(corners.max(axis=1), far.max(axis=1)) + 1e-9
-    ext = (hi - lo).max(axis=1)
-    h0 = max(float(np.median(ext)), _MIN_CELL)
-    level = np.ceil(np.log2(np.maximum(ext / h0, 1.0))).astype(np.int64)
-    pair_p, pair_t = [], []
-    for lev in np.unique(level):
-        sel = np.flatnonzero(level == lev)
-        cell = h0 * 2.0 ** int(lev)
-        off = int(1.0 / cell) + 4
-        size = 2 * off + 4
-        low = np.floor(lo[sel] / cell).astype(np.int64) + off
-        high = np.floor(hi[sel] / cell).astype(np.int64) + off
-        keys, tris = [], []
-        for dx in range(3):
-            for dy in range(3):
-                for dz in range(3):
-                    ok = ((low[:, 0] + dx <= high[:, 0]) & (low[:, 1] + dy <= high[:, 1])
-                          & (low[:, 2] + dz <= high[:, 2]))
-                    c = low[ok] + (dx, dy, dz)
-                    keys.append((c[:, 0] * size + c[:, 1]) * size + c[:, 2])
-                    tris.append(sel[ok])
-        keys, tris = np.concatenate(keys), np.concatenate(tris)
-        order = np.argsort(keys, kind="stable")
-        keys, tris = keys[order], tris[order]
-        cp = np.floor(p / cell).astype(np.int64) + off
-        kp = (cp[:, 0] * size + cp[:, 1]) * size + cp[:, 2]
-        left = np.searchsorted(keys, kp, "left")
-        count = np.searchsorted(keys, kp, "right") - left
-        idx, rows = _ranges(left, count)
-        pair_p.append(rows)
-        pair_t.append(tris[idx])
-    pp, tt = np.concatenate(pair_p), np.concatenate(pair_t)
-    margin = np.einsum("nkj,nj->nk", nrm[tt], p[pp]).min(axis=1)
-    pick = _best(pp, margin, p.shape[0])
-    found = pick >= 0
-    best_t = np.zeros(p.shape[0], dtype=np.int64)
-    best_m = np.full(p.shape[0], -np.inf)
-    best_t[found] = tt[pick[found]]
-    best_m[found] = margin[pick[found]]
-    miss = np.flatnonzero(best_m < -_COVERED)
+    cen = _unit(s[f].sum(axis=1))
+    cur = _nearest_centroid(p, cen)
+    normal = np.cross(cen[cur], p)
+    act = np.arange(p.shape[0])
+    tc = cur.copy()
+    limit = f.shape[0] + 2
+    for _ in range(limit):
+        inside = np.einsum("mkj,mj->mk", nrm[tc], p[act]).min(axis=1) >= -_ON
+        cur[act[inside]] = tc[inside]
+        act, tc = act[~inside], tc[~inside]
+        if not act.size:
+            break
+        neg = np.einsum("mkj,mj->mk", s[f[tc]], normal[act]) < 0
+        leave = neg & ~neg[:, [1, 2, 0]]
+        lost = ~leave.any(axis=1)             # no way on (round-off): brute force below
+        if lost.any():
+            act, tc, leave = act[~lost], tc[~lost], leave[~lost]
+        e = tri.fe[tc, np.argmax(leave, axis=1)]
+        tc = np.where(tri.ef[e, 0] == tc, tri.ef[e, 1], tri.ef[e, 0])
+    d = np.einsum("nkj,nj->nk", nrm[cur], p)
+    margin = d.min(axis=1)
+    miss = np.flatnonzero(margin < -_ON)
     if miss.size:                                       # brute force for the few left
         chunk = max(1, (1 << 22) // f.shape[0])
         for lo_i in range(0, miss.size, chunk):
             ids = miss[lo_i:lo_i + chunk]
             m = np.einsum("fkj,qj->qfk", nrm, p[ids]).min(axis=2)
-            j = np.argmax(m, axis=1)
-            best_t[ids] = j
-            best_m[ids] = m[np.arange(ids.size), j]
-    if not (best_m >= -_COVERED).all():
-        k = int(np.argmin(best_m))
+            cur[ids] = np.argmax(m, axis=1)
+        d = np.einsum("nkj,nj->nk", nrm[cur], p)
+        margin = d.min(axis=1)
+    if not (margin >= -_COVERED).all():
+        k = int(np.argmin(margin))
         _validate.fail(func, f"{what}: point {k} lies in no triangle of the other sphere map "
-                             f"(sine distance {float(-best_m[k]):.3g} outside); the map does "
+                             f"(sine distance {float(-margin[k]):.3g} outside); the map does "
                              f"not cover the sphere")
-    return best_t, np.einsum("nkj,nj->nk", nrm[best_t], p)
+    return cur, d
 
 
 def _edge_weights(x, a0, a1):

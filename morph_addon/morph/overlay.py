@@ -24,9 +24,10 @@ at ``t = 1``.
 
 Construction (all vectorised except one lock-step loop):
 
-1. each B vertex is located in A's triangulation (triangles bucketed on a multi-level grid
-   of the sphere; a candidate contains ``p`` when ``n_k . p >= 0`` for the unit normals
-   ``n_k`` of its three sides); a B vertex closer than ``SNAP`` times the local edge length
+1. each B vertex is located in A's triangulation (a walk along the great circle from the
+   nearest triangle centroid to the point; a triangle contains ``p`` when ``n_k . p >= 0``
+   for the unit normals ``n_k`` of its three sides); a B vertex closer than ``SNAP`` times
+   the local edge length
    to an A vertex is merged with it (moved onto it), one close to an A edge is moved onto
    that edge's great circle (a move that would fold a B triangle over is not made);
 2. each A vertex is located in B's (moved) triangulation; one close to a B edge lies on it:

@@ -22,14 +22,14 @@ own vertices map to themselves; likewise on B. Every face lies in one triangle o
 one of B, so ``(1 - t) points_a + t points_b`` is A's surface exactly at ``t = 0`` and B's
 at ``t = 1``.
 
-Construction (all vectorised except one lock-step loop):
+Construction (vectorised; the walks run in lock step):
 
 1. each B vertex is located in A's triangulation (a walk along the great circle from the
    nearest triangle centroid to the point; a triangle contains ``p`` when ``n_k . p >= 0``
    for the unit normals ``n_k`` of its three sides); a B vertex closer than ``SNAP`` times
-   the local edge length
-   to an A vertex is merged with it (moved onto it), one close to an A edge is moved onto
-   that edge's great circle (a move that would fold a B triangle over is not made);
+   the local edge length to an A vertex is merged with it (moved onto it), one close to an
+   A edge is moved onto that edge's great circle (a move that would fold a B triangle over
+   is not made);
 2. each A vertex is located in B's (moved) triangulation; one close to a B edge lies on it:
    A's map never moves, the B edge is split there into two arcs (bent by less than the
    tolerance);

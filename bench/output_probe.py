@@ -24,6 +24,7 @@ Sections (``--only`` words, default all):
 - ``alt``: other output paths: the live key written into the depsgraph's evaluated copy
   (is it kept?), and Geometry Nodes Set Position modifiers reading the offsets from an
   attribute of the object's mesh or from a separate helper mesh.
+- ``scene``: the frame handler next to 2000 other objects (its scan of the scene).
 - ``maths``: the core deform functions alone: time, share of the input/output checks,
   and the same call split over two threads.
 - ``ratios``: Morph / native for taper, twist, bend and warp, timed as ``bench.measure``
@@ -497,6 +498,47 @@ def alternatives(side, rounds, per_round=7):
               f"{statistics.median(cpu[which]):6.3f}")
 
 
+# -- scene -------------------------------------------------------------------------
+def scene_scan(count=2000, frames=61):
+    """The frame handler's cost in a scene of many other objects: ``count`` empties next
+    to the bench's idle stack (nothing to write), the handler as it is (one pass over the
+    scene's objects) and as it was (continuity and evaluation each scanning them)."""
+    print(f"\n== scene: frame handler next to {count} empties, idle stack, ms per frame: "
+          f"median [quartiles] p10 of {frames} frames ==")
+    lv, h = live(), handlers()
+    scene = fresh_scene()
+    bench.case_idle(16)
+    for i in range(count):
+        scene.collection.objects.link(bpy.data.objects.new(f"ProbeEmpty{i}", None))
+
+    def before(scene, depsgraph=None):
+        h.keep_continuity(scene, None)
+        lv.evaluate_frame(scene, depsgraph)
+
+    post = bpy.app.handlers.frame_change_post
+    index = post.index(h.on_frame_change)
+    original = post[index]
+    times = {"now": [], "before": []}
+    active = {"handler": original}
+
+    def timed(scene, depsgraph=None):
+        start = time.perf_counter()
+        active["handler"](scene, depsgraph)
+        times[active["label"]].append((time.perf_counter() - start) * 1000.0)
+
+    post[index] = timed
+    frame = Frames()
+    try:
+        for _ in range(frames):
+            for label, handler in (("now", original), ("before", before)):
+                active.update(label=label, handler=handler)
+                scene.frame_set(frame())
+    finally:
+        post[index] = original
+    for label, values in times.items():
+        print(f"  {label:7s} {spread(values)}")
+
+
 # -- maths -------------------------------------------------------------------------
 def maths(side, runs=41):
     """The core deform functions on the bench's rest points: their time, the share of the
@@ -592,7 +634,7 @@ def ratios(side, rounds, frames=7):
               f"{med_cpu['after'] / med_cpu['native']:.2f})", flush=True)
 
 
-SECTIONS = ("count", "split", "floor", "alt", "maths", "ratios")
+SECTIONS = ("count", "split", "floor", "alt", "scene", "maths", "ratios")
 
 
 def main():
@@ -613,6 +655,8 @@ def main():
         floor_split(args.side, args.rounds)
     if "alt" in only:
         alternatives(args.side, args.rounds)
+    if "scene" in only:
+        scene_scan()
     if "maths" in only:
         maths(args.side)
     if "ratios" in only:

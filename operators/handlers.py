@@ -16,9 +16,11 @@ from . import ffd_ops, live
 
 @persistent
 def on_frame_change(scene, depsgraph=None):
+    # One pass over the scene's objects for both steps (large scenes: see live).
+    meshes, lattices = live.meshes_and_lattices(scene.objects)
     # Joined lattices first: an animated lattice drags its partner along every frame.
-    keep_continuity(scene, None)
-    live.evaluate_frame(scene, depsgraph)
+    keep_continuity(scene, None, lattices)
+    live.evaluate_frame(scene, depsgraph, meshes)
 
 
 @persistent
@@ -52,10 +54,11 @@ def on_depsgraph_update(scene, depsgraph):
     live.evaluate_all(scene, depsgraph)
 
 
-def keep_continuity(scene, edited):
+def keep_continuity(scene, edited, lattices=None):
     """Joined lattices stay C0/C1 while either is edited or animated (see
-    ffd_ops.enforce); ``edited`` None: every joined pair (a frame change)."""
-    for a in scene.objects:
+    ffd_ops.enforce); ``edited`` None: every joined pair (a frame change). ``lattices``:
+    the scene's lattice objects when the caller already has them."""
+    for a in (scene.objects if lattices is None else lattices):
         partner = a.morph.continuity_partner if a.type == 'LATTICE' else None
         if partner is None or not a.morph.continuity_live:
             continue

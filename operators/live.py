@@ -720,15 +720,16 @@ def evaluate_object(obj, render=None, force=False, scene=None):
 _in_frame_change = False
 
 
-def evaluate_frame(scene, depsgraph):
-    """Frame-change entry: writes here are evaluated by the frame update itself."""
+def evaluate_frame(scene, depsgraph, meshes=None):
+    """Frame-change entry: writes here are evaluated by the frame update itself.
+    ``meshes``: the scene's mesh objects when the caller already has them."""
     global _in_frame_change
     _in_frame_change = True
     # Tagged updates are evaluated by the frame change without a depsgraph_update_post:
     # a mark left by an earlier write would hide the next genuine edit.
     _own_writes.clear()
     try:
-        evaluate_all(scene, depsgraph)
+        evaluate_all(scene, depsgraph, meshes=meshes)
     finally:
         _in_frame_change = False
 
@@ -746,22 +747,44 @@ class suspended:
 
 
 def has_stack(obj):
-    return obj.type == 'MESH' and (len(obj.morph.deformers) > 0 or obj.morph.live_key != "")
+    return obj.type == 'MESH' and _mesh_has_stack(obj)
 
 
-def evaluate_all(scene=None, depsgraph=None, force=False):
+def _mesh_has_stack(obj):
+    return len(obj.morph.deformers) > 0 or obj.morph.live_key != ""
+
+
+def meshes_and_lattices(objects):
+    """``(mesh objects, lattice objects)`` of ``objects``, each object's type read once:
+    the handlers look at no other object, and they run every frame in scenes that may
+    hold thousands of objects (bench/output_probe.py: the frame handler with 2000 empties
+    next to an idle stack, 0.72 -> 0.38 ms in 5.3, when both steps scanned the scene)."""
+    meshes, lattices = [], []
+    for obj in objects:
+        kind = obj.type
+        if kind == 'MESH':
+            meshes.append(obj)
+        elif kind == 'LATTICE':
+            lattices.append(obj)
+    return meshes, lattices
+
+
+def evaluate_all(scene=None, depsgraph=None, force=False, meshes=None):
     """Evaluate every Morph stack in ``scene`` (all objects of the file when None),
-    reading animated parameters from ``depsgraph`` when given."""
+    reading animated parameters from ``depsgraph`` when given. ``meshes``: the mesh
+    objects to consider when the caller already sorted them (``meshes_and_lattices``)."""
     global _busy
     if _busy:
         return
     _busy = True
     try:
         render = _is_rendering(depsgraph)
-        objects = scene.objects if scene is not None else bpy.data.objects
+        if meshes is None:
+            objects = scene.objects if scene is not None else bpy.data.objects
+            meshes = meshes_and_lattices(objects)[0]
         current = scene or bpy.context.scene
-        for obj in objects:
-            if has_stack(obj):
+        for obj in meshes:
+            if _mesh_has_stack(obj):
                 _evaluate_guarded(obj, render, force, current, depsgraph)
     finally:
         _busy = False

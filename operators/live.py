@@ -27,8 +27,9 @@ the mesh once per frame, after ``frame_change_post`` writes the live key (animat
 deformer parameter does not make it evaluate the mesh before); a frame where nothing
 changed writes nothing and evaluates nothing. That one evaluation is the price of the
 shape-key route that a modifier would not pay: copying every key block of the object's
-Key, mixing the keys into a copy of the positions, the bounds (about 1.2-1.5 ms at 262k
-vertices in Blender 5.3, plus about 0.2 ms per further shape key).
+Key, mixing the keys into a copy of the positions, the bounds: at 262k vertices in
+Blender 5.3 about 1.2 ms with two free cores, 2.1 ms with one, plus about 0.35 ms per
+further shape key (re-evaluating the same mesh without shape keys: 0.1-0.15 ms).
 """
 
 import math

@@ -9,12 +9,11 @@ builders, same process, sides alternating) and prints figures; it changes nothin
 Sections (``--only`` words, default all):
 
 - ``count``: mesh evaluations per ``frame_set`` with an animated deformer (and in the
-  idle case: a stack with nothing animated). A marker ID
-  property is put on the evaluated mesh; Blender drops it when it evaluates the mesh again,
-  so checking it in a ``frame_change_post`` handler that runs before Morph's (the frame's
-  first evaluation, "pass 0") and after ``frame_set`` (the re-evaluation of what the
-  handlers tagged, "pass 1") counts both passes. ``depsgraph.updates`` of pass 0 is shown
-  too.
+  idle case, a stack with nothing animated). A marker ID property is put on the evaluated
+  mesh; Blender drops it when it evaluates the mesh again, so checking it in a
+  ``frame_change_post`` handler that runs before Morph's (the frame's first evaluation,
+  "pass 0") and after ``frame_set`` (the re-evaluation of what the handlers tagged,
+  "pass 1") counts both passes. ``depsgraph.updates`` of pass 0 is shown too.
 - ``split``: the cost of Morph's own handler per frame, split by wrapping the functions of
   ``operators.live`` it calls (rest/keys, signature, kind maths, write), and the rest of
   ``frame_set`` (Blender's evaluation).
@@ -35,8 +34,8 @@ Run with the add-on installed from a freshly built zip: ``SCRIPT=bench/output_pr
 /tmp/quick.sh 53`` (options in the environment: ``PROBE_ONLY=count,floor``,
 ``PROBE_SIDE=512`` (grid side: 512 -> 262,144 vertices), ``PROBE_ROUNDS=9``), or like
 bench.py: ``MORPH_ZIP=dist/morph.zip python bench/output_probe.py -- --only floor``.
-Timings are medians over all measured frames with quartiles and 10th percentile; the machine's
-noise matters, so compare figures measured in one run.
+Timings are medians over all measured frames with quartiles and 10th percentile; the
+machine's noise matters, so compare figures measured in one run.
 """
 
 import argparse
@@ -645,6 +644,7 @@ def main():
     argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
     args = parser.parse_args(argv)
     only = [w.strip() for w in args.only.split(",") if w.strip()] or SECTIONS
+    bench.install()
     print(f"Blender {bpy.app.version_string}, numpy {np.__version__}, grid side {args.side} "
           f"({args.side * args.side:,} vertices)")
     if "count" in only:

@@ -20,6 +20,18 @@ MATRIX_ENTRIES = tuple(f"m{r}{c}" for r in range(3) for c in range(3))
 MATRIX_VARIABLES = ("x", "y", "z", "t", "a", "b", "c")
 
 
+#: largest magnitude a numeric deformer parameter may have
+PARAMETER_LIMIT = 1e30
+
+
+def _is_number_array(value):
+    try:
+        return len(value) > 0 and all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                                      for v in value)
+    except TypeError:
+        return False
+
+
 class DeformerError(Exception):
     """A deformer cannot run with its current settings; the message is for the user."""
 
@@ -46,6 +58,20 @@ class Kind:
 
     def deform(self, d, co, ctx):
         raise NotImplementedError
+
+    def check_parameters(self, d):
+        """Refuse numeric parameters that are not finite or beyond ``PARAMETER_LIMIT``
+        (a file may carry them; float32 maths would overflow or lose the shape)."""
+        for name in self.params:
+            value = getattr(d, name)
+            if isinstance(value, (bool, str)) or not hasattr(value, "__float__") \
+                    and not _is_number_array(value):
+                continue
+            arr = np.asarray(value, dtype=np.float64)
+            if not (np.abs(arr) <= PARAMETER_LIMIT).all():
+                label = d.bl_rna.properties[name].name
+                raise DeformerError(f"{d.name}: {label} must be a finite number within "
+                                    f"+-{PARAMETER_LIMIT:g}, got {np.ravel(arr).tolist()}")
 
     def on_bind(self, obj, d):
         """Record what the kind binds to (called by the Bind operator)."""

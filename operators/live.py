@@ -489,6 +489,7 @@ def _apply(obj, d, co, ctx):
     kind = kinds.KINDS.get(d.kind)
     if kind is None:
         raise kinds.DeformerError(f"{d.name}: unknown kind '{d.kind}' (newer Morph version?)")
+    kind.check_parameters(d)
     matrix = frame_matrix(obj, d) if kind.uses_frame else None
     if matrix is None:
         out = kind.deform(d, co, ctx)

@@ -553,7 +553,16 @@ def main():
                   "re-evaluate the mesh, with no deformation maths at all. Python add-ons cannot "
                   "register modifiers, so every Morph deformer pays it; next to the cheapest "
                   "native modifiers (Simple Deform, Warp) it is most of their whole time, which "
-                  "is what keeps those ratios above 1."]
+                  "is what keeps those ratios above 1. `bench/output_probe.py` measured where it "
+                  "goes (262k vertices, Blender 5.3): Blender evaluates the mesh once per frame "
+                  "for Morph as for a native modifier (not twice), but that evaluation mixes the "
+                  "shape keys and copies the Key's blocks (1.2 ms with two free cores, 2.1 ms "
+                  "with one; about 0.35 ms more per further shape key), and Morph's Python around "
+                  "the maths adds about 0.45 ms. The native Warp modifier takes 0.8-1.1 ms in "
+                  "all, so warp stays near 2x even with free maths; taper's and bend's numpy "
+                  "maths (1.3 and 3.1 ms, one thread) exceed what is left under 1.5x. Blender's "
+                  "modifiers use both cores and numpy one, so those ratios move with the load "
+                  "(taper measured 1.38 with one core free, 1.72 with two)."]
     with open(os.path.join(args.out, "benchmarks.md"), "w") as fh:
         fh.write("\n".join(lines) + "\n")
     print(f"Wrote {os.path.join(args.out, 'benchmarks.md')}")

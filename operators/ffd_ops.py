@@ -118,6 +118,12 @@ class MORPH_OT_add_ffd(bpy.types.Operator):
         name="Margin", description="Extra size around the fitted box, relative to its size",
         default=0.02, min=0.0, soft_max=0.5,
     )
+    to_active: BoolProperty(
+        name="For the Active FFD",
+        description="Give the active FFD deformer the new lattice (e.g. after its lattice was "
+                    "deleted) instead of adding a deformer",
+        default=False,
+    )
 
     @classmethod
     def poll(cls, context):
@@ -145,12 +151,17 @@ class MORPH_OT_add_ffd(bpy.types.Operator):
         centre = (lo + hi) / 2.0
         local = Matrix.Translation(Vector(centre)) @ Matrix.Diagonal(Vector((*size, 1.0)))
         collection = obj.users_collection[0] if obj.users_collection else context.scene.collection
+        active = obj.morph.active
+        if self.to_active and (active is None or active.kind != 'FFD'):
+            self.report({'ERROR'}, "The active deformer is not an FFD")
+            return {'CANCELLED'}
         lat = new_lattice(f"{obj.name} FFD", tuple(self.resolution), obj.matrix_world @ local,
                           collection)
-        d = add_deformer(obj, 'FFD')
+        d = active if self.to_active else add_deformer(obj, 'FFD')
         d.lattice_object = lat
         live.evaluate_object(obj, force=True)
-        self.report({'INFO'}, f"Added {d.name} with lattice '{lat.name}'")
+        self.report({'INFO'}, f"{'Gave' if self.to_active else 'Added'} {d.name} "
+                              f"{'a new' if self.to_active else 'with'} lattice '{lat.name}'")
         return {'FINISHED'}
 
 

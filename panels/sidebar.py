@@ -277,6 +277,10 @@ class MORPH_PT_deformer(_MorphPanel, bpy.types.Panel):
             box.label(text=message, icon='ERROR')
             if message.startswith(("Needs rebind", "Not bound")):
                 box.operator("morph.bind_deformer", icon='FILE_REFRESH', text="Rebind")
+            elif d.kind == 'FFD' and (d.lattice_object is None
+                                      or not kinds.in_scene(d.lattice_object)):
+                box.operator("morph.add_ffd", icon='LATTICEDATA',
+                             text="New Lattice").to_active = True
         layout.prop(d, "strength", slider=True)
         draw = DRAW_SETTINGS.get(d.kind)
         if draw is not None:

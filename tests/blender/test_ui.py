@@ -213,6 +213,28 @@ class TestSidebar(MorphTestCase):
             self.assertLessEqual(shown | {"method", "animate"}, drawn, method)
             self.assertFalse(hidden & drawn, method)
 
+    def test_deleted_lattice_offers_a_new_one(self):
+        sidebar = addon_module("panels.sidebar")
+        obj = add_cylinder()
+        self.assertEqual(bpy.ops.morph.add_ffd(resolution=(3, 3, 3)), {'FINISHED'})
+        d = obj.morph.deformers[0]
+        bpy.data.objects.remove(d.lattice_object)
+        bpy.context.view_layer.update()
+        bpy.context.view_layer.objects.active = obj
+        live = addon_module("operators.live")
+        live.evaluate_object(obj, force=True)
+        self.assertIn("no lattice", live.status(obj, d) or "")
+        log = draw_panel(sidebar.MORPH_PT_deformer, FakeContext(obj))
+        self.assertIn(("operator", "morph.add_ffd"), log)
+        # The button's operator gives the same deformer a new fitted lattice.
+        self.assertEqual(bpy.ops.morph.add_ffd(to_active=True), {'FINISHED'})
+        self.assertEqual(len(obj.morph.deformers), 1)
+        self.assertIsNotNone(d.lattice_object)
+        self.assertIsNone(live.status(obj, d))
+        bpy.ops.morph.add_deformer(kind='TWIST')
+        with self.assertRaises(RuntimeError):
+            bpy.ops.morph.add_ffd(to_active=True)
+
     def test_every_operator_and_property_has_a_tooltip(self):
         props = addon_module("operators.props")
         for cls in props.classes:

@@ -172,28 +172,48 @@ class MORPH_OT_morph_objects(SteppedOperator, bpy.types.Operator):
         self._meshes = [triangle_mesh(o, depsgraph, features=True) for o in self._others]
         self._base = self._faces = self._used = None
         self._targets = []
-        context.window_manager.progress_begin(0, len(self._others))
+        self._stages = None
+        self._stage_count = 0
+        # Sphere mapping runs in its three stages (map, map, overlay): Esc between them.
+        self._total = 3 if self._method == "sphere" else len(self._others)
+        context.window_manager.progress_begin(0, self._total)
         return True
 
     def _step(self, context):
-        """Correspond the first object with the next one; True when all are done."""
+        """The next correspondence (or stage of the sphere mapping); True when all are done."""
+        if self._method == "sphere":
+            return self._sphere_step(context)
         i = len(self._targets)
-        other = self._others[i]
         va, fa, _ = self._source
         vb, fb, _ = self._meshes[i]
-        features = self._features(i)
-        options = self._options(self._method, features)
+        pa, pb, tris, used = morphing.correspond(
+            va, fa, vb, fb, method=self._method,
+            **self._options(self._method, self._features(i)))
+        return self._add_target(context, pa, pb, tris, used)
+
+    def _sphere_step(self, context):
+        if self._stages is None:
+            va, fa, _ = self._source
+            vb, fb, _ = self._meshes[0]
+            self._notes = []
+            self._stages = morphing.spherical.sphere_stages(
+                va, fa, vb, fb, mapping=self.mapping.lower(), features=self._features(0),
+                notes=self._notes, _func="correspond")
         try:
-            pa, pb, tris, used = morphing.correspond(va, fa, vb, fb, method=self._method,
-                                                     **options)
-        except ValueError as exc:
-            if features is None or "align_features" not in str(exc):
-                raise
-            # The pairs cannot be pulled together without overlaps: they only turn the maps.
-            pa, pb, tris, used = morphing.correspond(va, fa, vb, fb, method=self._method,
-                                                     pull_features=False, **options)
-            self.report({'WARNING'}, f"Feature pairs of '{other.name}' only orient the "
-                                     f"sphere maps: {exc}")
+            next(self._stages)
+        except StopIteration as done:
+            for note in self._notes:
+                # The pairs cannot be pulled together without overlaps: they only turn the maps.
+                self.report({'WARNING'}, f"Feature pairs of '{self._others[0].name}' only "
+                                         f"orient the sphere maps: {note}")
+            pa, pb, tris = done.value
+            return self._add_target(context, pa, pb, tris, "sphere")
+        self._stage_count += 1
+        context.window_manager.progress_update(self._stage_count)
+        return False
+
+    def _add_target(self, context, pa, pb, tris, used):
+        other = self._others[len(self._targets)]
         if self._base is None:
             self._base, self._faces, self._used = pa, tris, used
             self._method = used   # every further pair on the same sampling
@@ -202,7 +222,8 @@ class MORPH_OT_morph_objects(SteppedOperator, bpy.types.Operator):
             raise ValueError(f"'{other.name}' does not share the sampling of the others: "
                              "use Star-Shaped or Axial Slices for a sequence")
         self._targets.append((other.name, pb))
-        context.window_manager.progress_update(len(self._targets))
+        context.window_manager.progress_update(
+            self._total if self._method == "sphere" else len(self._targets))
         return len(self._targets) == len(self._others)
 
     def _abort(self, context, message=None):

@@ -18,7 +18,7 @@ from .overlay import common_topology
 from .same import _lerp
 from .sphere import METHODS as MAPPINGS, align_features, sphere_map
 
-__all__ = ["MAPPINGS", "sphere_targets", "sphere_morph"]
+__all__ = ["MAPPINGS", "sphere_targets", "sphere_stages", "sphere_morph"]
 
 
 def _features(value, func):
@@ -50,21 +50,45 @@ def sphere_targets(vertices_a, faces_a, vertices_b, faces_b, mapping="auto", fea
     onto B's and (``pull_features``, the default) the paired vertices are pulled onto their
     partners without fold-overs (:func:`.sphere.align_features`), so each pair becomes one
     vertex of the common topology; when the pull cannot avoid fold-overs ValueError says so,
-    and ``pull_features=False`` keeps only the best rotation. Returns new ``(points_a (K, 3), points_b (K, 3),
-    faces (T, 3))``: A's vertices first in ``points_a``, every vertex of B in ``points_b``.
-    Meshes of genus other than 0, open, non-manifold or made of several pieces are refused
-    with ValueError saying which (``"mesh A: ..."``).
+    and ``pull_features=False`` keeps only the best rotation. Returns new ``(points_a (K, 3),
+    points_b (K, 3), faces (T, 3))``: A's vertices first in ``points_a``, every vertex of B
+    in ``points_b``. Meshes of genus other than 0, open, non-manifold or made of several
+    pieces are refused with ValueError saying which (``"mesh A: ..."``).
     """
+    stages = sphere_stages(vertices_a, faces_a, vertices_b, faces_b, mapping=mapping,
+                           features=features, pull_features=pull_features, _func=_func)
+    while True:
+        try:
+            next(stages)
+        except StopIteration as done:
+            return done.value
+
+
+def sphere_stages(vertices_a, faces_a, vertices_b, faces_b, mapping="auto", features=None,
+                  pull_features=True, notes=None, _func="sphere_targets"):
+    """:func:`sphere_targets` in stages, for callers that show progress or may cancel: a
+    generator that yields the name of each stage done (``"map A"``, ``"map B"``, then the
+    overlay's result is its return value, ``StopIteration.value``). With a list ``notes``,
+    feature pairs that cannot be pulled together without fold-overs only rotate A's map
+    and the reason is appended to ``notes`` instead of raising."""
     func = _func
     _validate.choice(mapping, MAPPINGS, func, "mapping")
     pairs = _features(features, func)
     va, fa = _mesh.mesh(vertices_a, faces_a, func, "mesh A ")
     vb, fb = _mesh.mesh(vertices_b, faces_b, func, "mesh B ")
     sa = _prefixed(f"{func}: mesh A", sphere_map, va, fa, method=mapping)
+    yield "map A"
     sb = _prefixed(f"{func}: mesh B", sphere_map, vb, fb, method=mapping)
+    yield "map B"
     if pairs is not None:
-        sa = _prefixed(func, align_features, sa, sb, pairs,
-                       faces_a=fa if pull_features else None)
+        try:
+            sa = _prefixed(func, align_features, sa, sb, pairs,
+                           faces_a=fa if pull_features else None)
+        except ValueError as exc:
+            if notes is None or not pull_features:
+                raise
+            notes.append(str(exc))
+            sa = _prefixed(func, align_features, sa, sb, pairs)
     return _prefixed(func, common_topology, va, fa, sa, vb, fb, sb)
 
 

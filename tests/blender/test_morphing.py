@@ -173,7 +173,8 @@ class TestMorphObjects(MorphTestCase):
         op = types.SimpleNamespace(method='STAR', subdivisions=2, slices=8, rays=8,
                                    mapping='AUTO', use_features=True, animate=True,
                                    report=lambda *args: None)
-        for name in ("_start", "_step", "_abort", "_finish", "_options", "_features", "_build"):
+        for name in ("_start", "_step", "_sphere_step", "_add_target", "_abort", "_finish",
+                     "_options", "_features", "_build"):
             setattr(op, name, types.MethodType(getattr(cls, name), op))
         for name in ("step_errors", "failure_prefix", "cancel_message", "steps_per_tick"):
             setattr(op, name, getattr(cls, name))
@@ -193,6 +194,25 @@ class TestMorphObjects(MorphTestCase):
         self.assertEqual(len(bpy.data.objects), before[0] + 1)
         obj = bpy.context.object
         self.assertEqual(len(obj.data.shape_keys.key_blocks), 3)
+        # Sphere mapping of two objects runs in stages (map A, map B, overlay): Esc between.
+        mesh = obj.data
+        bpy.data.objects.remove(obj)
+        bpy.data.meshes.remove(mesh)
+        select([a, b], a)
+        op.method = 'SPHERE'
+        self.assertTrue(op._start(bpy.context))
+        self.assertFalse(op._step(bpy.context), "after mapping A")
+        self.assertFalse(op._step(bpy.context), "after mapping B")
+        self.assertEqual(cls.modal(op, bpy.context, event), {'CANCELLED'})
+        self.assertEqual((len(bpy.data.objects), len(bpy.data.meshes)), before)
+        self.assertTrue(op._start(bpy.context))
+        steps = 1
+        while not op._step(bpy.context):
+            steps += 1
+        self.assertEqual(steps, 3)
+        self.assertEqual(op._finish(bpy.context), {'FINISHED'})
+        self.assertEqual([kb.name for kb in bpy.context.object.data.shape_keys.key_blocks],
+                         [a.name, b.name])
 
     def test_refusals_are_messages(self):
         bpy.ops.mesh.primitive_torus_add()

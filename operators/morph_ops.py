@@ -175,13 +175,14 @@ class MORPH_OT_morph_objects(SteppedOperator, bpy.types.Operator):
         self._stages = None
         self._stage_count = 0
         # Sphere mapping runs in its three stages (map, map, overlay): Esc between them.
-        self._total = 3 if self._method == "sphere" else len(self._others)
+        self._staged = self._method == "sphere"
+        self._total = 3 if self._staged else len(self._others)
         context.window_manager.progress_begin(0, self._total)
         return True
 
     def _step(self, context):
         """The next correspondence (or stage of the sphere mapping); True when all are done."""
-        if self._method == "sphere":
+        if self._staged:
             return self._sphere_step(context)
         i = len(self._targets)
         va, fa, _ = self._source
@@ -214,6 +215,9 @@ class MORPH_OT_morph_objects(SteppedOperator, bpy.types.Operator):
 
     def _add_target(self, context, pa, pb, tris, used):
         other = self._others[len(self._targets)]
+        if used == "sphere" and len(self._others) > 1:
+            raise ValueError("Auto chose Sphere Mapping, which morphs two objects at a time: "
+                             "select two, or use Star-Shaped or Axial Slices for a sequence")
         if self._base is None:
             self._base, self._faces, self._used = pa, tris, used
             self._method = used   # every further pair on the same sampling
@@ -223,7 +227,7 @@ class MORPH_OT_morph_objects(SteppedOperator, bpy.types.Operator):
                              "use Star-Shaped or Axial Slices for a sequence")
         self._targets.append((other.name, pb))
         context.window_manager.progress_update(
-            self._total if self._method == "sphere" else len(self._targets))
+            self._total if self._staged else len(self._targets))
         return len(self._targets) == len(self._others)
 
     def _abort(self, context, message=None):

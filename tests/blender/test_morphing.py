@@ -158,6 +158,14 @@ class TestMorphObjects(MorphTestCase):
             bpy.ops.morph.morph_objects(method='SPHERE')
         self.assertIn("two objects at a time", str(caught.exception))
         self.assertEqual(len(bpy.data.objects), 3)
+        # Auto choosing the sphere for the first of a sequence refuses it the same way.
+        from tests.core import nonstar_meshes
+        u = mesh_object("U", *nonstar_meshes.u_block(), scale=0.2)
+        select([u, sphere, cube], u)
+        with self.assertRaises(RuntimeError) as caught:
+            bpy.ops.morph.morph_objects(method='AUTO', slices=8, rays=8)
+        self.assertIn("two objects at a time", str(caught.exception))
+        self.assertEqual(len(bpy.data.objects), 4)
 
     def test_escape_cancels_and_leaves_nothing(self):
         import types

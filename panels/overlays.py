@@ -108,9 +108,10 @@ def polyline_segments(context):
                 local = curves.points_local(curve)
             except curves.CurveError:
                 continue
+            matrix = np.array(curve.matrix_world)
             try:
-                lines = boundary_lines(lattices.to_world(np.array(curve.matrix_world), local),
-                                       np.array(curve.matrix_world), _half_size(obj))
+                lines = boundary_lines(lattices.to_world(matrix, local), matrix,
+                                       _half_size(obj))
             except kinds.DeformerError:
                 continue
             if lines is not None:
@@ -120,21 +121,23 @@ def polyline_segments(context):
 
 def boundary_lines(points, matrix, reach):
     """Line pairs through the polyline ``points`` (P, 3) (world) along their boundary
-    lines in the plane of ``matrix`` (the curve's world matrix), ``reach`` to each side."""
+    lines in the plane of ``matrix`` (the curve's world matrix), ``reach`` to each side.
+    The lines are the core's (``polyline.boundary_slopes``: ``s = c_A d`` through a
+    segment's start, ``s = L + c_B d`` through its end, in the segment's frame), so the
+    overlay shows what binding uses; a polyline the core refuses draws nothing (None)."""
     frame = kinds.orthonormal_frame(matrix)
-    normal = frame[:3, 2]
-    tangents = np.diff(points, axis=0)
-    length = np.linalg.norm(tangents, axis=1)
-    if points.shape[0] < 2 or not (length > 1e-12).all():
+    local = lattices.to_local(frame, points)[:, :2]
+    try:
+        c_a, c_b = polylines.boundary_slopes(local)
+    except ValueError:
         return None
-    side = np.cross(normal, tangents / length[:, None])      # left normal of each segment
-    at_points = np.concatenate((side[:1], side[:-1] + side[1:], side[-1:]))
-    size = np.linalg.norm(at_points, axis=1)
-    # A fold-back (opposite segments) has no bisector; polyline.bind refuses it anyway.
-    keep = size > 1e-9
-    direction = at_points[keep] / size[keep, None]
-    centre = points[keep]
-    pairs = np.stack((centre - reach * direction, centre + reach * direction), axis=1)
+    t = np.diff(local, axis=0)
+    t /= np.linalg.norm(t, axis=1, keepdims=True)
+    n = np.stack((-t[:, 1], t[:, 0]), axis=1)                  # left normals
+    along = np.concatenate((c_a[:, None] * t + n, c_b[-1] * t[-1:] + n[-1:]))
+    along /= np.linalg.norm(along, axis=1, keepdims=True)
+    direction = along[:, :1] * frame[:3, 0] + along[:, 1:] * frame[:3, 1]
+    pairs = np.stack((points - reach * direction, points + reach * direction), axis=1)
     return pairs.reshape(-1, 3)
 
 
@@ -151,10 +154,8 @@ def _world_positions(obj, depsgraph):
     mesh = evaluated.data
     if mesh is None or len(mesh.vertices) != len(obj.data.vertices):
         return None
-    co = np.empty(len(mesh.vertices) * 3, dtype=np.float32)
-    mesh.vertices.foreach_get("co", co)
     m = np.array(obj.matrix_world, dtype=np.float64)
-    return co.reshape(-1, 3) @ m[:3, :3].T + m[:3, 3]
+    return live.read_positions(mesh) @ m[:3, :3].T + m[:3, 3]
 
 
 def _half_size(obj):

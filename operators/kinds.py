@@ -24,14 +24,6 @@ MATRIX_VARIABLES = ("x", "y", "z", "t", "a", "b", "c")
 PARAMETER_LIMIT = 1e30
 
 
-def _is_number_array(value):
-    try:
-        return len(value) > 0 and all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                                      for v in value)
-    except TypeError:
-        return False
-
-
 class DeformerError(Exception):
     """A deformer cannot run with its current settings; the message is for the user."""
 
@@ -62,14 +54,13 @@ class Kind:
     def check_parameters(self, d):
         """Refuse numeric parameters that are not finite or beyond ``PARAMETER_LIMIT``
         (a file may carry them; float32 maths would overflow or lose the shape)."""
+        props = d.bl_rna.properties
         for name in self.params:
-            value = getattr(d, name)
-            if isinstance(value, (bool, str)) or not hasattr(value, "__float__") \
-                    and not _is_number_array(value):
+            if props[name].type not in {'FLOAT', 'INT'}:
                 continue
-            arr = np.asarray(value, dtype=np.float64)
+            arr = np.asarray(getattr(d, name), dtype=np.float64)
             if not (np.abs(arr) <= PARAMETER_LIMIT).all():
-                label = d.bl_rna.properties[name].name
+                label = props[name].name
                 raise DeformerError(f"{d.name}: {label} must be a finite number within "
                                     f"+-{PARAMETER_LIMIT:g}, got {np.ravel(arr).tolist()}")
 

@@ -39,9 +39,9 @@ FEATURE_PREFIX = "Feature"
 FACTOR = "morph_factor"
 
 
-def triangle_mesh(obj, depsgraph, features=False):
-    """World-space (vertices, triangles) of the object as shown (modifiers, Morph stack);
-    with ``features`` also ``{group name: vertex}`` for its vertex groups named
+def triangle_mesh(obj, depsgraph):
+    """World-space ``(vertices, triangles, features)`` of the object as shown (modifiers,
+    Morph stack); ``features`` is ``{group name: vertex}`` for its vertex groups named
     "Feature..." (the vertex of highest weight of each, on the evaluated mesh)."""
     evaluated = obj.evaluated_get(depsgraph)
     mesh = evaluated.to_mesh()
@@ -51,14 +51,12 @@ def triangle_mesh(obj, depsgraph, features=False):
         mesh.vertices.foreach_get("co", co)
         tris = np.empty(len(mesh.loop_triangles) * 3, dtype=np.int64)
         mesh.loop_triangles.foreach_get("vertices", tris)
-        found = feature_vertices(obj, mesh) if features else {}
+        found = feature_vertices(obj, mesh)
     finally:
         evaluated.to_mesh_clear()
     m = np.array(obj.matrix_world, dtype=np.float64)
     co = co.reshape(-1, 3).astype(np.float64) @ m[:3, :3].T + m[:3, 3]
-    if features:
-        return co, tris.reshape(-1, 3), found
-    return co, tris.reshape(-1, 3)
+    return co, tris.reshape(-1, 3), found
 
 
 def feature_vertices(obj, mesh):
@@ -168,8 +166,8 @@ class MORPH_OT_morph_objects(SteppedOperator, bpy.types.Operator):
                                    "(or use Star-Shaped or Axial Slices for a sequence)")
             return False
         depsgraph = context.evaluated_depsgraph_get()
-        self._source = triangle_mesh(self._first, depsgraph, features=True)
-        self._meshes = [triangle_mesh(o, depsgraph, features=True) for o in self._others]
+        self._source = triangle_mesh(self._first, depsgraph)
+        self._meshes = [triangle_mesh(o, depsgraph) for o in self._others]
         self._base = self._faces = self._used = None
         self._targets = []
         self._stages = None

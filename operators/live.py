@@ -568,8 +568,9 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
         cache.drop_weights()
     _follow_live_key(obj, cache)
     notice = _rescue_reference(obj, cache)
-    if _result_applied(obj, cache):
-        _set_status(okey, "", cache.applied_notice)
+    applied = _result_applied(obj, cache)
+    if applied:
+        _set_status(okey, "", applied)
         return
     keys = mesh.shape_keys
     if keys is not None and not keys.use_relative:

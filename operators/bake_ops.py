@@ -5,7 +5,7 @@ import bpy
 import numpy as np
 from bpy.props import BoolProperty, IntProperty
 
-from . import animpaths, kinds, live
+from . import animpaths, budget, kinds, live, ownership
 from .stack_ops import editable_mesh_object, remove_deformer
 from .stepped import SteppedOperator
 
@@ -34,10 +34,10 @@ def free_bake(obj):
     stack = obj.morph
     keys = obj.data.shape_keys
     if keys is not None:
-        for name in live.bake_key_names(stack):
-            kb = keys.key_blocks.get(name)
+        for name, fp in ownership.bake_entries(stack.bake_keys):
+            kb = ownership.owned_bake_key(keys, name, fp)
             if kb is None:
-                continue
+                continue        # gone, or no longer what Bake wrote: left untouched
             path = f'key_blocks["{name}"].value'
             for fcurves in animpaths.fcurve_collections(keys):
                 for fc in [fc for fc in fcurves if fc.data_path == path]:
@@ -46,6 +46,10 @@ def free_bake(obj):
     stack.bake_keys = ""
     stack.baked = False
     live.forget(obj)
+
+
+def read_key(kb):
+    return live.read_points(kb.points, len(kb.points))
 
 
 def _key_frames(frames, i):
@@ -71,7 +75,7 @@ class MORPH_OT_bake_stack(SteppedOperator, bpy.types.Operator):
                            default=-1)
     frame_step: IntProperty(name="Step", description="Bake every n-th frame", default=1, min=1)
 
-    step_errors = (RuntimeError,)
+    step_errors = (RuntimeError, MemoryError)
     failure_prefix = "Bake failed: "
     status_text = "Baking the Morph stack... Esc: cancel"
     cancel_message = "Bake cancelled: nothing was baked"
@@ -93,7 +97,18 @@ class MORPH_OT_bake_stack(SteppedOperator, bpy.types.Operator):
         if len(self._frames) > 10000:
             self.report({'ERROR'}, f"{len(self._frames)} frames is too many to bake to shape keys")
             return False
+        n = len(context.object.data.vertices)
+        try:
+            budget.check(budget.bake_bytes(n, len(self._frames)),
+                         f"Baking {len(self._frames):,} frames of '{context.object.name}' "
+                         f"({n:,} vertices)",
+                         "bake fewer frames (a shorter range or a larger Step)")
+        except budget.OverBudget as exc:
+            self.report({'ERROR'}, f"Nothing baked: {exc}")
+            return False
         self._obj = context.object
+        self._entries = []
+        self._reference = None
         self._current = scene.frame_current
         self._names = []
         context.window_manager.progress_begin(0, len(self._frames))
@@ -114,18 +129,32 @@ class MORPH_OT_bake_stack(SteppedOperator, bpy.types.Operator):
         if trouble:
             raise RuntimeError(f"frame {frame}: {trouble[0]}")
         co = np.ascontiguousarray(result[-1], dtype=np.float32)
+        if not live.all_finite(co):
+            raise RuntimeError(f"frame {frame}: the result is not finite")
         kb = obj.shape_key_add(name=f"{live.BAKE_PREFIX}{frame:04d}", from_mix=False)
+        # Ours from the start (listed before it is filled, so a failure below still
+        # removes it): never part of the rest shape's key mix.
+        entry = [kb.name, ownership.fingerprint(read_key(kb))]
+        self._entries.append(entry)
+        obj.morph.bake_keys = ownership.format_bake_entries(self._entries)
         kb.points.foreach_set("co", co.ravel())
+        keys = obj.data.shape_keys
+        if getattr(self, "_reference", None) is None or len(self._reference) != len(co):
+            self._reference = read_key(keys.reference_key)
+        entry[1] = ownership.fingerprint(co, self._reference)
+        obj.morph.bake_keys = ownership.format_bake_entries(self._entries)
         self._names.append(kb.name)
-        # Ours from the start: never part of the rest shape's key mix.
-        obj.morph.bake_keys = "\n".join(self._names)
         context.window_manager.progress_update(len(self._names))
         return len(self._names) == len(self._frames)
 
     def _abort(self, context, message=None):
         obj = self._obj
-        for name in self._names:
-            obj.shape_key_remove(obj.data.shape_keys.key_blocks[name])
+        keys = obj.data.shape_keys
+        for name, fp in getattr(self, "_entries", ()):
+            kb = ownership.owned_bake_key(keys, name, fp)
+            if kb is not None:
+                obj.shape_key_remove(kb)
+                keys = obj.data.shape_keys
         obj.morph.bake_keys = ""
         context.window_manager.progress_end()
         context.scene.frame_set(self._current)
@@ -193,6 +222,10 @@ class MORPH_OT_apply_stack(bpy.types.Operator):
             offset = live.stack_offset(obj)
         except kinds.DeformerError as exc:
             self.report({'ERROR'}, f"Nothing applied: {exc}")
+            return {'CANCELLED'}
+        if not live.all_finite(offset):
+            self.report({'ERROR'}, f"Nothing applied: the stack's result for '{obj.name}' is "
+                                   "not finite")
             return {'CANCELLED'}
         mesh = obj.data
         keys = mesh.shape_keys

@@ -15,7 +15,7 @@ from mathutils import Matrix
 from ..morph_addon import blend_space
 from . import animpaths, kinds, live
 from .planar_ops import follow
-from .stack_ops import add_deformer, editable_mesh_object
+from .stack_ops import add_deformer, editable_mesh_object, report_added
 
 DIMENSIONS = (
     ('1D', "1D", "Targets evenly along X (the base first): only X of the position counts"),
@@ -152,7 +152,7 @@ class MORPH_OT_add_blend_space(bpy.types.Operator):
                 d.blend_control = self._control(context, obj, d)
         live.evaluate_object(obj, force=True)
         note = _zero_report(self, obj, changed)
-        self.report({'INFO'}, f"Added {d.name} with {len(names)} targets{note}")
+        report_added(self, obj, d, f"Added {d.name} with {len(names)} targets{note}")
         return {'FINISHED'}
 
     @staticmethod

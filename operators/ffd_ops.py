@@ -17,10 +17,10 @@ from bpy.props import (
 from mathutils import Matrix, Vector
 
 from ..morph_addon import ffd
-from . import animpaths, kinds, live
+from . import animpaths, budget, kinds, live
 from .props import AXES, CONTINUITY_ORDERS
 from . import lattice as lattices
-from .stack_ops import add_deformer, editable_mesh_object
+from .stack_ops import add_deformer, editable_mesh_object, remove_deformer, report_added
 from .stepped import SteppedOperator
 
 
@@ -155,14 +155,45 @@ class MORPH_OT_add_ffd(bpy.types.Operator):
         if self.to_active and (active is None or active.kind != 'FFD'):
             self.report({'ERROR'}, "The active deformer is not an FFD")
             return {'CANCELLED'}
-        lat = new_lattice(f"{obj.name} FFD", tuple(self.resolution), obj.matrix_world @ local,
-                          collection)
-        d = active if self.to_active else add_deformer(obj, 'FFD')
-        d.lattice_object = lat
-        live.evaluate_object(obj, force=True)
-        self.report({'INFO'}, f"{'Gave' if self.to_active else 'Added'} {d.name} "
-                              f"{'a new' if self.to_active else 'with'} lattice '{lat.name}'")
+        n = len(obj.data.vertices)
+        try:
+            budget.check(budget.ffd_binding_bytes(n, [r - 1 for r in self.resolution]),
+                         f"Binding '{obj.name}' ({n:,} vertices) to a "
+                         f"{'x'.join(map(str, self.resolution))} lattice",
+                         "choose fewer lattice points")
+        except budget.OverBudget as exc:
+            self.report({'ERROR'}, f"Nothing added: {exc}")
+            return {'CANCELLED'}
+        lat = d = None
+        try:
+            lat = new_lattice(f"{obj.name} FFD", tuple(self.resolution),
+                              obj.matrix_world @ local, collection)
+            d = active if self.to_active else add_deformer(obj, 'FFD')
+            d.lattice_object = lat
+            live.evaluate_object(obj, force=True)
+        except MemoryError:
+            self._roll_back(obj, lat, None if self.to_active else d)
+            self.report({'ERROR'}, f"Not enough memory to add an FFD to '{obj.name}': "
+                                   "nothing was added")
+            return {'CANCELLED'}
+        report_added(self, obj, d, f"{'Gave' if self.to_active else 'Added'} {d.name} "
+                                   f"{'a new' if self.to_active else 'with'} lattice '{lat.name}'")
         return {'FINISHED'}
+
+    @staticmethod
+    def _roll_back(obj, lat, d):
+        if d is not None:
+            stack = obj.morph
+            for i, x in enumerate(stack.deformers):
+                if x.uid == d.uid:
+                    remove_deformer(obj, i)
+                    break
+        if lat is not None:
+            data = lat.data
+            bpy.data.objects.remove(lat)
+            if data is not None and data.users == 0:
+                bpy.data.lattices.remove(data)
+        live.evaluate_object(obj, force=True)
 
 
 class MORPH_OT_ffd_set_resolution(bpy.types.Operator):

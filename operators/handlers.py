@@ -12,6 +12,7 @@ import bpy
 from bpy.app.handlers import persistent
 
 from . import ffd_ops, live
+from . import lattice as lattices_module
 
 
 @persistent
@@ -75,6 +76,7 @@ def keep_continuity(scene, edited, lattices=None):
 def on_reset(*_args):
     """After loading a file, undo or redo: caches refer to old data; rebuild them."""
     live.clear_all()
+    lattices_module.clear_cache()
     live.evaluate_all(force=True)
 
 
@@ -120,11 +122,25 @@ def _remove(handler_list, func):
             handler_list.remove(h)
 
 
+def _show_current_frame():
+    """Enabling Morph on an open file: every stack shows the current frame at once (not
+    only after the next frame change)."""
+    try:
+        scenes = list(bpy.data.scenes)
+    except AttributeError:          # restricted data while Blender starts: load_post does it
+        return None
+    live.clear_all()
+    for scene in scenes:
+        live.evaluate_all(scene, force=True)
+    return None
+
+
 def register():
     for name, func in HANDLERS:
         handler_list = getattr(bpy.app.handlers, name)
         _remove(handler_list, func)
         handler_list.append(func)
+    _show_current_frame()
 
 
 def unregister():

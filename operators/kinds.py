@@ -8,11 +8,12 @@ technique means adding one class here and listing it in ``KINDS``.
 """
 
 import itertools
+import re
 
 import numpy as np
 
 from ..morph_addon import blend_space, expr, ffd, global_deform, grid2d, polyline, warp
-from . import curves
+from . import budget, curves
 from . import lattice as lattices
 
 AXIS_INDEX = {'X': 0, 'Y': 1, 'Z': 2}
@@ -107,11 +108,30 @@ def _plain(value):
         return value
 
 
+_FUNCTION_PREFIX = re.compile(r"^[a-z_][a-z0-9_.]*: ")
+_INNER_FUNCTION = re.compile(r"\b[a-z]+(?:_[a-z0-9]+)+: ")
+_AXIS_NUMBER = re.compile(r"\baxis ([012])\b")
+_AXIS_BOTH = re.compile(r"\(both are ([012])\)")
+
+
+def user_message(text):
+    """A message of the numpy core (``"<function>: <problem>"``, axes by number) in the
+    user's words: no function names, axes by letter, the points by what they are."""
+    while _FUNCTION_PREFIX.match(text):
+        text = _FUNCTION_PREFIX.sub("", text, count=1)
+    text = _INNER_FUNCTION.sub("", text)
+    text = _AXIS_NUMBER.sub(lambda m: "axis " + "XYZ"[int(m.group(1))], text)
+    text = _AXIS_BOTH.sub(lambda m: "(both are " + "XYZ"[int(m.group(1))] + ")", text)
+    text = text.replace("co contains NaN or infinite values",
+                        "the shape it receives has coordinates that are not numbers")
+    return text
+
+
 def _core(call, *args, **kwargs):
     try:
         return call(*args, **kwargs)
     except ValueError as exc:
-        raise DeformerError(str(exc)) from None
+        raise DeformerError(user_message(str(exc))) from None
 
 
 class Taper(Kind):
@@ -166,10 +186,32 @@ class MatrixField(Kind):
     params = MATRIX_ENTRIES + ('param_a', 'param_b', 'param_c')
     finite_output = True
 
-    @staticmethod
-    def compiled(d):
-        return _core(expr.compile_matrix, tuple(getattr(d, e) for e in MATRIX_ENTRIES),
-                     variables=MATRIX_VARIABLES)
+    #: texts -> compiled matrix or the refusal's message; a refused text costs nothing
+    #: per frame (it is not parsed again)
+    _compiled = {}
+
+    @classmethod
+    def compiled(cls, d):
+        texts = tuple(getattr(d, e) for e in MATRIX_ENTRIES)
+        entry = cls._compiled.get(texts)
+        if entry is None:
+            too_long = [(e, len(t)) for e, t in zip(MATRIX_ENTRIES, texts)
+                        if len(t) > expr.MAX_SOURCE_LENGTH]
+            if too_long:
+                e, length = too_long[0]
+                entry = DeformerError(f"matrix entry {e} is too long ({length:,} characters; "
+                                      f"at most {expr.MAX_SOURCE_LENGTH:,})")
+            else:
+                try:
+                    entry = _core(expr.compile_matrix, texts, variables=MATRIX_VARIABLES)
+                except DeformerError as exc:
+                    entry = exc
+            if len(cls._compiled) >= 256:
+                cls._compiled.clear()
+            cls._compiled[texts] = entry
+        if isinstance(entry, DeformerError):
+            raise DeformerError(str(entry))
+        return entry
 
     def signature(self, d, ctx):
         sig = super().signature(d, ctx)
@@ -281,6 +323,10 @@ class FreeForm(Kind):
                None if d.ffd_outside == 'KEEP' else world.tobytes())
 
         def bind():
+            degrees = tuple(n - 1 for n in control.shape[:3])
+            budget.check(budget.ffd_binding_bytes(len(co), degrees),
+                         f"binding {len(co):,} vertices to a {'x'.join(map(str, control.shape[:3]))} "
+                         "lattice", "use a lattice with fewer points, or a vertex group")
             if d.ffd_outside == 'KEEP':
                 return _core(ffd.FFD, co, origin_l, s_l, t_l, u_l,
                              tuple(n - 1 for n in control.shape[:3]))
@@ -444,10 +490,10 @@ class Polyline(Kind):
             return (None,)
         try:
             points = curves.points_local(curve, ctx.depsgraph)
-        except curves.CurveError:
-            points = None
+        except curves.CurveError as exc:
+            points = str(exc)       # a changed problem re-evaluates (no stale message)
         return (curve.name, in_scene(curve), np.array(curve.matrix_world).tobytes(),
-                None if points is None else points.tobytes(), self.rest(d).tobytes(),
+                points if isinstance(points, str) else points.tobytes(), self.rest(d).tobytes(),
                 tuple(d.polyline_frame), d.polyline_curve,
                 np.asarray(ctx.world, dtype=np.float64).tobytes())
 
@@ -509,9 +555,15 @@ class Polyline(Kind):
         key = ("polyline", _relative(frame, world), rest.tobytes())
 
         def deform_xy(xy):
-            binding = ctx.cache.binding(
+            # Bound once (like Blender's Surface Deform): later changes of the shape this
+            # deformer receives (animated shape keys, earlier deformers) move by the
+            # polyline's displacement at the bound positions, without binding again.
+            binding, bound_xy = ctx.cache.bound_once(
                 d.uid, xy, key, lambda: _core(polyline.bind, xy, rest[:, :2]))
-            return _core(polyline.deform, binding, now[:, :2])
+            out = _core(polyline.deform, binding, now[:, :2])
+            if bound_xy is not xy:
+                out = out + (xy - bound_xy)
+            return out
 
         return _planar(co, ctx, frame, deform_xy)
 
@@ -627,27 +679,34 @@ class BlendSpace(Kind):
             revision = entry[1]
         else:
             revision = next(_key_revisions)
-        cache.shape_keys[name] = (cache.rest, revision, coords, kb.as_pointer())
+        cache.shape_keys[name] = (cache.rest, revision, coords)
         return revision, coords
 
     @staticmethod
     def follow_rename(ctx, d, t):
-        """A target key renamed in place is followed (like vertex groups), found again by
-        its address; only on the original data (not a render's evaluated copy)."""
+        """A target key renamed in place is followed (like vertex groups): found again as
+        the one key no target names that holds exactly the coordinates last read (never by
+        a memory address, which a new key may reuse); only on the original data."""
         keys = ctx.obj.data.shape_keys
         if not t.key or keys is None or t.key in keys.key_blocks:
             return
         entry = ctx.cache.shape_keys.get(t.key)
         if entry is None or getattr(d.id_data, "is_evaluated", False):
             return
-        for kb in keys.key_blocks:
-            if kb.as_pointer() == entry[3]:
-                ctx.cache.shape_keys[kb.name] = entry
-                old = t.key
-                for other in d.blend_targets:
-                    if other.key == old:
-                        other.key = kb.name
-                return
+        from . import live
+        named = {x.key for x in d.blend_targets} | live.morph_key_names(ctx.obj.morph)
+        n = len(ctx.obj.data.vertices)
+        found = [kb for kb in keys.key_blocks
+                 if kb.name not in named and kb != keys.reference_key
+                 and np.array_equal(live.read_points(kb.points, n), entry[2])]
+        if len(found) != 1:
+            return
+        kb = found[0]
+        ctx.cache.shape_keys[kb.name] = entry
+        old = t.key
+        for other in d.blend_targets:
+            if other.key == old:
+                other.key = kb.name
 
     @staticmethod
     def keys_with_value(obj, d):

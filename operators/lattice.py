@@ -55,14 +55,19 @@ def write_control_points_local(lattice_data, grid):
     lattice_data.update_tag()
 
 
-#: (lattice data pointer, resolution) -> rest grid, read while not in Edit Mode: in Edit
-#: Mode Blender reports points[].co against the wrong array (garbage values).
+#: (lattice data session uid, resolution) -> rest grid, read while not in Edit Mode: in
+#: Edit Mode Blender reports points[].co against the wrong array (garbage values). The
+#: session uid is never reused within a session; the cache is dropped on load and undo.
 _rest_grids = {}
+
+
+def clear_cache():
+    _rest_grids.clear()
 
 
 def rest_points_local(lattice_data):
     """co (the undeformed grid) as (u, v, w, 3) in lattice space."""
-    key = (lattice_data.as_pointer(), resolution(lattice_data))
+    key = (getattr(lattice_data, "original", lattice_data).session_uid, resolution(lattice_data))
     if getattr(lattice_data, "is_editmode", False):
         grid = _rest_grids.get(key)
         if grid is None:

@@ -37,10 +37,8 @@ import math
 import bpy
 import numpy as np
 
-from . import kinds
-
-LIVE_KEY_NAME = "Morph"
-BAKE_PREFIX = "MorphBake."
+from . import budget, kinds, ownership
+from .ownership import BAKE_PREFIX, LIVE_KEY_NAME
 
 #: object key -> ObjectCache
 _caches = {}
@@ -78,12 +76,14 @@ class ObjectCache:
         self.rest_version = 0       # bumped when the rest shape changes
         self.warp_distance = {}     # (uid, group, metric, rest version) -> float64 (N,)
         self.warp_weights = {}      # uid -> ((distance key, n, k), float64 (N,))
-        self.live_pointer = None    # the live key's address, to follow a rename
+        self.live_pointer = None    # address of the key last written (this session only)
+        self.live_count = None      # its vertex count then
         self.bindings = {}          # uid -> (key, input points, binding) of FFD/grid/polyline
         self.ffd_last_good = {}     # uid -> last finite world control points
         self.shape_keys = {}        # key name -> (rest it was read with, revision, float32
         #                             (N, 3)): blend-space targets, re-read with the rest
         self.applied_notice = None  # why the stack was switched off (result in the mesh)
+        self.key_notice = None      # what Morph found about its live key (ownership)
 
     def drop_bindings(self):
         self.edges = None
@@ -99,10 +99,34 @@ class ObjectCache:
         entry = self.bindings.get(uid)
         if entry is not None and entry[0] == key and (
                 entry[1] is co or (entry[1].shape == co.shape and np.array_equal(entry[1], co))):
+            if isinstance(entry[2], _FailedBinding):
+                raise kinds.DeformerError(entry[2].message)     # not retried until inputs change
             return entry[2]
-        binding = bind()
+        self.bindings.pop(uid, None)            # the old binding's memory first
+        try:
+            binding = bind()
+        except MemoryError:
+            message = ("not enough memory to bind it to the mesh (it is tried again when the "
+                       "mesh or its control object changes)")
+            self.bindings[uid] = (key, co, _FailedBinding(message))
+            raise kinds.DeformerError(message) from None
+        except (kinds.DeformerError, budget.OverBudget) as exc:
+            self.bindings[uid] = (key, co, _FailedBinding(str(exc)))
+            raise kinds.DeformerError(str(exc)) from None
         self.bindings[uid] = (key, co, binding)
         return binding
+
+    def bound_once(self, uid, co, key, bind):
+        """``(binding, points it was made with)`` of deformer ``uid``: made by ``bind()``
+        from ``co`` the first time (after Bind, a load or a topology change) and kept while
+        ``key`` and the vertex count stay, whatever ``co`` holds later."""
+        entry = self.bindings.get(uid)
+        if entry is not None and entry[0] == key and entry[1].shape == co.shape:
+            if isinstance(entry[2], _FailedBinding):
+                raise kinds.DeformerError(entry[2].message)
+            return entry[2], entry[1]
+        binding = self.binding(uid, np.array(co), key, bind)
+        return binding, self.bindings[uid][1]
 
     def drop_weights(self):
         """Vertex-group weights (masks, seeds) and what was derived from them."""
@@ -142,6 +166,13 @@ class ObjectCache:
             cached = (wkey, factor, np.flatnonzero(factor))
             self.warp_weights[d.uid] = cached
         return cached[1], cached[2]
+
+
+class _FailedBinding:
+    """A binding that could not be made, remembered so it is not retried every frame."""
+
+    def __init__(self, message):
+        self.message = message
 
 
 class EvalContext:
@@ -196,13 +227,19 @@ def read_group_weights(obj, name):
             if g.group == index:
                 weights[v.index] = g.weight
                 break
+    bad = np.count_nonzero(~np.isfinite(weights))
+    if bad:
+        raise kinds.DeformerError(
+            f"vertex group '{name}' of '{obj.name}' has {bad} vertices whose weight is not a "
+            "number: fix the weights (e.g. Normalize or Assign in Edit Mode)")
     return weights
 
 
 def bake_key_names(stack):
     """The baked keys the stack lists; only names Bake makes count, so a stale or crafted
-    list can never claim (or let Free Bake remove) a key of the user's."""
-    return [n for n in stack.bake_keys.split("\n") if n.startswith(BAKE_PREFIX)]
+    list can never claim a key of the user's (Free Bake also checks each key's
+    fingerprint before removing it: ``ownership.owned_bake_key``)."""
+    return [name for name, _fp in ownership.bake_entries(stack.bake_keys)]
 
 
 def morph_key_names(stack):
@@ -242,10 +279,12 @@ def read_rest(obj, depsgraph=None, group=None):
     keys = mesh.shape_keys
     if keys is None or keys.reference_key is None:
         ref = read_positions(mesh)
+        _check_finite_points(ref, f"the mesh of '{obj.name}'")
         return ref.astype(np.float64), ref
     n = len(mesh.vertices)
     reference = keys.reference_key
     ref = read_points(reference.points, n)
+    _check_finite_points(ref, f"the reference shape key '{reference.name}' of '{obj.name}'")
     rest = ref.astype(np.float64)
     if not keys.use_relative:
         return rest, ref
@@ -255,18 +294,41 @@ def read_rest(obj, depsgraph=None, group=None):
         value = values.get(kb.name, kb.value)
         if kb == reference or kb.name in ours or kb.mute or value == 0.0:
             continue
+        if not math.isfinite(value):
+            raise RestProblem(f"shape key '{kb.name}' of '{obj.name}' has a value that is not "
+                              f"a number ({value}): set it to a number")
         basis = kb.relative_key
-        offset = read_points(kb.points, n).astype(np.float64)
-        offset -= read_points(basis.points, n) if basis != reference else ref
+        points = read_points(kb.points, n)
+        _check_finite_points(points, f"shape key '{kb.name}' of '{obj.name}'")
+        offset = points.astype(np.float64)
+        if basis != reference:
+            base = read_points(basis.points, n)
+            _check_finite_points(base, f"shape key '{basis.name}' of '{obj.name}'")
+            offset -= base
+        else:
+            offset -= ref
         weight = value
         if kb.vertex_group:
             try:
                 weights = (group or (lambda name: read_group_weights(obj, name)))(kb.vertex_group)
                 weight = weight * weights[:, None]
-            except kinds.DeformerError:
-                pass  # Blender ignores a missing group, so do we
+            except kinds.DeformerError as exc:
+                if kb.vertex_group in obj.vertex_groups:
+                    raise RestProblem(str(exc)) from None
+                # Blender ignores a missing group, so do we
         rest += weight * offset
     return rest, ref
+
+
+class RestProblem(kinds.DeformerError):
+    """The rest shape (mesh, shape keys, their values and groups) cannot be read as
+    finite numbers: nothing is deformed, the last good result stays."""
+
+
+def _check_finite_points(points, what):
+    if not all_finite(points):
+        bad = int((~np.isfinite(points)).any(axis=1).sum())
+        raise RestProblem(f"{what} has {bad} vertices with coordinates that are not numbers")
 
 
 def frame_matrix(obj, d):
@@ -275,8 +337,16 @@ def frame_matrix(obj, d):
     if frame is None:
         return None
     if not kinds.in_scene(frame):
-        raise kinds.DeformerError(f"{d.name}: frame object '{frame.name}' is in no scene "
+        raise kinds.DeformerError(f"frame object '{frame.name}' is in no scene "
                                   "(deleted?): pick another frame or clear it")
+    matrix = np.array(frame.matrix_world, dtype=np.float64)
+    if not np.isfinite(matrix).all():
+        raise kinds.DeformerError(f"frame object '{frame.name}' has a location, rotation or "
+                                  "scale that is not a number")
+    world = np.array(obj.matrix_world, dtype=np.float64)
+    if not np.isfinite(world).all():
+        raise kinds.DeformerError(f"'{obj.name}' has a location, rotation or scale that is not "
+                                  "a number")
     return np.array(frame.matrix_world.inverted_safe() @ obj.matrix_world, dtype=np.float64)
 
 
@@ -319,8 +389,9 @@ def _redraw():
                 area.tag_redraw()
 
 
-# -- writing -----------------------------------------------------------------------
-def live_key(obj):
+# -- the live key: Morph's own, proven by its fingerprint (ownership.py) -------------
+def claimed_key(obj):
+    """The key the stack's record names as its live key (not proof that it is Morph's)."""
     keys = obj.data.shape_keys
     name = obj.morph.live_key
     if keys is None or not name:
@@ -328,16 +399,93 @@ def live_key(obj):
     return keys.key_blocks.get(name)
 
 
-def _follow_live_key(obj, cache):
-    """Find the live key again after the user renamed it (by its address)."""
+def live_key(obj):
+    """The stack's live key when it is provably Morph's (see ``ownership``), else None."""
     keys = obj.data.shape_keys
-    stack = obj.morph
-    if keys is None or not stack.live_key or stack.live_key in keys.key_blocks:
-        return
+    kb = claimed_key(obj)
+    if kb is None or kb == keys.reference_key:
+        return None
+    return kb if _proven(obj, kb, keys, _caches.get(object_key(obj))) else None
+
+
+def _proven(obj, kb, keys, cache):
+    """Is ``kb`` the key Morph last wrote? Its fingerprint says so; after a topology edit
+    in this session (the key was resized with the mesh) the key Morph wrote last, still at
+    its place, is; a file from before fingerprints: Morph's key name, never the reference."""
+    fp = ownership.live_fingerprint(keys)
+    if fp:
+        if ownership.holds(kb, fp):
+            return True
+        n = len(obj.data.vertices)
+        return (cache is not None and cache.live_pointer == kb.as_pointer()
+                and ownership.fingerprint_count(fp) not in (None, n)
+                and cache.live_count not in (None, n) and kb.name == obj.morph.live_key)
+    return kb != keys.reference_key and ownership.is_legacy_live_name(kb.name)
+
+
+def _find_own_key(obj, keys):
+    """The one key (not the reference) that holds Morph's last write, or None (none, or
+    more than one: then none is provably Morph's)."""
+    fp = ownership.live_fingerprint(keys)
+    found = []
     for kb in keys.key_blocks:
-        if cache.live_pointer is not None and kb.as_pointer() == cache.live_pointer:
-            stack.live_key = kb.name
-            return
+        if kb == keys.reference_key:
+            continue
+        if (ownership.holds(kb, fp) if fp else ownership.is_legacy_live_name(kb.name)):
+            found.append(kb)
+    return found[0] if len(found) == 1 else None
+
+
+def _drop_claim(obj):
+    stack = obj.morph
+    if stack.live_key:
+        stack.live_key = ""
+
+
+def _verify_live_key(obj, cache):
+    """Check the stack's claim on its live key before anything is written: follow a
+    renamed key (found by its fingerprint), restore the rest shape when Morph's key became
+    the reference key in this session, and drop a claim on a key that is not provably
+    Morph's (it is left untouched; a fresh live key is made). Returns a notice or None;
+    the notice also stays on the stack's status for the session (``ObjectCache.key_notice``)."""
+    notice = _settle_live_key(obj, cache)
+    if notice and cache is not None:
+        cache.key_notice = notice
+    return notice
+
+
+def _settle_live_key(obj, cache):
+    stack = obj.morph
+    keys = obj.data.shape_keys
+    if keys is None or not stack.live_key:
+        return None
+    kb = keys.key_blocks.get(stack.live_key)
+    if kb is not None and kb == keys.reference_key:
+        if (cache is not None and cache.live_pointer == kb.as_pointer()
+                and ownership.holds(kb, ownership.live_fingerprint(keys))):
+            return _rescue_reference(obj, cache, kb)
+        named = kb.name
+        _drop_claim(obj)
+        found = _find_own_key(obj, keys)
+        if found is not None:
+            stack.live_key = found.name
+        return (f"The stack's record named '{named}', the reference key, as its live key: "
+                "that key was left untouched"
+                + (f"; Morph's result is in '{found.name}'" if found is not None else
+                   "; the result is shown in a new key"))
+    if kb is not None and _proven(obj, kb, keys, cache):
+        return None
+    named = stack.live_key
+    _drop_claim(obj)
+    found = _find_own_key(obj, keys)
+    if found is not None:
+        stack.live_key = found.name         # renamed by the user: follow it
+        return None
+    if kb is None:
+        return None                         # deleted: a new live key is made
+    return (f"Shape key '{named}' does not hold what Morph last wrote (edited by hand or by "
+            "a script, or named by a file from elsewhere): Morph left it untouched and shows "
+            "its result in a new key; delete it if it is not yours")
 
 
 def _live_key_settings_ok(kb, keys):
@@ -357,21 +505,21 @@ def _enforce_live_key_settings(kb, keys):
         kb.relative_key = keys.reference_key
 
 
-def _rescue_reference(obj, cache):
-    """The live key became the reference key (the Basis was deleted, or the live key
-    was moved to the top): make it the Basis again with the rest shape Morph knows."""
-    keys = obj.data.shape_keys
-    kb = live_key(obj)
-    if keys is None or kb is None or keys.reference_key != kb:
-        return
+def _rescue_reference(obj, cache, kb):
+    """Morph's live key became the reference key in this session (the Basis was deleted,
+    or the live key was moved to the top): make it the Basis again with the rest shape
+    Morph knows, and hand it over to the user."""
     n = len(obj.data.vertices)
-    restored = cache.reference is not None and cache.reference.shape[0] == n
+    restored = (cache.reference is not None and cache.reference.shape[0] == n
+                and bool(np.isfinite(cache.reference).all()))
     if restored:
         flat = np.ascontiguousarray(cache.reference, dtype=np.float32).ravel()
         kb.points.foreach_set("co", flat)
         obj.data.vertices.foreach_set("co", flat)
-    kb.name = "Basis"
+    if ownership.is_legacy_live_name(kb.name):
+        kb.name = "Basis"
     obj.morph.live_key = ""
+    ownership.clear_live_fingerprint(obj.data.shape_keys)
     cache.touched = True
     return ("The Morph shape key had become the reference key: "
             + ("the rest shape was restored" if restored else
@@ -403,6 +551,7 @@ def _result_applied(obj, cache):
 
 
 def ensure_live_key(obj):
+    """The stack's live key, checked; a new one when there is none that is Morph's."""
     kb = live_key(obj)
     if kb is not None:
         return kb
@@ -415,6 +564,9 @@ def ensure_live_key(obj):
     kb.slider_max = 1.0
     kb.value = 1.0
     stack.live_key = kb.name
+    # Ours from its first moment: a key just made holds the reference shape.
+    keys = obj.data.shape_keys
+    ownership.set_live_fingerprint(keys, ownership.fingerprint(read_points(kb.points, len(kb.points))))
     # Keep the user's key active: Edit Mode and sculpting edit the active key, and
     # edits on the live key would be overwritten by the next evaluation.
     obj.active_shape_key_index = active
@@ -430,8 +582,7 @@ class redirected:
     shape key (Bake: the result goes straight into its baked key, and the live key is not
     written as well). Note: writing any key's points tags the whole Key datablock, so
     Blender copies every key made so far at the next frame change; a long bake of a big
-    mesh still slows down as it goes (measured: 16 ms a frame at the start, 160 ms after
-    200 frames of a 100k-vertex mesh), the same as baking with plain bpy calls."""
+    mesh slows down as it goes, the same as baking with plain bpy calls."""
 
     def __init__(self, obj, sink):
         self._key, self._sink = object_key(obj), sink
@@ -446,37 +597,76 @@ class redirected:
             cache.signature = None      # the live key was not written meanwhile
 
 
+def all_finite(arr):
+    """True when every value of ``arr`` is finite (a sum first: cheap when they are)."""
+    flat = np.asarray(arr).ravel()
+    if flat.size == 0:
+        return True
+    with np.errstate(over="ignore", invalid="ignore"):
+        total = np.add.reduce(flat)
+    return bool(np.isfinite(total)) or bool(np.isfinite(flat).all())
+
+
+class NotFinite(Exception):
+    """A result that is not finite everywhere: never written."""
+
+
 def _write(obj, coords):
+    """Write ``coords`` (what the live key holds) into Morph's live key, after proving the
+    key is Morph's (``_verify_live_key``; returns its notice, if any). Refuses
+    (``NotFinite``) anything non-finite: no NaN or infinity ever reaches a shape key."""
+    coords = np.ascontiguousarray(coords, dtype=np.float32)
+    if not all_finite(coords):
+        bad = int((~np.isfinite(coords)).any(axis=1).sum())
+        raise NotFinite(f"the result has {bad} vertices with non-finite coordinates")
     sink = _sinks.get(object_key(obj))
     if sink is not None:
         sink(coords)
-        return
+        return None
+    notice = _verify_live_key(obj, _caches.get(object_key(obj)))
     kb = ensure_live_key(obj)
     keys = obj.data.shape_keys
     _enforce_live_key_settings(kb, keys)
-    kb.points.foreach_set("co", np.ascontiguousarray(coords, dtype=np.float32).ravel())
+    kb.points.foreach_set("co", coords.ravel())
     cache = _caches.get(object_key(obj))
+    ownership.set_live_fingerprint(
+        keys, ownership.fingerprint(coords, None if cache is None else cache.reference))
     if cache is not None:
         cache.live_pointer = kb.as_pointer()
+        cache.live_count = len(coords)
     if not _in_frame_change:
         _own_writes.add(object_key(obj))
     # Tagging the Key is enough: it re-evaluates the object's mesh with the new key data
     # (Blender 5.x's foreach_set tags it as well, 4.2's does not). Tagging the Mesh too
-    # only made Blender copy the mesh datablock again every frame (bench/output_probe.py:
-    # 0.058 -> 0.046 ms per frame_set on a 256-vertex grid in 5.3, 0.036 -> 0.031 in 4.2).
+    # only made Blender copy the mesh datablock again every frame (bench/output_probe.py).
     keys.update_tag()
+    return notice
+
+
+def mesh_users(obj):
+    """Other mesh objects of the file that use ``obj``'s mesh (linked duplicates)."""
+    mesh = obj.data
+    if mesh is None or mesh.users <= 1:
+        return []
+    return [o for o in bpy.data.objects if o.data == mesh and o != obj]
 
 
 def remove_live_key(obj):
-    """Remove the live key (and a Basis that Morph added, if nothing else uses it)."""
+    """Remove the live key (and a Basis that Morph added, if nothing else uses it), only
+    when it is provably Morph's and no other object showing this mesh still uses it."""
     stack = obj.morph
+    others = [o for o in mesh_users(obj) if _mesh_has_stack(o) and o.morph.deformers]
     kb = live_key(obj)
-    if kb is not None:
+    keys = obj.data.shape_keys
+    if kb is not None and not others:
         obj.shape_key_remove(kb)
+        ownership.clear_live_fingerprint(obj.data.shape_keys)
     stack.live_key = ""
     keys = obj.data.shape_keys
-    if stack.created_basis and keys is not None and len(keys.key_blocks) == 1:
-        obj.shape_key_clear()
+    if (stack.created_basis and not others and keys is not None and len(keys.key_blocks) == 1
+            and np.array_equal(read_points(keys.key_blocks[0].points, len(obj.data.vertices)),
+                               read_positions(obj.data))):
+        obj.shape_key_clear()       # the Basis Morph added, unchanged: the mesh keeps it
     if obj.data.shape_keys is None:
         stack.created_basis = False
     forget(obj)
@@ -566,8 +756,20 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
             _follow_group_renames(obj, cache.group_names, group_names)
         cache.group_names = group_names
         cache.drop_weights()
-    _follow_live_key(obj, cache)
-    notice = _rescue_reference(obj, cache)
+    keys = mesh.shape_keys
+    notice = None
+    claimed = claimed_key(obj)
+    if stack.live_key and (claimed is None or claimed == keys.reference_key
+                           or cache.live_pointer != claimed.as_pointer()):
+        # Renamed, deleted, promoted to reference, or not seen yet in this session:
+        # settle which key is Morph's before the rest shape is read.
+        notice = _verify_live_key(obj, cache)
+    shared, owner = _shared_mesh(obj)
+    if owner is not None:
+        _set_status(okey, "", f"Shares its mesh '{mesh.name}' with '{owner.name}', whose Morph "
+                              f"stack is shown on both: press Make Single User to give "
+                              f"'{obj.name}' a mesh of its own")
+        return
     applied = _result_applied(obj, cache)
     if applied:
         _set_status(okey, "", applied)
@@ -581,10 +783,15 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
     n = len(mesh.vertices)
     if not deformers:
         if live_key(obj) is not None and cache.signature != ("off", n):
-            _write(obj, read_rest(obj)[1])
+            try:
+                notice = _write(obj, read_rest(obj)[1]) or notice
+            except (RestProblem, NotFinite) as exc:
+                _set_status(okey, "", _sentence(exc))
+                return
             cache.signature = ("off", n)
         _set_status(okey, "", "Baked: free the bake to edit the stack live" if stack.baked
-                    else None if stack.enabled else cache.applied_notice)
+                    else (notice or cache.key_notice) if stack.enabled
+                    else cache.applied_notice)
         return
     cache.applied_notice = None
     if n == 0:
@@ -596,7 +803,13 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
         cache.user_keys = user_keys
         cache.touched = True
     if cache.touched or cache.rest is None or cache.rest.shape[0] != n:
-        rest, ref = read_rest(obj, depsgraph, lambda name: cache.group(obj, name))
+        try:
+            rest, ref = read_rest(obj, depsgraph, lambda name: cache.group(obj, name))
+        except RestProblem as exc:
+            # Nothing to deform: the live key keeps the last good result (finite).
+            _set_status(okey, "", _sentence(exc) + ": Morph shows its last good result")
+            cache.signature = None
+            return
         if cache.rest is None or cache.rest.shape != rest.shape:
             cache.drop_bindings()
         elif not np.array_equal(cache.rest, rest):
@@ -611,10 +824,10 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
 
     ctx = EvalContext(obj, cache, scene_time(scene), graph, source.matrix_world, deformers)
     sig = _signature(source, deformers, render, ctx, user_keys, n)
-    kb = live_key(obj)
+    kb = claimed_key(obj)
     if (not force and sig == cache.signature and kb is not None
-            and _live_key_settings_ok(kb, keys)):
-        return
+            and kb.as_pointer() == cache.live_pointer and _live_key_settings_ok(kb, keys)):
+        return      # nothing changed (every write proves the key first: see _write)
 
     stale = [d for d in deformers
              if kinds.KINDS.get(d.kind) is not None and kinds.KINDS[d.kind].needs_binding
@@ -626,10 +839,9 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
             _set_status(okey, d.uid, f"Needs rebind: bound to {d.bound_vertex_count} vertices, "
                                      f"the mesh now has {n}")
         _set_status(okey, "", "A deformer needs rebinding: showing the rest shape")
-        _write(obj, cache.reference)
+        notice = _write(obj, cache.reference) or notice
         cache.signature = sig
         return
-    _set_status(okey, "", notice)
 
     co = cache.rest32
     for d in deformers:
@@ -638,13 +850,59 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
             _set_status(okey, d.uid, "Not bound yet: press Bind")
             continue
         try:
-            co = _apply(source, d, co, ctx)
+            out = _apply(source, d, co, ctx)
+            if not all_finite(out):
+                raise kinds.DeformerError("its result is not finite (check the parameters): "
+                                          "it is skipped")
+            co = out
         except kinds.DeformerError as exc:
-            _set_status(okey, d.uid, str(exc))
+            _set_status(okey, d.uid, _deformer_message(d, exc))
+        except MemoryError:
+            _set_status(okey, d.uid, "not enough memory to evaluate it: it is skipped (it is "
+                                     "tried again when one of its inputs changes)")
         else:
             _set_status(okey, d.uid, ctx.warnings.get(d.uid))
-    _write(obj, co if cache.rest_is_reference else cache.reference + (co - cache.rest))
+    result = co if cache.rest_is_reference else cache.reference + (co - cache.rest)
+    try:
+        notice = _write(obj, result) or notice
+    except NotFinite as exc:
+        notice = _sentence(exc) + ": nothing was written, the last good result stays"
+    notice = notice or cache.key_notice or shared
+    _set_status(okey, "", notice)
     cache.signature = sig
+
+
+def _shared_mesh(obj):
+    """(notice, owner): objects sharing ``obj``'s mesh share its shape keys, so one stack's
+    result is shown on all of them. The stack shown is that of the first object by name
+    whose stack has deformers; ``owner`` is that object when it is not ``obj`` (then ``obj``
+    must not write), and ``notice`` says who else shows ``obj``'s result."""
+    others = mesh_users(obj)
+    if not others:
+        return None, None
+    stacked = sorted((o for o in others + [obj] if o.morph.deformers), key=lambda o: o.name)
+    if stacked and stacked[0] != obj and obj.morph.deformers:
+        return None, stacked[0]
+    names = ", ".join(f"'{o.name}'" for o in sorted(others, key=lambda o: o.name)[:3])
+    more = " ..." if len(others) > 3 else ""
+    return (f"Its mesh '{obj.data.name}' is also used by {names}{more}, which show this "
+            f"stack's result too: press Make Single User to deform only '{obj.name}'"), None
+
+
+def _sentence(exc):
+    text = kinds.user_message(str(exc))
+    return text[:1].upper() + text[1:]
+
+
+def _deformer_message(d, exc):
+    """A deformer's message without a leading copy of its own name (the panel and
+    ``problems`` add the name once)."""
+    text = kinds.user_message(str(exc))
+    for prefix in (f"{d.name}: ", f"{kinds.KINDS[d.kind].label}: " if d.kind in kinds.KINDS
+                   else None):
+        if prefix and text.startswith(prefix):
+            text = text[len(prefix):]
+    return text
 
 
 def _context_depsgraph():
@@ -667,10 +925,11 @@ def read_only_reason(obj):
 
 
 def problems(obj):
-    """Messages of the object and its deformers after the last evaluation."""
+    """Messages of the object and its deformers after the last evaluation, each naming
+    the object (and the deformer)."""
     okey = object_key(obj)
-    found = [_status[(okey, "")]] if (okey, "") in _status else []
-    found += [f"{d.name}: {_status[(okey, d.uid)]}" for d in obj.morph.deformers
+    found = [f"'{obj.name}': {_status[(okey, '')]}"] if (okey, "") in _status else []
+    found += [f"'{obj.name}', {d.name}: {_status[(okey, d.uid)]}" for d in obj.morph.deformers
               if (okey, d.uid) in _status]
     return found
 
@@ -700,9 +959,15 @@ def _evaluate_guarded(obj, render, force, scene, depsgraph=None):
     rest of the scene still evaluates (a handler must never stop on one object)."""
     try:
         _evaluate(obj, render, force, scene, depsgraph)
+    except MemoryError:
+        _set_status(object_key(obj), "", "Not enough memory to evaluate the Morph stack: it is "
+                                         "tried again when one of its inputs changes")
+    except (kinds.DeformerError, NotFinite) as exc:
+        _set_status(object_key(obj), "", _sentence(exc))
     except (ValueError, ArithmeticError, np.linalg.LinAlgError, RuntimeError,
             kinds.lattices.LatticeError, kinds.curves.CurveError) as exc:
-        _set_status(object_key(obj), "", f"Morph could not evaluate this object: {exc}")
+        _set_status(object_key(obj), "", f"Morph could not evaluate this object: "
+                                         f"{kinds.user_message(str(exc))}")
         import traceback
         traceback.print_exc()
 

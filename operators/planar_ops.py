@@ -10,7 +10,7 @@ from mathutils import Matrix
 from . import lattice as lattices
 from . import live
 from .ffd_ops import vertex_bounds
-from .stack_ops import add_deformer, editable_mesh_object
+from .stack_ops import add_deformer, editable_mesh_object, report_added
 
 PLANES = (
     ('XY', "XY", "The object's XY plane (Z is carried unchanged)"),
@@ -85,7 +85,7 @@ class MORPH_OT_add_grid2d(bpy.types.Operator):
         d = add_deformer(obj, 'GRID2D')
         d.grid_object = grid
         live.evaluate_object(obj, force=True)
-        self.report({'INFO'}, f"Added {d.name} with grid '{grid.name}'")
+        report_added(self, obj, d, f"Added {d.name} with grid '{grid.name}'")
         return {'FINISHED'}
 
 
@@ -187,7 +187,7 @@ class MORPH_OT_add_polyline(bpy.types.Operator):
         d = add_deformer(obj, 'POLYLINE')
         d.curve_object = curve_obj           # binds to the curve as it is now
         live.evaluate_object(obj, force=True)
-        self.report({'INFO'}, f"Added {d.name} with polyline '{curve_obj.name}'")
+        report_added(self, obj, d, f"Added {d.name} with polyline '{curve_obj.name}'")
         return {'FINISHED'}
 
 

@@ -21,19 +21,30 @@ from bpy.props import (
     StringProperty,
 )
 
-from . import kinds
+from . import kinds, live
 
 
 def _reevaluate(self, _context):
-    # Imported here: live imports props' users, not the other way round.
-    from . import live
     obj = self.id_data
     if isinstance(obj, bpy.types.Object):
         live.evaluate_object(obj)
 
 
+def _deformer_status(self):
+    obj = self.id_data
+    if not isinstance(obj, bpy.types.Object):
+        return ""
+    return live.status(obj, self) or ""
+
+
+def _stack_status(self):
+    obj = self.id_data
+    if not isinstance(obj, bpy.types.Object):
+        return ""
+    return live.status(obj) or ""
+
+
 def _rebind_and_reevaluate(self, context):
-    from . import live
     obj = self.id_data
     if isinstance(obj, bpy.types.Object):
         live.invalidate(obj)
@@ -343,6 +354,12 @@ class MorphDeformer(bpy.types.PropertyGroup):
         default=0, min=0, options={'HIDDEN'},
     )
 
+    status: StringProperty(
+        name="Status", get=_deformer_status,
+        description=("Why this deformer does not apply, or a warning about it, after the last "
+                     "evaluation (empty: it applies); read-only"),
+    )
+
     def new_uid(self):
         self.uid = uuid.uuid4().hex
 
@@ -356,6 +373,11 @@ class MorphStack(bpy.types.PropertyGroup):
     )
     active_index: IntProperty(name="Active Deformer", default=0, min=0,
                               description="Index of the deformer shown in the panel")
+    status: StringProperty(
+        name="Status", get=_stack_status,
+        description=("What the stack as a whole reports after the last evaluation (empty: "
+                     "nothing); read-only. Each deformer has its own status too"),
+    )
     enabled: BoolProperty(
         name="Morph Stack", description="Evaluate this object's Morph stack",
         default=True, update=_reevaluate,

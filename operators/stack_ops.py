@@ -81,6 +81,15 @@ def add_deformer(obj, kind):
     return d
 
 
+def report_added(op, obj, d, message):
+    """Report an added deformer: INFO when it evaluates, WARNING with the reason when not."""
+    trouble = live.status(obj, d)
+    if trouble:
+        op.report({'WARNING'}, f"{message}, but it cannot evaluate yet: {trouble}")
+    else:
+        op.report({'INFO'}, message)
+
+
 def remove_deformer(obj, index):
     stack = obj.morph
     animpaths.remap_deformer_paths(obj, animpaths.remove_mapping(len(stack.deformers), index))
@@ -119,7 +128,7 @@ class MORPH_OT_add_deformer(bpy.types.Operator):
                                          "and press Assign Seeds")
                 return {'FINISHED'}
         live.evaluate_object(obj, force=True)
-        self.report({'INFO'}, f"Added {d.name}")
+        report_added(self, obj, d, f"Added {d.name}")
         return {'FINISHED'}
 
 
@@ -233,6 +242,56 @@ class MORPH_OT_refresh_stack(bpy.types.Operator):
         return {'FINISHED'}
 
 
+class MORPH_OT_make_single_user(bpy.types.Operator):
+    """Give the active object a copy of its shared mesh, so its Morph stack deforms only it"""
+    bl_idname = "morph.make_single_user"
+    bl_label = "Make Single User"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def poll(cls, context):
+        if not editable_mesh_object(cls, context):
+            return False
+        if not live.mesh_users(context.object):
+            cls.poll_message_set(f"'{context.object.name}' does not share its mesh")
+            return False
+        return True
+
+    def execute(self, context):
+        obj = context.object
+        shared = obj.data
+        others = live.mesh_users(obj)
+        # The live key in the shared mesh is Morph's only if proven; its copy in the new
+        # mesh is then Morph's too (same fingerprint on the copied Key).
+        owned = live.live_key(obj) is not None
+        obj.data = shared.copy()
+        live.forget(obj)
+        keep = [o for o in others if o.morph.deformers]
+        if owned and not keep and others:
+            # Nobody left on the shared mesh has a stack: Morph's key there must go, or
+            # the other objects keep showing this object's result.
+            other = others[0]
+            kb = live.live_key(other) if other.morph.live_key else None
+            if kb is None:
+                keys = shared.shape_keys
+                name = obj.morph.live_key
+                candidate = keys.key_blocks.get(name) if keys is not None else None
+                if candidate is not None and live.ownership.holds(
+                        candidate, live.ownership.live_fingerprint(keys)):
+                    kb = candidate
+            if kb is not None:
+                other.shape_key_remove(kb)
+                live.ownership.clear_live_fingerprint(shared.shape_keys)
+            for o in others:
+                o.morph.live_key = ""
+                live.forget(o)
+        live.evaluate_object(obj, force=True)
+        for o in others:
+            live.evaluate_object(o, force=True)
+        self.report({'INFO'}, f"'{obj.name}' has its own mesh '{obj.data.name}' now")
+        return {'FINISHED'}
+
+
 class MORPH_MT_add_deformer(bpy.types.Menu):
     bl_idname = "MORPH_MT_add_deformer"
     bl_label = "Add Morph Deformer"
@@ -255,6 +314,7 @@ classes = (
     MORPH_OT_duplicate_deformer,
     MORPH_OT_bind_deformer,
     MORPH_OT_refresh_stack,
+    MORPH_OT_make_single_user,
     MORPH_MT_add_deformer,
 )
 

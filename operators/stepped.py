@@ -25,7 +25,7 @@ class SteppedOperator:
             while not self._step(context):
                 pass
         except self.step_errors as exc:
-            return self._abort(context, f"{self.failure_prefix}{exc}")
+            return self._abort(context, f"{self.failure_prefix}{_text(exc)}")
         return self._finish(context)
 
     def invoke(self, context, event):
@@ -53,9 +53,15 @@ class SteppedOperator:
                     return self._finish(context)
         except self.step_errors as exc:
             self._end_modal(context)
-            return self._abort(context, f"{self.failure_prefix}{exc}")
+            return self._abort(context, f"{self.failure_prefix}{_text(exc)}")
         return {'RUNNING_MODAL'}
 
     def _end_modal(self, context):
         context.window_manager.event_timer_remove(self._timer)
         context.workspace.status_text_set(None)
+
+
+def _text(exc):
+    if isinstance(exc, MemoryError):
+        return "not enough memory (everything made so far was removed)"
+    return str(exc)

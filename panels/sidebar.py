@@ -238,6 +238,11 @@ class MORPH_PT_stack(_MorphPanel, bpy.types.Panel):
         message = live.status(obj)
         if message:
             layout.label(text=message, icon='INFO')
+        if live.mesh_users(obj):
+            box = layout.box()
+            box.label(text=f"Mesh '{obj.data.name}' is shared with "
+                           f"{len(live.mesh_users(obj))} other object(s)", icon='LINKED')
+            box.operator("morph.make_single_user", icon='UNLINKED')
         row = layout.row()
         row.template_list("MORPH_UL_deformers", "", stack, "deformers", stack, "active_index",
                           rows=4)

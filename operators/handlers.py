@@ -130,6 +130,14 @@ def _show_current_frame():
     except AttributeError:          # restricted data while Blender starts: load_post does it
         return None
     live.clear_all()
+    # Animated Morph values could not be written while Morph's properties were not
+    # registered: evaluate the animation of the current frame again first.
+    scene = getattr(bpy.context, "scene", None)
+    if scene is not None:
+        try:
+            scene.frame_set(scene.frame_current, subframe=scene.frame_subframe)
+        except (RuntimeError, AttributeError, TypeError):
+            pass
     for scene in scenes:
         live.evaluate_all(scene, force=True)
     return None

@@ -44,6 +44,8 @@ from .ownership import BAKE_PREFIX, LIVE_KEY_NAME
 _caches = {}
 #: (object key, deformer uid or "") -> message shown in the panel
 _status = {}
+#: object key -> notice (not a problem) shown in the panel when there is no problem
+_notes = {}
 #: set while Morph itself evaluates: nested triggers (RNA updates, depsgraph
 #: notifications caused by our own shape-key write) do not re-enter.
 _busy = False
@@ -366,7 +368,21 @@ def active_deformers(stack, render):
 # -- status ------------------------------------------------------------------------
 def status(obj, d=None):
     """The message the panel shows for an object (d=None) or one of its deformers."""
-    return _status.get((object_key(obj), d.uid if d is not None else ""))
+    okey = object_key(obj)
+    if d is not None:
+        return _status.get((okey, d.uid))
+    return _status.get((okey, "")) or _notes.get(okey)
+
+
+def _set_note(okey, message):
+    """An object-level notice (what Morph found and did; not a problem: Apply and Bake
+    still run), shown when there is no problem."""
+    if _notes.get(okey) != message:
+        if message is None:
+            _notes.pop(okey, None)
+        else:
+            _notes[okey] = message
+        _redraw()
 
 
 def _set_status(okey, uid, message):
@@ -480,7 +496,10 @@ def _settle_live_key(obj, cache):
     found = _find_own_key(obj, keys)
     if found is not None:
         stack.live_key = found.name         # renamed by the user: follow it
-        return None
+        if kb is None:
+            return None
+        return (f"The stack's record named '{named}' as its live key, but that shape key is "
+                f"not Morph's: it was left untouched; Morph's result is in '{found.name}'")
     if kb is None:
         return None                         # deleted: a new live key is made
     return (f"Shape key '{named}' does not hold what Morph last wrote (edited by hand or by "
@@ -790,8 +809,8 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
                 return
             cache.signature = ("off", n)
         _set_status(okey, "", "Baked: free the bake to edit the stack live" if stack.baked
-                    else (notice or cache.key_notice) if stack.enabled
-                    else cache.applied_notice)
+                    else None if stack.enabled else cache.applied_notice)
+        _set_note(okey, notice or cache.key_notice)
         return
     cache.applied_notice = None
     if n == 0:
@@ -863,12 +882,13 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
         else:
             _set_status(okey, d.uid, ctx.warnings.get(d.uid))
     result = co if cache.rest_is_reference else cache.reference + (co - cache.rest)
+    problem = None
     try:
         notice = _write(obj, result) or notice
     except NotFinite as exc:
-        notice = _sentence(exc) + ": nothing was written, the last good result stays"
-    notice = notice or cache.key_notice or shared
-    _set_status(okey, "", notice)
+        problem = _sentence(exc) + ": nothing was written, the last good result stays"
+    _set_status(okey, "", problem)
+    _set_note(okey, notice or cache.key_notice or shared)
     cache.signature = sig
 
 
@@ -932,6 +952,12 @@ def problems(obj):
     found += [f"'{obj.name}', {d.name}: {_status[(okey, d.uid)]}" for d in obj.morph.deformers
               if (okey, d.uid) in _status]
     return found
+
+
+def notes(obj):
+    """The object's notice (what Morph found and did, not a problem), naming the object."""
+    note = _notes.get(object_key(obj))
+    return [f"'{obj.name}': {note}"] if note else []
 
 
 def _follow_group_renames(obj, old, new):
@@ -1084,6 +1110,7 @@ def invalidate(obj):
 def forget(obj):
     okey = object_key(obj)
     _caches.pop(okey, None)
+    _notes.pop(okey, None)
     for k in [k for k in _status if k[0] == okey]:
         del _status[k]
 
@@ -1091,6 +1118,7 @@ def forget(obj):
 def clear_all():
     _caches.clear()
     _status.clear()
+    _notes.clear()
     _own_writes.clear()
 
 

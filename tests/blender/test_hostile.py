@@ -56,7 +56,7 @@ for obj in bpy.data.objects:
     keys = obj.data.shape_keys
     evaluated = obj.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
     report[obj.name] = {{
-        "problems": live.problems(obj),
+        "problems": live.problems(obj) + live.notes(obj),
         "mesh": points(obj.data.vertices).tolist(),
         "reference": (points(keys.reference_key.points).tolist()
                       if keys is not None and keys.reference_key is not None else None),

@@ -14,7 +14,7 @@ from mathutils import Matrix
 
 from ..morph_addon import blend_space
 from . import animpaths, kinds, live
-from .planar_ops import follow
+from .common import follow
 from .stack_ops import add_deformer, editable_mesh_object, report_added
 
 DIMENSIONS = (

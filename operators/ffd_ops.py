@@ -17,7 +17,7 @@ from bpy.props import (
 from mathutils import Matrix, Vector
 
 from ..morph_addon import ffd
-from . import animpaths, budget, kinds, live
+from . import animpaths, budget, common, continuity, kinds, live
 from .props import AXES, CONTINUITY_ORDERS
 from . import lattice as lattices
 from .stack_ops import add_deformer, editable_mesh_object, remove_deformer, report_added
@@ -70,19 +70,6 @@ def lattice_animated(lattice_obj):
         return True
     return any(fc.data_path.startswith("points[")
                for fcs in animpaths.fcurve_collections(data) for fc in fcs)
-
-
-def vertex_bounds(obj, selected_only):
-    mesh = obj.data
-    n = len(mesh.vertices)
-    co = live.read_positions(mesh).astype(np.float64)
-    if selected_only:
-        sel = np.zeros(n, dtype=bool)
-        mesh.vertices.foreach_get("select", sel)
-        co = co[sel]
-    if co.shape[0] == 0:
-        return None
-    return co.min(axis=0), co.max(axis=0)
 
 
 def new_lattice(name, resolution, box_world, collection):
@@ -138,7 +125,7 @@ class MORPH_OT_add_ffd(bpy.types.Operator):
         obj = context.object
         if obj.mode == 'EDIT':
             obj.update_from_editmode()
-        bounds = vertex_bounds(obj, self.fit == 'SELECTION')
+        bounds = common.vertex_bounds(obj, self.fit == 'SELECTION')
         if bounds is None:
             self.report({'ERROR'}, "Nothing to fit: the mesh has no vertices" if self.fit == 'OBJECT'
                         else "Select the vertices the lattice should enclose")
@@ -260,14 +247,15 @@ def ffd_binding(obj, d):
         raise kinds.DeformerError(f"{d.name}: dragging needs Strength 1 and no vertex group mask "
                                   "(they scale the FFD's effect)")
     live.evaluate_object(obj, force=True)
-    if live.status(obj, d) and not live.status(obj, d).startswith("No vertex"):
+    if live.status_code(obj, d) not in (None, live.WARNING):
         raise kinds.DeformerError(live.status(obj, d))
-    cache = live._caches.get(live.object_key(obj))
+    cache = live.cache_of(obj)
     entry = cache.bindings.get(d.uid) if cache is not None else None
-    if entry is None:
+    kind = kinds.KINDS['FFD']
+    if entry is None or kind.last_good(cache, d) is None:
         raise kinds.DeformerError(f"{d.name} did not evaluate (is it enabled?)")
     world = np.array(obj.matrix_world, dtype=np.float64)
-    control, binding = kinds.FreeForm.binding_control(entry[2], cache.ffd_last_good[d.uid], world)
+    control, binding = kind.binding_control(entry[2], kind.last_good(cache, d), world)
     space = np.identity(4) if binding is not entry[2] else world
     return binding, control, space
 
@@ -605,50 +593,12 @@ class MORPH_OT_ffd_join_lattices(bpy.types.Operator):
         a.morph.continuity_axis = self.axis
         a.morph.continuity_live = self.keep_enforcing
         try:
-            enforce(a)
+            continuity.enforce(a)
         except (ValueError, lattices.LatticeError) as exc:
             a.morph.continuity_partner = None
             self.report({'ERROR'}, str(exc))
             return {'CANCELLED'}
         return {'FINISHED'}
-
-
-AXIS_INDEX = {'X': 0, 'Y': 1, 'Z': 2}
-#: lattice name -> why its continuity cannot be kept right now (the panel shows it)
-continuity_problems = {}
-
-
-def enforce(a, depsgraph=None):
-    """Make ``a``'s partner continuous with ``a`` across their common face."""
-    b = a.morph.continuity_partner
-    if b is None:
-        return
-    axis = AXIS_INDEX[a.morph.continuity_axis]
-    ma, pa, da = lattices.state(a, depsgraph)
-    mb, pb, db = lattices.state(b, depsgraph)
-    fa, fb = lattices.frame(ma, da), lattices.frame(mb, db)
-    edge_a, edge_b = fa[1 + axis], fb[1 + axis]
-    # A's far face must be B's near face.
-    far_a = fa[0] + edge_a
-    size = max(np.linalg.norm(edge_a), np.linalg.norm(edge_b))
-    if np.linalg.norm(far_a - fb[0]) > 1e-4 * size:
-        raise ValueError(f"'{a.name}' and '{b.name}' do not share a face along "
-                         f"{a.morph.continuity_axis}: place '{b.name}' after '{a.name}' on that axis")
-    others = [e for i, e in enumerate(fa[1:]) if i != axis]
-    others_b = [e for i, e in enumerate(fb[1:]) if i != axis]
-    corners_a = [far_a, far_a + others[0], far_a + others[1], far_a + others[0] + others[1]]
-    corners_b = [fb[0], fb[0] + others_b[0], fb[0] + others_b[1],
-                 fb[0] + others_b[0] + others_b[1]]
-    if any(np.linalg.norm(p - q) > 1e-4 * size for p, q in zip(corners_a, corners_b)):
-        raise ValueError(f"'{a.name}' and '{b.name}' do not share a face along "
-                         f"{a.morph.continuity_axis}: their faces differ in size or orientation")
-    wa, wb = lattices.to_world(ma, pa), lattices.to_world(mb, pb)
-    order = 0 if a.morph.continuity_order == 'C0' else 1
-    _, wb2 = ffd.enforce_continuity(wa, wb, axis, order, keep="A",
-                                    lengths=(float(np.linalg.norm(edge_a)),
-                                             float(np.linalg.norm(edge_b))))
-    if not np.allclose(wb2, wb, rtol=0, atol=1e-9 * size):
-        lattices.write_control_points_local(b.data, lattices.to_local(mb, wb2))
 
 
 classes = (

@@ -11,7 +11,7 @@ object, a changed mesh); file load, undo and redo start from fresh caches.
 import bpy
 from bpy.app.handlers import persistent
 
-from . import ffd_ops, live
+from . import continuity, live
 from . import lattice as lattices_module
 
 
@@ -26,7 +26,7 @@ def on_frame_change(scene, depsgraph=None):
 
 @persistent
 def on_depsgraph_update(scene, depsgraph):
-    if live._busy:
+    if live.is_busy():
         return
     changed = set()
     lattices = set()
@@ -56,20 +56,10 @@ def on_depsgraph_update(scene, depsgraph):
 
 
 def keep_continuity(scene, edited, lattices=None):
-    """Joined lattices stay C0/C1 while either is edited or animated (see
-    ffd_ops.enforce); ``edited`` None: every joined pair (a frame change). ``lattices``:
-    the scene's lattice objects when the caller already has them."""
-    for a in (scene.objects if lattices is None else lattices):
-        partner = a.morph.continuity_partner if a.type == 'LATTICE' else None
-        if partner is None or not a.morph.continuity_live:
-            continue
-        if edited is None or a in edited or partner in edited:
-            with live.suspended():
-                try:
-                    ffd_ops.enforce(a)
-                    ffd_ops.continuity_problems.pop(a.name, None)
-                except (ValueError, ffd_ops.lattices.LatticeError) as exc:
-                    ffd_ops.continuity_problems[a.name] = str(exc)   # shown in the panel
+    """Joined lattices stay C0/C1 while either is edited or animated (``continuity``);
+    ``lattices``: the scene's lattice objects when the caller already has them."""
+    continuity.keep_continuity(scene.objects if lattices is None else lattices, edited,
+                               live.suspended)
 
 
 @persistent

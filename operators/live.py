@@ -12,33 +12,35 @@ or the mesh positions when the mesh has no shape keys. The live key holds
 ``reference + (stack(rest) - rest)``, so Blender's shape-key evaluation
 (reference + sum of value * offset) yields exactly ``stack(rest)``.
 
-The live key is Morph's own: its value, mute, "relative to" and vertex group are reset
-on every write, a rename is followed, and if it ever becomes the reference key (the
-Basis was deleted) the rest shape is restored from the cache instead of deforming the
-deformed result again.
+The live key is Morph's own, and proven so before every write (``ownership``): its value,
+mute, "relative to" and vertex group are reset on every write, a rename is followed (by
+its fingerprint), a key that does not hold Morph's last write is left untouched (a new live
+key is made), and if the live key becomes the reference key in this session (the Basis
+was deleted) the rest shape is restored instead of deforming the deformed result again.
+Nothing non-finite is ever written.
 
 Evaluation is skipped when nothing it depends on changed (a signature of all
 parameters, frame matrices, time when used, user key values and render/viewport),
 and bindings (hop distances, vertex-group weights, the rest shape itself) are cached
 per object and recomputed only when their inputs change.
 
-What a frame change costs (measured by ``bench/output_probe.py``): Blender evaluates
-the mesh once per frame, after ``frame_change_post`` writes the live key (animating a
-deformer parameter does not make it evaluate the mesh before); a frame where nothing
-changed writes nothing and evaluates nothing. That one evaluation is the price of the
-shape-key route that a modifier would not pay: copying every key block of the object's
-Key, mixing the keys into a copy of the positions, the bounds: at 262k vertices in
-Blender 5.3 about 1.2 ms with two free cores, 2.1 ms with one, plus about 0.35 ms per
-further shape key (re-evaluating the same mesh without shape keys: 0.1-0.15 ms).
+What a frame change costs is measured by ``bench/output_probe.py`` (figures in
+docs/benchmarks.md): Blender evaluates the mesh once per frame, after
+``frame_change_post`` writes the live key; a frame where nothing changed writes nothing
+and evaluates nothing. That one evaluation (copying the Key's blocks, mixing the keys) is
+the price of the shape-key route that a modifier would not pay.
 """
 
 import math
+import traceback
 
 import bpy
 import numpy as np
 
-from . import budget, kinds, ownership
-from .ownership import BAKE_PREFIX, LIVE_KEY_NAME
+from . import budget, curves, kinds, ownership
+from . import lattice as lattices
+from .common import read_group_weights, read_points, read_positions  # noqa: F401
+from .ownership import BAKE_PREFIX, LIVE_KEY_NAME  # noqa: F401  (public names)
 
 #: object key -> ObjectCache
 _caches = {}
@@ -76,21 +78,20 @@ class ObjectCache:
         self.group_names = None     # names of the object's vertex groups, by index
         self.group_weights = {}     # vertex group name -> float64 (N,)
         self.rest_version = 0       # bumped when the rest shape changes
-        self.warp_distance = {}     # (uid, group, metric, rest version) -> float64 (N,)
-        self.warp_weights = {}      # uid -> ((distance key, n, k), float64 (N,))
         self.live_pointer = None    # address of the key last written (this session only)
         self.live_count = None      # its vertex count then
         self.bindings = {}          # uid -> (key, input points, binding) of FFD/grid/polyline
-        self.ffd_last_good = {}     # uid -> last finite world control points
-        self.shape_keys = {}        # key name -> (rest it was read with, revision, float32
-        #                             (N, 3)): blend-space targets, re-read with the rest
+        # What kinds derive and keep, under keys of their own ((name, uid) ...):
+        self.derived = {}           # from vertex groups and the rest shape (dropped with them)
+        self.bound = {}             # from the mesh (dropped with the bindings)
+        self.kept = {}              # kept while the object lives (e.g. last good controls)
         self.applied_notice = None  # why the stack was switched off (result in the mesh)
         self.key_notice = None      # what Morph found about its live key (ownership)
 
     def drop_bindings(self):
         self.edges = None
         self.bindings.clear()
-        self.shape_keys.clear()
+        self.bound.clear()
         self.drop_weights()
         self.signature = None
 
@@ -133,8 +134,7 @@ class ObjectCache:
     def drop_weights(self):
         """Vertex-group weights (masks, seeds) and what was derived from them."""
         self.group_weights.clear()
-        self.warp_distance.clear()
-        self.warp_weights.clear()
+        self.derived.clear()
         self.signature = None
 
     # -- bindings, computed on first use ---------------------------------------
@@ -151,23 +151,6 @@ class ObjectCache:
             weights = read_group_weights(obj, name)
             self.group_weights[name] = weights
         return weights
-
-    def warp_factor(self, ctx, d):
-        # Hop counts depend on topology only; the other metrics on the rest positions.
-        dkey = (d.uid, d.seed_group, d.metric,
-                None if d.metric == 'HOPS' else self.rest_version)
-        distance = self.warp_distance.get(dkey)
-        if distance is None:
-            seeds = kinds.seed_indices_from_weights(self.group(ctx.obj, d.seed_group))
-            distance = kinds.warp_distance(self.rest, self.mesh_edges(ctx.obj.data), seeds, d)
-            self.warp_distance[dkey] = distance
-        wkey = (dkey, d.reach, d.shape)
-        cached = self.warp_weights.get(d.uid)
-        if cached is None or cached[0] != wkey:
-            factor = kinds.warp_weights(distance, d)
-            cached = (wkey, factor, np.flatnonzero(factor))
-            self.warp_weights[d.uid] = cached
-        return cached[1], cached[2]
 
 
 class _FailedBinding:
@@ -202,41 +185,7 @@ class EvalContext:
         self.warnings[d.uid] = message
 
 
-# -- reading ---------------------------------------------------------------------
-def read_points(collection, count, attr="co"):
-    buf = np.empty(count * 3, dtype=np.float32)
-    collection.foreach_get(attr, buf)
-    return buf.reshape(-1, 3)
-
-
-def read_positions(mesh):
-    n = len(mesh.vertices)
-    attr = mesh.attributes.get("position")
-    if attr is not None and attr.domain == 'POINT' and attr.data_type == 'FLOAT_VECTOR':
-        return read_points(attr.data, n, "vector")
-    return read_points(mesh.vertices, n)
-
-
-def read_group_weights(obj, name):
-    """Weights of vertex group ``name`` per vertex (0 outside the group)."""
-    group = obj.vertex_groups.get(name)
-    if group is None:
-        raise kinds.DeformerError(f"Vertex group '{name}' not found on '{obj.name}'")
-    index = group.index
-    weights = np.zeros(len(obj.data.vertices), dtype=np.float64)
-    for v in obj.data.vertices:
-        for g in v.groups:
-            if g.group == index:
-                weights[v.index] = g.weight
-                break
-    bad = np.count_nonzero(~np.isfinite(weights))
-    if bad:
-        raise kinds.DeformerError(
-            f"vertex group '{name}' of '{obj.name}' has {bad} vertices whose weight is not a "
-            "number: fix the weights (e.g. Normalize or Assign in Edit Mode)")
-    return weights
-
-
+# -- reading (helpers in common) -------------------------------------------------
 def bake_key_names(stack):
     """The baked keys the stack lists; only names Bake makes count, so a stale or crafted
     list can never claim a key of the user's (Free Bake also checks each key's
@@ -244,10 +193,7 @@ def bake_key_names(stack):
     return [name for name, _fp in ownership.bake_entries(stack.bake_keys)]
 
 
-def morph_key_names(stack):
-    names = {stack.live_key} if stack.live_key else set()
-    names.update(bake_key_names(stack))
-    return names
+morph_key_names = ownership.morph_key_names
 
 
 def evaluated(id_data, depsgraph):
@@ -385,8 +331,24 @@ def _set_note(okey, message):
         _redraw()
 
 
-def _set_status(okey, uid, message):
+#: status codes (control flow never depends on a message's wording)
+ERROR, WARNING, NEEDS_BIND = 'ERROR', 'WARNING', 'NEEDS_BIND'
+#: (object key, deformer uid or "") -> code of the message in _status
+_codes = {}
+
+
+def status_code(obj, d=None):
+    """``None`` (fine), ``WARNING`` (applies, with a warning), ``NEEDS_BIND`` (press Bind)
+    or ``ERROR`` (does not apply) for an object's stack (d=None) or one deformer."""
+    return _codes.get((object_key(obj), d.uid if d is not None else ""))
+
+
+def _set_status(okey, uid, message, code=ERROR):
     k = (okey, uid)
+    if message is None:
+        _codes.pop(k, None)
+    else:
+        _codes[k] = code
     if _status.get(k) != message:
         if message is None:
             _status.pop(k, None)
@@ -808,9 +770,9 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
                 _set_status(okey, "", _sentence(exc))
                 return
             cache.signature = ("off", n)
-        _set_status(okey, "", "Baked: free the bake to edit the stack live" if stack.baked
-                    else None if stack.enabled else cache.applied_notice)
-        _set_note(okey, notice or cache.key_notice)
+        _set_status(okey, "", None if stack.baked or stack.enabled else cache.applied_notice)
+        _set_note(okey, "Baked: free the bake to edit the stack live" if stack.baked
+                  else notice or cache.key_notice)
         return
     cache.applied_notice = None
     if n == 0:
@@ -856,7 +818,7 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
     if stale:
         for d in stale:
             _set_status(okey, d.uid, f"Needs rebind: bound to {d.bound_vertex_count} vertices, "
-                                     f"the mesh now has {n}")
+                                     f"the mesh now has {n}", NEEDS_BIND)
         _set_status(okey, "", "A deformer needs rebinding: showing the rest shape")
         notice = _write(obj, cache.reference) or notice
         cache.signature = sig
@@ -866,7 +828,7 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
     for d in deformers:
         kind = kinds.KINDS.get(d.kind)
         if kind is not None and kind.needs_binding and d.bound_vertex_count == 0:
-            _set_status(okey, d.uid, "Not bound yet: press Bind")
+            _set_status(okey, d.uid, "Not bound yet: press Bind", NEEDS_BIND)
             continue
         try:
             out = _apply(source, d, co, ctx)
@@ -880,7 +842,7 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
             _set_status(okey, d.uid, "not enough memory to evaluate it: it is skipped (it is "
                                      "tried again when one of its inputs changes)")
         else:
-            _set_status(okey, d.uid, ctx.warnings.get(d.uid))
+            _set_status(okey, d.uid, ctx.warnings.get(d.uid), WARNING)
     result = co if cache.rest_is_reference else cache.reference + (co - cache.rest)
     problem = None
     try:
@@ -991,10 +953,9 @@ def _evaluate_guarded(obj, render, force, scene, depsgraph=None):
     except (kinds.DeformerError, NotFinite) as exc:
         _set_status(object_key(obj), "", _sentence(exc))
     except (ValueError, ArithmeticError, np.linalg.LinAlgError, RuntimeError,
-            kinds.lattices.LatticeError, kinds.curves.CurveError) as exc:
+            lattices.LatticeError, curves.CurveError) as exc:
         _set_status(object_key(obj), "", f"Morph could not evaluate this object: "
                                          f"{kinds.user_message(str(exc))}")
-        import traceback
         traceback.print_exc()
 
 
@@ -1051,8 +1012,7 @@ def _mesh_has_stack(obj):
 def meshes_and_lattices(objects):
     """``(mesh objects, lattice objects)`` of ``objects``, each object's type read once:
     the handlers look at no other object, and they run every frame in scenes that may
-    hold thousands of objects (bench/output_probe.py: the frame handler with 2000 empties
-    next to an idle stack, 0.72 -> 0.38 ms in 5.3, when both steps scanned the scene)."""
+    hold thousands of objects (bench/output_probe.py measures it)."""
     meshes, lattices = [], []
     for obj in objects:
         kind = obj.type
@@ -1113,11 +1073,13 @@ def forget(obj):
     _notes.pop(okey, None)
     for k in [k for k in _status if k[0] == okey]:
         del _status[k]
+        _codes.pop(k, None)
 
 
 def clear_all():
     _caches.clear()
     _status.clear()
+    _codes.clear()
     _notes.clear()
     _own_writes.clear()
 
@@ -1138,9 +1100,14 @@ def stack_offset(obj):
     return read_points(kb.points, n).astype(np.float64) - cache.reference
 
 
-def warp_falloff(obj, d):
-    """``(S per vertex, indices of the vertices it moves)`` of a warp deformer as its last
-    evaluation computed them (SPEC 1), or None when it has not run (for the overlay)."""
-    cache = _caches.get(object_key(obj))
-    cached = None if cache is None else cache.warp_weights.get(d.uid)
-    return None if cached is None else (cached[1], cached[2])
+def cache_of(obj):
+    """The object's live cache (bindings, rest shape, what kinds keep), or None."""
+    return _caches.get(object_key(obj))
+
+
+def is_busy():
+    """True while Morph itself evaluates (handlers must not re-enter)."""
+    return _busy
+
+
+kinds.connect(evaluate_object, invalidate)

@@ -38,7 +38,8 @@ def sample_indices(coords, reference=None):
     """Indices of the sample vertices of a write: spread over the mesh, plus up to
     ``_PEAKS`` vertices where ``coords`` differs most from ``reference``."""
     n = len(coords)
-    spread = np.unique(np.linspace(0, max(n - 1, 0), min(n, _SPREAD)).round().astype(np.int64))
+    m = min(n, _SPREAD)
+    spread = np.unique((np.arange(m, dtype=np.int64) * max(n - 1, 0)) // max(m - 1, 1))
     if reference is None or reference.shape != coords.shape or n <= _SPREAD:
         return spread
     # Peaks among every stride-th vertex: a write costs O(4096), not O(N).
@@ -121,6 +122,14 @@ def bake_entries(bake_keys):
         if name.startswith(BAKE_PREFIX):
             out.append((name, fp))
     return out
+
+
+def morph_key_names(stack):
+    """Names of the shape keys the stack claims (its live key and baked keys): never part
+    of the rest shape, never a blend-space target."""
+    names = {stack.live_key} if stack.live_key else set()
+    names.update(name for name, _fp in bake_entries(stack.bake_keys))
+    return names
 
 
 def format_bake_entries(entries):

@@ -5,11 +5,10 @@ GRID2D or POLYLINE deformer (SPEC 2 and 3)."""
 import bpy
 import numpy as np
 from bpy.props import EnumProperty, FloatProperty, IntProperty, IntVectorProperty
-from mathutils import Matrix
 
 from . import lattice as lattices
-from . import live
-from .ffd_ops import vertex_bounds
+from . import common, live
+from .common import follow
 from .stack_ops import add_deformer, editable_mesh_object, report_added
 
 PLANES = (
@@ -26,14 +25,6 @@ def plane_matrix(origin, e1, e2):
     m = np.identity(4)
     m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = e1, e2, normal, origin
     return m
-
-
-def follow(control, obj, local):
-    """Parent the control object to the mesh at ``local`` (object space): it moves with
-    the mesh, and shear from the mesh's own transform is kept exactly."""
-    control.parent = obj
-    control.matrix_parent_inverse = Matrix.Identity(4)
-    control.matrix_basis = Matrix(np.asarray(local, dtype=np.float64).tolist())
 
 
 def _collection(obj, context):
@@ -61,7 +52,7 @@ class MORPH_OT_add_grid2d(bpy.types.Operator):
         obj = context.object
         if obj.mode == 'EDIT':
             obj.update_from_editmode()
-        bounds = vertex_bounds(obj, False)
+        bounds = common.vertex_bounds(obj, False)
         if bounds is None:
             self.report({'ERROR'}, "The mesh has no vertices to fit a grid to")
             return {'CANCELLED'}

@@ -105,7 +105,7 @@ class MORPH_OT_add_deformer(bpy.types.Operator):
     bl_label = "Add Morph Deformer"
     bl_options = {'REGISTER', 'UNDO'}
 
-    kind: EnumProperty(name="Kind", items=kinds.enum_items(),
+    kind: EnumProperty(name="Kind", items=kinds.enum_items,
                        description="Technique of the new deformer")
 
     @classmethod

@@ -120,8 +120,8 @@ class MORPH_OT_pull_seeds(bpy.types.Operator):
 
     def _apply(self):
         factor = warp.pull_weights(self._distance, self.reach, self.shape)
-        moved = self._rest + factor[:, None] * np.asarray(self.displacement, dtype=np.float64)
-        self._write(moved)
+        self._write(warp.displace(self._rest, factor, np.asarray(self.displacement,
+                                                                  dtype=np.float64)))
 
     def _write(self, coords):
         for v, c in zip(self._bm.verts, coords.tolist()):

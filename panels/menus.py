@@ -31,6 +31,7 @@ class MORPH_MT_object(bpy.types.Menu):
         layout.separator()
         layout.operator("morph.morph_objects", icon='MOD_MESHDEFORM')
         layout.operator("morph.refresh_stack", icon='FILE_REFRESH')
+        layout.operator("morph.make_single_user", icon='UNLINKED')
 
 
 class MORPH_MT_lattice(bpy.types.Menu):

@@ -3,149 +3,7 @@
 
 import bpy
 
-from ..operators import ffd_ops, kinds, live
-
-
-def _frame(layout, d):
-    layout.prop(d, "frame_object")
-    layout.prop(d, "axis", expand=True)
-
-
-def _limits(layout, d):
-    layout.prop(d, "use_limits")
-    col = layout.column(align=True)
-    col.active = d.use_limits
-    col.prop(d, "limit_min", text="Limits Min")
-    col.prop(d, "limit_max", text="Max")
-
-
-def draw_taper(layout, _obj, d):
-    _frame(layout, d)
-    col = layout.column(align=True)
-    col.prop(d, "start_scale", text="Scale Start")
-    col.prop(d, "end_scale", text="End")
-    _limits(layout, d)
-
-
-def draw_twist(layout, _obj, d):
-    _frame(layout, d)
-    layout.prop(d, "twist_factor")
-    _limits(layout, d)
-
-
-def draw_bend(layout, _obj, d):
-    _frame(layout, d)
-    layout.prop(d, "bend_direction", expand=True)
-    layout.prop(d, "bend_rate")
-    layout.prop(d, "bend_center")
-    _limits(layout, d)
-
-
-def draw_matrix_field(layout, _obj, d):
-    layout.prop(d, "frame_object")
-    layout.label(text="p' = M(p) p, entries in x, y, z, t (seconds), a, b, c")
-    grid = layout.grid_flow(row_major=True, columns=3, even_columns=True, align=True)
-    for entry in kinds.MATRIX_ENTRIES:
-        grid.prop(d, entry, text="")
-    col = layout.column(align=True)
-    col.prop(d, "param_a")
-    col.prop(d, "param_b")
-    col.prop(d, "param_c")
-
-
-def draw_warp(layout, obj, d):
-    layout.prop(d, "frame_object")
-    layout.prop_search(d, "seed_group", obj, "vertex_groups")
-    if obj.mode == 'EDIT':
-        layout.operator("morph.warp_assign_seeds", icon='VERTEXSEL')
-    else:
-        layout.operator("morph.bind_deformer", icon='FILE_REFRESH', text="Rebind")
-    layout.prop(d, "displacement")
-    layout.prop(d, "reach")
-    layout.prop(d, "shape")
-    layout.prop(d, "metric")
-
-
-def draw_ffd(layout, _obj, d):
-    layout.prop(d, "lattice_object")
-    layout.prop(d, "ffd_final")
-    layout.prop(d, "ffd_parent")
-    layout.prop(d, "ffd_outside")
-    row = layout.row()
-    row.active = d.ffd_outside == 'FALLOFF'
-    row.prop(d, "ffd_falloff")
-    col = layout.column(align=True)
-    col.operator("morph.ffd_set_resolution", icon='LATTICEDATA')
-    col.operator("morph.ffd_drag_points", icon='RESTRICT_SELECT_OFF')
-    col.operator("morph.ffd_simulate", icon='PHYSICS')
-
-
-def draw_grid2d(layout, _obj, d):
-    layout.prop(d, "grid_object")
-    if d.grid_object is not None and d.grid_object.type == 'LATTICE':
-        data = d.grid_object.data
-        layout.label(text=f"{data.points_u - 1} x {data.points_v - 1} cells, "
-                          "edit the grid in Edit Mode", icon='MESH_GRID')
-
-
-def draw_polyline(layout, _obj, d):
-    layout.prop(d, "curve_object")
-    bound = len(d.polyline_rest)
-    layout.label(text=f"Bound to {bound} polyline points" if bound else "Not bound",
-                 icon='LINKED' if bound else 'UNLINKED')
-    layout.operator("morph.bind_deformer", icon='FILE_REFRESH', text="Bind")
-
-
-def draw_blend_space(layout, obj, d):
-    layout.prop(d, "blend_dimensions", expand=True)
-    layout.prop(d, "blend_control")
-    col = layout.column()
-    col.active = d.blend_control is None
-    one_d = d.blend_dimensions == '1D'
-    if one_d:
-        col.prop(d, "blend_position", index=0, text="Position")
-    else:
-        col.prop(d, "blend_position")
-    row = layout.row()
-    row.template_list("MORPH_UL_blend_targets", "", d, "blend_targets", d,
-                      "blend_active_target", rows=3)
-    side = row.column(align=True)
-    side.operator("morph.add_blend_target", icon='ADD', text="")
-    side.operator("morph.remove_blend_target", icon='REMOVE', text="")
-    kind = kinds.KINDS['BLEND_SPACE']
-    if kind.keys_with_value(obj, d):
-        layout.operator("morph.zero_blend_target_keys", icon='ERROR')
-    try:
-        weights, _ = kind.weights(d)
-        position = kind.position(d)
-    except kinds.DeformerError:
-        return          # the status above says why
-    box = layout.box()
-    col = box.column(align=True)
-    where = f"{position[0]:.3g}" if one_d else f"({position[0]:.3g}, {position[1]:.3g})"
-    col.label(text=f"Weights at {where}", icon='SHAPEKEY_DATA')
-    for t, w in zip(d.blend_targets, weights):
-        if w > 5e-4:
-            split = col.split(factor=0.7)
-            split.label(text=kind.label_of(t))
-            split.label(text=f"{w:.3f}")
-    rest = sum(1 for w in weights if w <= 5e-4)
-    if rest:
-        col.label(text=f"{rest} other target{'s' if rest != 1 else ''} at 0")
-
-
-#: kind id -> function drawing that kind's settings
-DRAW_SETTINGS = {
-    'TAPER': draw_taper,
-    'TWIST': draw_twist,
-    'BEND': draw_bend,
-    'MATRIX_FIELD': draw_matrix_field,
-    'WARP': draw_warp,
-    'FFD': draw_ffd,
-    'GRID2D': draw_grid2d,
-    'POLYLINE': draw_polyline,
-    'BLEND_SPACE': draw_blend_space,
-}
+from ..operators import continuity, kinds, live
 
 
 class MORPH_UL_deformers(bpy.types.UIList):
@@ -212,7 +70,7 @@ class MORPH_PT_lattice(bpy.types.Panel):
         layout = self.layout
         layout.use_property_split = True
         settings = context.object.morph
-        problem = ffd_ops.continuity_problems.get(context.object.name)
+        problem = continuity.continuity_problems.get(context.object.name)
         if problem and settings.continuity_partner is not None:
             layout.label(text=problem, icon='ERROR')
         layout.prop(settings, "continuity_partner")
@@ -280,16 +138,16 @@ class MORPH_PT_deformer(_MorphPanel, bpy.types.Panel):
         if message:
             box = layout.box()
             box.label(text=message, icon='ERROR')
-            if message.startswith(("Needs rebind", "Not bound")):
+            if live.status_code(obj, d) == live.NEEDS_BIND:
                 box.operator("morph.bind_deformer", icon='FILE_REFRESH', text="Rebind")
             elif d.kind == 'FFD' and (d.lattice_object is None
                                       or not kinds.in_scene(d.lattice_object)):
                 box.operator("morph.add_ffd", icon='LATTICEDATA',
                              text="New Lattice").to_active = True
         layout.prop(d, "strength", slider=True)
-        draw = DRAW_SETTINGS.get(d.kind)
-        if draw is not None:
-            draw(layout, obj, d)
+        kind = kinds.KINDS.get(d.kind)
+        if kind is not None:
+            kind.draw(layout, obj, d)
 
 
 class MORPH_PT_deformer_mask(_MorphPanel, bpy.types.Panel):

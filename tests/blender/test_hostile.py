@@ -203,7 +203,7 @@ class TestHostileExpressions(HostileFileCase, unittest.TestCase):
 
     @classmethod
     def build(cls, tmp):
-        kinds = addon_module("operators.kinds")
+        matrix_field = addon_module("operators.kinds.matrix_field")
         cls.markers = os.path.join(tmp, "markers")
         os.mkdir(cls.markers)
         cls.cases = {}
@@ -212,7 +212,7 @@ class TestHostileExpressions(HostileFileCase, unittest.TestCase):
             name = f"E{i:02d}"
             add_grid(x=3, y=3, size=2.0, name=name)
             d = add_deformer('MATRIX_FIELD')
-            entry = kinds.MATRIX_ENTRIES[i % 9]
+            entry = matrix_field.MATRIX_ENTRIES[i % 9]
             setattr(d, entry, source)
             cls.cases[name] = (label, entry, words)
         add_grid(x=3, y=3, size=2.0, name="Good")

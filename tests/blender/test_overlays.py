@@ -14,6 +14,20 @@ from tests.blender.support import (
 from tests.blender.test_ui import FakeContext, draw_panel
 
 
+def warp_points(overlays, context):
+    """(positions, colours) of the warp overlay's points (all warps concatenated)."""
+    items = [(p, c) for kind, prim, p, c in overlays.geometry(context, {'WARP'})
+             if prim == 'POINTS']
+    if not items:
+        return np.zeros((0, 3), np.float32), np.zeros((0, 4), np.float32)
+    return np.concatenate([p for p, _ in items]), np.concatenate([c for _, c in items])
+
+
+def polyline_segments(overlays, context):
+    items = [p for kind, prim, p, c in overlays.geometry(context, {'POLYLINE'})]
+    return np.concatenate(items) if items else np.zeros((0, 3), np.float32)
+
+
 class TestOverlays(MorphTestCase):
 
     def test_warp_falloff_points_carry_s_of_i(self):
@@ -31,7 +45,7 @@ class TestOverlays(MorphTestCase):
         d.displacement = (0.0, 0.0, 0.5)
         obj.location = (3.0, 0.0, 0.0)
         bpy.context.view_layer.update()
-        positions, colours = overlays.warp_points(bpy.context)
+        positions, colours = warp_points(overlays, bpy.context)
         edges = np.array([e.vertices[:] for e in obj.data.edges])
         s = warp.pull_weights(warp.hop_distance(edges, len(rest), [centre]), 2, 0)
         moved = np.flatnonzero(s)
@@ -40,14 +54,14 @@ class TestOverlays(MorphTestCase):
         np.testing.assert_allclose(np.sort(positions, axis=0), np.sort(expected, axis=0),
                                    atol=1e-5)
         np.testing.assert_allclose(np.sort(colours, axis=0),
-                                   np.sort(overlays.falloff_colours(s[moved]), axis=0),
+                                   np.sort(addon_module("operators.kinds.warp").falloff_colours(s[moved]), axis=0),
                                    atol=1e-6)
         seed = np.argmin(np.linalg.norm(positions - expected[moved == centre], axis=1))
         np.testing.assert_allclose(colours[seed], (1.0, 0.0, 0.0, 0.95), atol=1e-6)
         # Off for unselected objects, and with the toggle off nothing is drawn.
         obj.select_set(False)
         bpy.context.view_layer.objects.active = None
-        self.assertEqual(overlays.warp_points(bpy.context)[0].shape[0], 0)
+        self.assertEqual(warp_points(overlays, bpy.context)[0].shape[0], 0)
 
     def test_polyline_boundary_lines_are_bisectors(self):
         overlays = addon_module("panels.overlays")
@@ -60,7 +74,7 @@ class TestOverlays(MorphTestCase):
         pts[1].co = (0.0, 0.5, 0.0, 1.0)
         bpy.context.view_layer.update()
         activate(obj)
-        pairs = overlays.polyline_segments(bpy.context)
+        pairs = polyline_segments(overlays, bpy.context)
         self.assertEqual(pairs.shape, (3 * 2, 3))
         m = np.array(curve.matrix_world)
         world = np.array([p.co[:3] for p in pts]) @ m[:3, :3].T + m[:3, 3]

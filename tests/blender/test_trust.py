@@ -386,7 +386,6 @@ class TestBoundedTimeAndMemory(MorphTestCase):
         obj = add_cylinder(vertices=8, depth=2.0)
         activate(obj)
         expr = core("expr")
-        kinds = addon_module("operators.kinds")
         calls = []
         real = expr.compile_matrix
 
@@ -394,7 +393,7 @@ class TestBoundedTimeAndMemory(MorphTestCase):
             calls.append(1)
             return real(*args, **kwargs)
 
-        kinds.expr.compile_matrix = counting
+        expr.compile_matrix = counting
         try:
             d = add_deformer('MATRIX_FIELD')
             d.m00 = "__import__('os')"
@@ -402,7 +401,7 @@ class TestBoundedTimeAndMemory(MorphTestCase):
                 d.param_a = k           # re-evaluates: the refused text is not parsed again
                 settle()
         finally:
-            kinds.expr.compile_matrix = real
+            expr.compile_matrix = real
         self.assertTrue(d.status)
         self.assertLessEqual(len(calls), 1)
 
@@ -483,15 +482,15 @@ class TestBoundedTimeAndMemory(MorphTestCase):
     def test_memory_error_in_ffd_binding_is_a_message_and_not_retried(self):
         obj = add_cylinder(vertices=12, depth=2.0)
         activate(obj)
-        kinds = addon_module("operators.kinds")
-        real = kinds.ffd.FFD
+        ffd = core("ffd")
+        real = ffd.FFD
         calls = []
 
         def failing(*args, **kwargs):
             calls.append(1)
             raise MemoryError()
 
-        kinds.ffd.FFD = failing
+        ffd.FFD = failing
         try:
             with captured_stderr() as cap:
                 result = bpy.ops.morph.add_ffd()
@@ -501,7 +500,7 @@ class TestBoundedTimeAndMemory(MorphTestCase):
                     lat.data.points[0].co_deform.x += 0.01
                     bpy.context.scene.frame_set(frame)
         finally:
-            kinds.ffd.FFD = real
+            ffd.FFD = real
         self.assertEqual(result, {'FINISHED'})
         self.assertIn("not enough memory", d.status)
         self.assertEqual(tracebacks(cap.text), [])
@@ -518,8 +517,8 @@ class TestPolylineBoundOnce(MorphTestCase):
         kb.keyframe_insert("value", frame=1)
         kb.value = 1.0
         kb.keyframe_insert("value", frame=10)
-        kinds = addon_module("operators.kinds")
-        real = kinds.polyline.bind
+        polyline = core("polyline")
+        real = polyline.bind
         calls = []
 
         def counting(*args, **kwargs):
@@ -533,7 +532,7 @@ class TestPolylineBoundOnce(MorphTestCase):
                and v.co.y <= 0.0]
         for i in row:
             obj.data.vertices[i].select = True
-        kinds.polyline.bind = counting
+        polyline.bind = counting
         try:
             bpy.ops.object.mode_set(mode='EDIT')
             result = bpy.ops.morph.add_polyline()
@@ -545,7 +544,7 @@ class TestPolylineBoundOnce(MorphTestCase):
             for frame in range(1, 11):
                 bpy.context.scene.frame_set(frame)
         finally:
-            kinds.polyline.bind = real
+            polyline.bind = real
         self.assertEqual(calls, [], "the rest shape changed every frame: bound once")
 
 

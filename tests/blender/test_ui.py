@@ -137,7 +137,7 @@ class TestSidebar(MorphTestCase):
         self.assertEqual(bpy.ops.morph.add_ffd(resolution=(4, 4, 4)), {'FINISHED'})
         lat = obj.morph.deformers[0].lattice_object
         # The cage: 3 directions x 16 grid lines, each sampled; undeformed = the box grid.
-        segments = overlay.cage_segments(bpy.context)
+        segments = [(p, c) for _k, _prim, p, c in overlay.geometry(bpy.context, {'FFD'})]
         self.assertEqual(len(segments), 1)
         pairs, _color = segments[0]
         self.assertEqual(pairs.shape, (48 * 15 * 2, 3))
@@ -147,7 +147,7 @@ class TestSidebar(MorphTestCase):
         self.assertTrue(np.all(inside >= rest.min(0) - 1e-5) and np.all(inside <= rest.max(0) + 1e-5))
         lat.data.points[0].co_deform = (-3.0, -3.0, -3.0)
         bpy.context.view_layer.update()
-        moved = overlay.cage_segments(bpy.context)[0][0]
+        moved = [(p, c) for _k, _prim, p, c in overlay.geometry(bpy.context, {'FFD'})][0][0]
         self.assertGreater(float(np.abs(moved - pairs).max()), 0.1)
         self.assertEqual(lattice.cage_lines(np.zeros((2, 3, 4, 3)), samples=5).shape,
                          (3 * 4 + 2 * 4 + 2 * 3, 5, 3))

@@ -1,0 +1,229 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""FFD (SPEC 5): Sederberg-Parry free-form deformation, a trivariate Bernstein (Bezier)
+map controlled by a real Blender Lattice object: its box (object transform, shear
+included) is the undeformed parallelepiped, its points' deformed positions the control
+points. Deformation tools from two lattices, hierarchies (a child lattice acts before its
+parent), falloff outside the box; the overlay draws the true Bernstein cage."""
+
+import numpy as np
+from bpy.props import EnumProperty, FloatProperty, PointerProperty
+import bpy
+
+from ...morph_addon import ffd
+from .. import budget
+from .. import lattice as lattices
+from .base import (DeformerError, Kind, check_invertible, control_object, core, in_scene,
+                   lattice_poll, lattice_signature, rebind_and_reevaluate, reevaluate)
+
+COLOR = (1.0, 0.55, 0.1, 0.9)
+CHILD_COLOR = (0.2, 0.8, 1.0, 0.9)
+
+
+class FreeForm(Kind):
+    id = 'FFD'
+    number = 5
+    label = "FFD"
+    icon = 'LATTICEDATA'
+    description = ("Sederberg-Parry free-form deformation: a trivariate Bernstein (Bezier) "
+                   "map controlled by a Blender Lattice object (SPEC 5)")
+    params = ('ffd_outside', 'ffd_falloff')
+    uses_frame = False
+    add_operator = "morph.add_ffd"
+    overlay_toggle = ("show_ffd_cage", "FFD Cages",
+                      "Draw each FFD lattice's Bezier-deformed cage (the map Morph's FFD uses)")
+    properties = {
+        "lattice_object": PointerProperty(
+            type=bpy.types.Object, name="Lattice", poll=lattice_poll, update=reevaluate,
+            description=("Control lattice: its box (object transform, shear included) is the "
+                         "undeformed parallelepiped, its points' deformed positions the control "
+                         "points"),
+        ),
+        "ffd_final": PointerProperty(
+            type=bpy.types.Object, name="Final Lattice", poll=lattice_poll, update=reevaluate,
+            description=("Optional deformation tool from two lattices: the Lattice above is the "
+                         "initial box, this one's deformed points (same resolution) are applied "
+                         "to it"),
+        ),
+        "ffd_parent": PointerProperty(
+            type=bpy.types.Object, name="Parent Lattice", poll=lattice_poll, update=reevaluate,
+            description=("Hierarchical FFD: the coarse lattice this fine one lives in. The "
+                         "parent's FFD must come later in the stack (v' = parent(child(v)))"),
+        ),
+        "ffd_outside": EnumProperty(
+            name="Outside", description="What happens to vertices outside the lattice box",
+            items=(('KEEP', "Unchanged", "Vertices outside the box do not move"),
+                   ('FALLOFF', "Falloff",
+                    "Vertices outside follow the box surface's displacement, fading to zero at "
+                    "the falloff distance (like Maya's lattice falloff)")),
+            default='KEEP', update=rebind_and_reevaluate,
+        ),
+        "ffd_falloff": FloatProperty(
+            name="Falloff Distance",
+            description="Distance outside the box over which the effect fades",
+            default=0.5, min=0.0, soft_max=10.0, subtype='DISTANCE',
+            update=rebind_and_reevaluate,
+        ),
+    }
+
+    def signature(self, d, ctx):
+        sig = super().signature(d, ctx)
+        tool = d.lattice_object
+        if tool is None or tool.type != 'LATTICE':
+            return sig + (None,)
+        parts = [sig, tool.name, in_scene(tool)]
+        for lat in (tool, d.ffd_final):
+            parts.append(lattice_signature(lat, ctx.depsgraph))
+        parts.append(np.asarray(ctx.world, dtype=np.float64).tobytes())
+        parts.append(d.ffd_parent.name if d.ffd_parent else None)
+        return tuple(parts)
+
+    def tool(self, d, depsgraph):
+        """(P0, S, T, U, control points in world space (l+1, m+1, n+1, 3)) of the
+        deformer's lattice as ``depsgraph`` evaluates it (None: the original data)."""
+        tool = control_object(d.lattice_object, 'LATTICE',
+                              "lattice (pick a Lattice object, or use Add FFD)", d)
+        matrix, points, data = lattices.state(tool, depsgraph)
+        try:
+            lattices.check_resolution(data, tool.name)
+            origin, s, t, u = lattices.frame(matrix, data)
+            if d.ffd_final is not None:
+                # A deformation tool from two lattices: the final one's deformation,
+                # carried over onto the initial one's box.
+                _, final_points, final_data = lattices.state(d.ffd_final, depsgraph)
+                if lattices.resolution(final_data) != lattices.resolution(data):
+                    raise DeformerError(
+                        f"final lattice '{d.ffd_final.name}' has resolution "
+                        f"{lattices.resolution(final_data)}, the initial one "
+                        f"{lattices.resolution(data)}")
+                points = final_points
+            control = lattices.to_world(matrix, points)
+        except lattices.LatticeError as exc:
+            raise DeformerError(str(exc)) from None
+        return origin, s, t, u, control
+
+    @staticmethod
+    def last_good(cache, d):
+        """The last finite world control points the deformer used, or None."""
+        return None if cache is None else cache.kept.get(("ffd last good", d.uid))
+
+    def deform(self, d, co, ctx):
+        self.check_hierarchy(d, ctx)
+        origin, s, t, u, control = self.tool(d, ctx.depsgraph)
+        if not np.all(np.isfinite(control)):
+            last = self.last_good(ctx.cache, d)
+            if last is None or last.shape != control.shape:
+                raise DeformerError("the lattice has non-finite control points")
+            ctx.warn(d, "The lattice has non-finite control points: keeping the last good ones")
+            control = last
+        else:
+            ctx.cache.kept[("ffd last good", d.uid)] = control
+        world = np.asarray(ctx.world, dtype=np.float64)
+        check_invertible(world, "the object")
+        # Bind in the object's own space: the Bernstein map is affine-invariant, so the box
+        # and control points are carried there; only their placement relative to the
+        # object decides the binding (a lattice parented to a moving object never rebinds).
+        inv = np.linalg.inv(world)
+        origin_l = inv[:3, :3] @ origin + inv[:3, 3]
+        s_l, t_l, u_l = (inv[:3, :3] @ e for e in (s, t, u))
+        control_l = control @ inv[:3, :3].T + inv[:3, 3]
+        key = (origin_l.round(12).tobytes(), np.array([s_l, t_l, u_l]).round(12).tobytes(),
+               control.shape, d.ffd_outside, d.ffd_falloff,
+               None if d.ffd_outside == 'KEEP' else world.tobytes())
+        degrees = tuple(n - 1 for n in control.shape[:3])
+
+        def bind():
+            budget.check(budget.ffd_binding_bytes(len(co), degrees),
+                         f"binding {len(co):,} vertices to a "
+                         f"{'x'.join(map(str, control.shape[:3]))} lattice",
+                         "use a lattice with fewer points, or a vertex group")
+            if d.ffd_outside == 'KEEP':
+                return core(ffd.FFD, co, origin_l, s_l, t_l, u_l, degrees)
+            # The falloff distance is a world distance: bind in world space.
+            return WorldBinding(world, core(
+                ffd.FFD, co @ world[:3, :3].T + world[:3, 3], origin, s, t, u, degrees,
+                outside=d.ffd_outside, falloff=d.ffd_falloff))
+
+        binding = ctx.cache.binding(d.uid, co, key, bind)
+        if not binding.inside.any() and d.ffd_outside == 'KEEP':
+            ctx.warn(d, "No vertex is inside the lattice: nothing to deform")
+        return core(binding.deform, control_l)
+
+    @staticmethod
+    def binding_control(binding, control_world, world):
+        """Control points in the space ``binding`` expects (for drag-a-point)."""
+        if isinstance(binding, WorldBinding):
+            return control_world, binding.binding
+        inv = np.linalg.inv(np.asarray(world, dtype=np.float64))
+        return control_world @ inv[:3, :3].T + inv[:3, 3], binding
+
+    @staticmethod
+    def check_hierarchy(d, ctx):
+        """A child FFD (fine) runs before its parent (coarse): v' = parent(child(v))."""
+        parent = d.ffd_parent
+        if parent is None:
+            return
+        if parent == d.lattice_object:
+            raise DeformerError("a lattice cannot be its own parent")
+        order = list(ctx.deformers)
+        index = order.index(d) if d in order else -1
+        later = [x.lattice_object for x in order[index + 1:] if x.kind == 'FFD']
+        if parent not in later:
+            raise DeformerError(f"its parent lattice '{parent.name}' needs an FFD "
+                                "deformer further down the stack (the parent acts after the child)")
+
+    # -- overlay: the Bernstein cage -------------------------------------------------------
+    def cage(self, d, depsgraph):
+        """Line pairs (K, 3) of the deformer's cage (a child's moved by its parent)."""
+        _, _, _, _, control = self.tool(d, depsgraph)
+        lines = lattices.cage_lines(control)
+        if d.ffd_parent is not None:
+            lines = _through_parent(lines, d.ffd_parent, depsgraph)
+        return np.stack([lines[:, :-1], lines[:, 1:]], axis=2).reshape(-1, 3)
+
+    def overlay(self, context, obj, d, depsgraph, cache):
+        if d.lattice_object is None:
+            return []
+        try:
+            pairs = self.cage(d, depsgraph)
+        except (DeformerError, lattices.LatticeError, ValueError):
+            return []
+        return [('LINES', pairs.astype(np.float32), CHILD_COLOR if d.ffd_parent else COLOR)]
+
+    def draw(self, layout, obj, d):
+        layout.prop(d, "lattice_object")
+        layout.prop(d, "ffd_final")
+        layout.prop(d, "ffd_parent")
+        layout.prop(d, "ffd_outside")
+        row = layout.row()
+        row.active = d.ffd_outside == 'FALLOFF'
+        row.prop(d, "ffd_falloff")
+        col = layout.column(align=True)
+        col.operator("morph.ffd_set_resolution", icon='LATTICEDATA')
+        col.operator("morph.ffd_drag_points", icon='RESTRICT_SELECT_OFF')
+        col.operator("morph.ffd_simulate", icon='PHYSICS')
+
+
+def _through_parent(lines, parent, depsgraph):
+    matrix, points, data = lattices.state(parent, depsgraph)
+    origin, s, t, u = lattices.frame(matrix, data)
+    flat = lines.reshape(-1, 3)
+    binding = ffd.FFD(flat, origin, s, t, u, tuple(n - 1 for n in points.shape[:3]))
+    return binding.deform(lattices.to_world(matrix, points)).reshape(lines.shape)
+
+
+class WorldBinding:
+    """An FFD binding made in world space (falloff outside the box), used from object space."""
+
+    def __init__(self, world, binding):
+        self.world = world
+        self.binding = binding
+        self.inside = binding.inside
+
+    def deform(self, control_local):
+        control = control_local @ self.world[:3, :3].T + self.world[:3, 3]
+        out = self.binding.deform(control)
+        inv = np.linalg.inv(self.world)
+        return out @ inv[:3, :3].T + inv[:3, 3]
+
+
+KIND = FreeForm()

@@ -100,9 +100,8 @@ _listeners = []
 def register_kind(kind):
     """Add ``kind`` to the registry (a test or another add-on may add one at run time:
     its properties are added to ``MorphDeformer`` through the listeners)."""
-    if kind.id in KINDS and KINDS[kind.id] is not kind:
-        raise ValueError(f"a deformer kind '{kind.id}' is registered already")
-    if any(k.number == kind.number for k in KINDS.values() if k is not kind):
+    # The same id again (a module reloaded with the add-on) replaces the old entry.
+    if any(k.number == kind.number for k in KINDS.values() if k.id != kind.id):
         raise ValueError(f"enum number {kind.number} of '{kind.id}' is taken")
     KINDS[kind.id] = kind
     ordered = sorted(KINDS.values(), key=lambda k: k.number)

@@ -10,7 +10,7 @@ as for Blender's own float32 modifiers), anything else in float64. Bad input rai
 
 import numpy as np
 
-from . import _validate
+from . import _validate, parallel
 
 __all__ = ["taper", "twist", "bend", "matrix_field"]
 
@@ -25,6 +25,66 @@ def _dtype_limits(lim, dtype):
     same clamp for every representable coordinate, and no overflowing cast in ``np.clip``."""
     big = float(np.finfo(dtype).max)
     return max(lim[0], -big), min(lim[1], big)
+
+
+# -- evaluation machinery -----------------------------------------------------------
+# The three deformations change two coordinates by functions of one (the axis coordinate)
+# and the coordinates themselves. They run in slices of rows (split over threads by
+# parallel.run_chunks, each slice in cache-sized blocks): the columns are copied into
+# contiguous buffers (numpy's fast loops need contiguous operands; (N, 3) columns are
+# strided), the maths runs in place on them and the results are copied into the output's
+# columns. The per-value functions (trigonometry) are evaluated once per run of equal
+# axis coordinates when the mesh has few such runs (grids and ring-ordered meshes such as
+# UV spheres and cylinders hold each row or ring's coordinate in consecutive vertices).
+_BLOCK = 32768          # rows per block inside a slice (its buffers stay in the L2 cache)
+_MIN_CHUNK = 65536      # rows per thread at least (smaller calls run in one thread)
+_RUNS_FRACTION = 16     # per-run evaluation when the runs are at most 1/16 of the rows
+
+
+def _per_value(v, fn):
+    """``fn(v)`` (a tuple of arrays shaped like ``v``), evaluated once per run of equal
+    consecutive values of ``v`` and repeated over each run when the runs are few."""
+    m = v.shape[0]
+    if m >= 2 * _RUNS_FRACTION:
+        change = v[1:] != v[:-1]
+        runs = int(np.count_nonzero(change)) + 1
+        if runs * _RUNS_FRACTION <= m:
+            starts = np.empty(runs, dtype=np.intp)
+            starts[0] = 0
+            starts[1:] = np.flatnonzero(change) + 1
+            lengths = np.diff(starts, append=m)
+            return tuple(np.repeat(a, lengths) for a in fn(v[starts]))
+    return fn(v)
+
+
+def _run(p, out, block_fn):
+    """Run ``block_fn(rows)`` over blocks of rows of ``p`` (on threads for large arrays);
+    ``block_fn`` writes ``out[rows]`` and returns whether that part is finite."""
+    n = p.shape[0]
+
+    def chunk(sl):
+        ok = True
+        for lo in range(sl.start, sl.stop, _BLOCK):
+            ok &= bool(block_fn(slice(lo, min(lo + _BLOCK, sl.stop))))
+        return ok
+
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        return all(parallel.run_chunks(chunk, n, _MIN_CHUNK))
+
+
+def _finish(out, ok, func, dtype):
+    if not ok:
+        _validate.fail(func, f"result is not finite (overflow: coordinates or parameters too "
+                             f"large for {out.dtype})")
+    return out.astype(dtype, copy=False)
+
+
+def _column(p, rows, axis):
+    return np.ascontiguousarray(p[rows, axis])
+
+
+def _all_finite(*arrays):
+    return all(np.isfinite(a).all() for a in arrays)
 
 
 def taper(co, axis=2, start_scale=1.0, end_scale=0.0, limits=None):
@@ -56,16 +116,13 @@ def taper(co, axis=2, start_scale=1.0, end_scale=0.0, limits=None):
     s0 = _validate.finite_scalar(start_scale, func, "start_scale")
     s1 = _validate.finite_scalar(end_scale, func, "end_scale")
     lim = _validate.interval(limits, func)
-    out = _validate.working(arr).copy()
-    z = out[:, ax].copy()
+    p = _validate.working(arr)
+    if p.shape[0] == 0:
+        return p.copy().astype(arr.dtype, copy=False)
     if lim is None:
-        if z.size == 0:
-            return out.astype(arr.dtype, copy=False)
-        zmin, zmax = float(z.min()), float(z.max())
-        zc = z
+        zmin, zmax = float(p[:, ax].min()), float(p[:, ax].max())
     else:
         zmin, zmax = lim
-        zc = np.clip(z.astype(np.float64), zmin, zmax)     # float64: limits beyond float32
     extent = zmax - zmin
     if not extent > 1e-12 * max(1.0, abs(zmax)):
         if lim is not None:
@@ -74,11 +131,36 @@ def taper(co, axis=2, start_scale=1.0, end_scale=0.0, limits=None):
             _validate.fail(func, f"degenerate extent along axis {ax} (all coordinates equal)")
         _validate.fail(func, f"degenerate extent along axis {ax} (extent {extent:g} too small)")
     a, b = _other_axes(ax)
-    with np.errstate(over="ignore", invalid="ignore"):
-        s = (s0 * (zmax - zc) + s1 * (zc - zmin)) / extent
-        out[:, a] *= s
-        out[:, b] *= s
-    return _validate.finite_result(out, func, arr.dtype)
+    dt = p.dtype
+    # Limits may lie beyond float32's range: the clamped coordinate is computed in float64
+    # then (as a float64 scale, the product cast back), as before.
+    clamp = None if lim is None else (zmin, zmax)
+
+    def scale(z):
+        if clamp is None:
+            zc = z
+        else:
+            zc = np.clip(z.astype(np.float64), *clamp)
+        s = zmax - zc
+        s *= s0
+        t = zc - zmin
+        t *= s1
+        s += t
+        s /= extent
+        return (s,)
+
+    def block(rows):
+        z = _column(p, rows, ax)
+        (s,) = _per_value(z, scale)
+        x = np.multiply(p[rows, a], s, dtype=s.dtype)
+        y = np.multiply(p[rows, b], s, dtype=s.dtype)
+        out[rows, a] = x
+        out[rows, b] = y
+        out[rows, ax] = z
+        return _all_finite(out[rows, a], out[rows, b]) if dt != s.dtype else _all_finite(x, y)
+
+    out = np.empty_like(p)
+    return _finish(out, _run(p, out, block), func, arr.dtype)
 
 
 def twist(co, k, axis=2, limits=None):
@@ -101,18 +183,32 @@ def twist(co, k, axis=2, limits=None):
     ax = _validate.axis_index(axis, func)
     lim = _validate.interval(limits, func, allow_infinite=True)
     p = _validate.working(arr)
-    z = p[:, ax]
-    if lim is not None:
-        z = np.clip(z, *_dtype_limits(lim, p.dtype))
+    clamp = None if lim is None else _dtype_limits(lim, p.dtype)
     a, b = _other_axes(ax)
+
+    def angles(z):
+        theta = np.clip(z, *clamp) if clamp is not None else z.copy()
+        theta *= k
+        return np.cos(theta), np.sin(theta, out=theta)
+
+    def block(rows):
+        z = _column(p, rows, ax)
+        c, s = _per_value(z, angles)
+        x = _column(p, rows, a)
+        y = _column(p, rows, b)
+        xo = x * c
+        t = y * s
+        xo -= t                     # x' = x cos - y sin
+        x *= s
+        y *= c
+        x += y                      # y' = x sin + y cos
+        out[rows, a] = xo
+        out[rows, b] = x
+        out[rows, ax] = z
+        return _all_finite(xo, x)
+
     out = np.empty_like(p)
-    with np.errstate(over="ignore", invalid="ignore"):
-        theta = k * z
-        c, s = np.cos(theta), np.sin(theta)
-        out[:, ax] = p[:, ax]
-        out[:, a] = p[:, a] * c - p[:, b] * s
-        out[:, b] = p[:, a] * s + p[:, b] * c
-    return _validate.finite_result(out, func, arr.dtype)
+    return _finish(out, _run(p, out, block), func, arr.dtype)
 
 
 def bend(co, k, center=0.0, limits=None, axis=2, direction=0):
@@ -141,11 +237,13 @@ def bend(co, k, center=0.0, limits=None, axis=2, direction=0):
 
         Y = y - sin(theta) z + (sin(theta)/k - d) - (1 - cos(theta)) (y - y_hat)
         Z = z - (1 - cos(theta)) z + (1 - cos(theta))/k + sin(theta) (y - y_hat)
-        sin(theta)/k       = d * sinc(theta / pi)
-        (1 - cos(theta))/k = d * sin(theta/2) * sinc(theta / (2 pi))
+        sin(theta)/k       = d * sin(theta) / theta
+        (1 - cos(theta))/k = d * sin(theta/2) * sin(theta/2) / (theta/2)
         1 - cos(theta)     = 2 sin(theta/2)**2
 
-    which is numerically stable for ``k -> 0`` and exactly the identity for ``k == 0``.
+    (``sin(x)/x`` taken as 1 at ``x = 0``; where every ``|theta| < 1e-4`` the two quotients
+    are their Taylor series ``d (1 - theta^2/6)`` and ``d theta/2 (1 - theta^2/12)``), which
+    is numerically stable for ``k -> 0`` and exactly the identity for ``k == 0``.
     """
     func = "bend"
     arr = _validate.points(co, func)
@@ -157,32 +255,75 @@ def bend(co, k, center=0.0, limits=None, axis=2, direction=0):
     if dr == ax:
         _validate.fail(func, f"direction must differ from axis (both are {ax})")
     p = _validate.working(arr)
+    if k == 0.0 or p.shape[0] == 0:
+        return p.copy().astype(arr.dtype, copy=False)
+    clamp = None if lim is None else _dtype_limits(lim, p.dtype)
+    # Where every |theta| is tiny the quotients are their series (as k -> 0 the plain
+    # quotient would lose theta's precision to underflow).
     y = p[:, ax]
-    z = p[:, dr]
-    y_hat = y if lim is None else np.clip(y, *_dtype_limits(lim, p.dtype))
     with np.errstate(over="ignore", invalid="ignore"):
-        out = _bend(p, y, z, y_hat, y0, k, ax, dr)
-    return _validate.finite_result(out, func, arr.dtype)
+        reach = max(abs(float(y.max()) - y0), abs(float(y.min()) - y0))
+        if clamp is not None:
+            reach = min(reach, max(abs(clamp[0] - y0), abs(clamp[1] - y0)))
+    tiny = abs(k) * reach < 1e-4
 
+    def spine(yv):
+        yh = np.clip(yv, *clamp) if clamp is not None else yv
+        d = yh - y0
+        theta = d * k
+        half = theta * 0.5
+        s = np.sin(theta)
+        h = np.sin(half)
+        if tiny:
+            t2 = theta * theta
+            sin_k = t2 / -6.0
+            sin_k += 1.0
+            sin_k *= d                              # sin(theta)/k
+            omc_k = t2 / -12.0
+            omc_k += 1.0
+            omc_k *= half
+            omc_k *= d                              # (1 - cos(theta))/k
+        else:
+            zero = theta == 0.0
+            safe = theta.copy()
+            if zero.any():
+                np.copyto(safe, 1.0, where=zero)    # sin(x)/x = 0/1 where d = 0
+            sin_k = s / safe
+            sin_k *= d
+            safe *= 0.5
+            omc_k = h / safe
+            omc_k *= h
+            omc_k *= d
+        omc = h * h
+        omc *= 2.0                                  # 1 - cos(theta)
+        sin_k -= d                                  # sin(theta)/k - d
+        if clamp is None:
+            return s, omc, sin_k, omc_k
+        return s, omc, sin_k, omc_k, yv - yh
 
-def _bend(p, y, z, y_hat, y0, k, ax, dr):
-    d = y_hat - y0
-    theta = k * d
-    sin_t = np.sin(theta)
-    sin_half = np.sin(0.5 * theta)
-    one_minus_cos = 2.0 * sin_half * sin_half
-    # sin(theta)/k and (1 - cos(theta))/k, stable as k -> 0: their Taylor series in theta
-    # (times d = theta / k) where |theta| is tiny, the plain quotients elsewhere.
-    small = np.abs(theta) < 1e-4
-    k_safe = k if k != 0.0 else 1.0
-    theta2 = theta * theta
-    sin_over_k = np.where(small, d * (1.0 - theta2 / 6.0), sin_t / k_safe)
-    omc_over_k = np.where(small, d * theta * 0.5 * (1.0 - theta2 / 12.0), one_minus_cos / k_safe)
-    rest = y - y_hat
-    out = p.copy()
-    out[:, ax] = y - sin_t * z + (sin_over_k - d) - one_minus_cos * rest
-    out[:, dr] = z - one_minus_cos * z + omc_over_k + sin_t * rest
-    return out
+    def block(rows):
+        yv = _column(p, rows, ax)
+        zv = _column(p, rows, dr)
+        parts = _per_value(yv, spine)
+        s, omc, e, omc_k = parts[:4]
+        t = s * zv
+        yo = yv - t
+        yo += e                                     # y - sin z + (sin/k - d)
+        t = np.multiply(omc, zv, out=t)
+        zo = zv - t
+        zo += omc_k                                 # z - (1 - cos) z + (1 - cos)/k
+        if len(parts) == 5:
+            rest = parts[4]
+            yo -= np.multiply(omc, rest, out=t)
+            zo += np.multiply(s, rest, out=t)
+        out[rows, ax] = yo
+        out[rows, dr] = zo
+        other = 3 - ax - dr
+        out[rows, other] = p[rows, other]
+        return _all_finite(yo, zo)
+
+    out = np.empty_like(p)
+    return _finish(out, _run(p, out, block), func, arr.dtype)
 
 
 def matrix_field(co, fn):

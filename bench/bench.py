@@ -2,25 +2,41 @@
 """Benchmark: Morph next to Blender's own C modifiers, same mesh, same process.
 
 Run with ``python dev.py bench`` (Blender 5.3 as a module, the extension installed from
-the built zip into a throw-away user folder). For each mesh size and each case, one grid
-is deformed by Morph and an identical grid by the native modifiers doing the same work.
+the built zip into a throw-away user folder). For each mesh size and each case, one mesh
+is deformed by Morph and an identical mesh by the native modifiers doing the same work.
 Each side is timed end to end: ``scene.frame_set(f)`` until the evaluated mesh is
-available, the median over the measured frames after a warm-up; the sides alternate over
-several rounds and only the measured object is visible while it is measured.
+available, the median over the measured frames of a round after a warm-up. Rounds
+alternate (Morph, then native, ``--rounds`` times, 5 by default; only the measured object
+is visible while it is measured); each round gives one ratio, and the table shows the
+median, min and max of the rounds' ratios. Targets are checked on the median ratio.
 
-Two more measurements run once, not per size: ray sampling (``ray_mesh_hits``, 40k rays
-from the centre of a ~100k-triangle star-shaped mesh) next to
-``mathutils.bvhtree.BVHTree`` on the same rays, and sphere mapping (``sphere_map``) of a
-~20k-vertex mesh that is not star-shaped. Every row is checked against its target
-(``TARGETS``, ``RAY_TARGET``, ``SPHERE_TARGET_S``).
+The meshes: a flat grid (``primitive_grid_add``) and, for the FFD rows that name it, a
+closed UV sphere of about the same vertex count built directly with ``foreach_set``. The FFD
+rows with 8^3 and 17^3 lattices also give Morph's multiply-adds per second (``N x
+points x 3`` per frame, end to end) next to one numpy float32 GEMM of the same shape
+(``(N, points) @ (points, 3)``, measured in the same process, in row blocks when the full
+matrix would not fit). The 2D grid and polyline rows have no native counterpart: their ms
+per frame and ns per vertex are compared with the previous ``docs/benchmarks.json``
+(``--baseline``) when it has the same row.
+
+Measured once, not per size: ray sampling (``ray_mesh_hits``, 40k rays from the centre of a
+~100k-triangle star-shaped mesh) next to ``mathutils.bvhtree.BVHTree`` on the same rays;
+star-shaped morphing of a ~100k-vertex pair (``morph_addon.morph.correspond(method="star")``,
+what Morph Objects runs); sphere mapping (``sphere_map``) of a ~100k-vertex mesh that is not
+star-shaped; and a sphere-mapped morph of a ~100k-vertex non-star-shaped pair
+(``correspond(method="sphere")``). Every row is checked against its target (``TARGETS``).
+
+The header gives the machine's load (``os.getloadavg``) at the start and the end, and the
+free cores (``cpu_count - load``): the machine may be shared, and Blender's modifiers use
+every core while numpy uses one unless Morph splits the work (``morph_addon.parallel``).
 
 Writes ``docs/benchmarks.md`` (Markdown tables with machine, Blender and numpy/BLAS
 information) and ``docs/benchmarks.json``. Absolute times are this machine's; the ratios
 are what counts. ``-- --sizes 16 --rounds 1 --frames 3`` runs a quick check,
-``--only ffd,ray`` only the cases whose names contain one of the words (``ray`` and
-``sphere`` name the two extra measurements). The default sizes, 16k, 65k, 262k and 1M
-vertices, give the ratios at 262k and 1M the performance issue asks for (the 1M grids take
-about 1.5 GB and a few minutes).
+``--only ffd,ray`` only the cases whose names contain one of the words (``ray``, ``star``,
+``sphere`` name the measurements done once). The default sizes, 262k and 1M vertices, are
+those the performance issue sets its targets at (the 1M meshes take about 1.5 GB and the
+whole run a quarter of an hour).
 """
 
 import argparse
@@ -41,22 +57,31 @@ REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 ADDON = "bl_ext.user_default.morph"
 FRAMES = (1, 60)
 
-# Targets of the performance issue, per case: the largest Morph / native time ratio (the
-# idle case: the largest add-on cost per frame in ms). The issue sets them at 262k and 1M
-# vertices (sizes >= TARGET_MIN_SIZE_K); smaller sizes are shown for information.
-RATIO_TARGET = 1.5
-IDLE_TARGET_MS = 0.5
-TARGETS = {           # case label -> its own ratio target where it differs from RATIO_TARGET
-    "FFD 4x4x4, keyframed control points": 0.7,
-    "3-deformer stack (twist, FFD, taper)": 1.0,
+# Targets of the performance issue (issue 15), per case: ("ratio", x) = Morph / native time
+# ratio at most x (median of the rounds); ("macs", x) = Morph's multiply-adds per second at
+# least x times one numpy GEMM's; ("cost", ms) = the add-on's own cost per frame at most ms;
+# ("held", x) = ms per frame at most x times the baseline's. The issue sets them at 262k
+# and 1M vertices (sizes >= TARGET_MIN_SIZE_K); smaller sizes are shown for information.
+TARGETS = {
+    "FFD 4x4x4, all 64 points keyframed, grid": ("ratio", 0.5),
+    "FFD 4x4x4, all 64 points keyframed, closed sphere": ("ratio", 0.5),
+    "FFD 8x8x8, all points keyframed": ("macs", 0.5),
+    "FFD 17x17x17, all points keyframed": ("macs", 0.5),
+    "FFD, moving lattice (rebind each frame)": ("ratio", 1.0),
+    "Taper": ("ratio", 1.2),
+    "Twist": ("ratio", 1.2),
+    "Bend": ("ratio", 1.2),
+    "Warp, keyframed displacement": ("ratio", 2.0),
+    "3-deformer stack (twist, FFD, taper)": ("ratio", 0.6),
+    "2D grid, all points keyframed": ("held", 1.1),
+    "Polyline, all points keyframed": ("held", 1.1),
+    "Idle frame change, 5-deformer stack": ("cost", 0.5),
 }
 TARGET_MIN_SIZE_K = 262
-# Ray sampling: at most this many times BVHTree's time (build + ray_cast, the fair
-# comparison, since Morph's time includes building its grid).
+# Measured once: ray sampling at most RAY_TARGET x BVHTree's build + ray_cast; the others
+# at most this many seconds (sphere mapping also with no fold-over).
 RAY_TARGET = 3.0
-# Sphere mapping of the ~20k-vertex non-star-shaped mesh: at most this many seconds, and
-# no fold-over.
-SPHERE_TARGET_S = 10.0
+ONCE_TARGETS_S = {"star": 5.0, "sphere_map": 10.0, "sphere_morph": 20.0}
 
 
 def addon(name):
@@ -81,6 +106,48 @@ def grid(side, name):
     return obj
 
 
+def sphere_arrays(vertex_count):
+    """A closed UV sphere of radius 1 with about ``vertex_count`` vertices: ``rings`` rings
+    of ``2 rings`` vertices and two poles; quads between rings, triangle fans at the poles.
+    Returns (co (N, 3) float32, loop_start (F,), loop vertex indices)."""
+    rings = max(3, int(round(math.sqrt(max(vertex_count - 2, 18) / 2.0))))
+    lon = 2 * rings
+    phi = np.pi * np.arange(1, rings + 1) / (rings + 1)
+    theta = 2 * np.pi * np.arange(lon) / lon
+    ring = np.stack((np.sin(phi)[:, None] * np.cos(theta), np.sin(phi)[:, None] * np.sin(theta),
+                     np.broadcast_to(-np.cos(phi)[:, None], (rings, lon))), axis=2)
+    co = np.concatenate(([[0.0, 0.0, -1.0]], ring.reshape(-1, 3), [[0.0, 0.0, 1.0]]))
+    top = len(co) - 1
+    idx = 1 + np.arange(rings * lon).reshape(rings, lon)
+    nxt = np.roll(idx, -1, axis=1)
+    quads = np.stack((idx[:-1], nxt[:-1], nxt[1:], idx[1:]), axis=2).reshape(-1, 4)
+    bottom = np.stack((np.zeros(lon, np.int64), nxt[0], idx[0]), axis=1)
+    cap = np.stack((np.full(lon, top), idx[-1], nxt[-1]), axis=1)
+    loops = np.concatenate((bottom.ravel(), quads.ravel(), cap.ravel())).astype(np.int32)
+    sizes = np.concatenate((np.full(lon, 3), np.full(len(quads), 4), np.full(lon, 3)))
+    starts = np.concatenate(([0], np.cumsum(sizes)[:-1])).astype(np.int32)
+    return co.astype(np.float32), starts, loops
+
+
+def closed_sphere(vertex_count, name):
+    """A closed UV sphere mesh object built with foreach_set (primitive_uv_sphere_add at
+    these sizes takes about a minute)."""
+    co, starts, loops = sphere_arrays(vertex_count)
+    mesh = bpy.data.meshes.new(name)
+    mesh.vertices.add(len(co))
+    mesh.vertices.foreach_set("co", co.ravel())
+    mesh.loops.add(len(loops))
+    mesh.loops.foreach_set("vertex_index", loops)
+    mesh.polygons.add(len(starts))
+    mesh.polygons.foreach_set("loop_start", starts)
+    mesh.update(calc_edges=True)
+    mesh.validate()
+    obj = bpy.data.objects.new(name, mesh)
+    bpy.context.scene.collection.objects.link(obj)
+    bpy.context.view_layer.objects.active = obj
+    return obj
+
+
 def keyframe(owner, prop, values, index=-1):
     for frame, value in zip(FRAMES, values):
         setattr(owner, prop, value)
@@ -102,13 +169,24 @@ def keyframe_deformer(obj, d, prop, values):
         obj.keyframe_insert(d.path_from_id(prop), frame=frame)
 
 
-def lattice(name, animate_points=True):
+def lattice(name, animate_points=True, points=4, scale=(2.2, 2.2, 1.0), all_points=False):
+    """A lattice of ``points``^3 points; ``animate_points``: 8 inner points keyframed (lifted
+    by 0.8 at the last frame), or with ``all_points`` every point keyframed (a smooth
+    displacement field, different for each point)."""
     bpy.ops.object.add(type='LATTICE')
     lat = bpy.context.object
     lat.name = name
-    lat.data.points_u = lat.data.points_v = lat.data.points_w = 4
-    lat.scale = (2.2, 2.2, 1.0)
-    if animate_points:
+    lat.data.points_u = lat.data.points_v = lat.data.points_w = points
+    lat.scale = scale
+    if all_points:
+        for index, point in enumerate(lat.data.points):
+            x, y, z = point.co
+            lift = (0.15 * math.sin(3.0 * x + 1.0) * math.cos(2.0 * y),
+                    0.15 * math.cos(2.0 * z + 0.5 * x), 0.3 * math.sin(2.0 * x + 3.0 * y))
+            for frame, amount in zip(FRAMES, (0.0, 1.0)):
+                point.co_deform = tuple(c + amount * d for c, d in zip((x, y, z), lift))
+                lat.data.keyframe_insert(f"points[{index}].co_deform", frame=frame)
+    elif animate_points:
         for frame, lift in zip(FRAMES, (0.0, 0.8)):
             for index in (5, 6, 9, 10, 21, 22, 25, 26):
                 point = lat.data.points[index]
@@ -120,7 +198,7 @@ def lattice(name, animate_points=True):
 def simple_deform(obj, method, values, prop="angle"):
     mod = obj.modifiers.new(method.title(), 'SIMPLE_DEFORM')
     mod.deform_method = method
-    mod.deform_axis = 'Z' if method != 'BEND' else 'Z'
+    mod.deform_axis = 'Z'
     prop_name = "factor" if method in ('TAPER', 'STRETCH') else "angle"
     for frame, value in zip(FRAMES, values):
         setattr(mod, prop_name, value)
@@ -129,12 +207,20 @@ def simple_deform(obj, method, values, prop="angle"):
 
 
 # -- cases: each returns (morph object, native object) -------------------------------
-def case_ffd_keyframed(side):
-    lat = lattice("Tool")
-    morph, native = grid(side, "Morph"), grid(side, "Native")
-    morph_deformer(morph, 'FFD', lattice_object=lat)
-    native.modifiers.new("Lattice", 'LATTICE').object = lat
-    return morph, native
+def case_ffd_all(points, mesh="grid"):
+    def build(side):
+        if mesh == "sphere":
+            lat = lattice("Tool", points=points, scale=(2.2, 2.2, 2.2), all_points=True)
+            morph = closed_sphere(side * side, "Morph")
+            native = closed_sphere(side * side, "Native")
+        else:
+            lat = lattice("Tool", points=points, all_points=True)
+            morph, native = grid(side, "Morph"), grid(side, "Native")
+        morph_deformer(morph, 'FFD', lattice_object=lat)
+        native.modifiers.new("Lattice", 'LATTICE').object = lat
+        return morph, native
+    build.points = points
+    return build
 
 
 def case_ffd_moving(side):
@@ -193,6 +279,36 @@ def case_stack3(side):
     return morph, native
 
 
+def case_grid2d(side):
+    """A 2D grid deformer (8 x 8 cells) with every grid point keyframed; the other side is
+    the plain mesh (no native counterpart)."""
+    morph, native = grid(side, "Morph"), grid(side, "Native")
+    bpy.context.view_layer.objects.active = morph
+    bpy.ops.morph.add_grid2d(cells=(8, 8), plane='XY')
+    lat = morph.morph.deformers[morph.morph.active_index].grid_object
+    for index, point in enumerate(lat.data.points):
+        x, y, z = point.co
+        for frame, amount in zip(FRAMES, (0.0, 1.0)):
+            point.co_deform = (x + amount * 0.05 * math.sin(3 * y), y + amount * 0.05 * x, z)
+            lat.data.keyframe_insert(f"points[{index}].co_deform", frame=frame)
+    return morph, native
+
+
+def case_polyline(side):
+    """A polyline deformer (a straight line of 9 points) with every point keyframed; the
+    other side is the plain mesh."""
+    morph, native = grid(side, "Morph"), grid(side, "Native")
+    bpy.context.view_layer.objects.active = morph
+    bpy.ops.morph.add_polyline(source='LINE', points=9)
+    curve = morph.morph.deformers[morph.morph.active_index].curve_object
+    for point in curve.data.splines[0].points:
+        x, y, z, w = point.co
+        for frame, amount in zip(FRAMES, (0.0, 1.0)):
+            point.co = (x, y + amount * 0.2 * math.sin(2.0 * x), z, w)
+            point.keyframe_insert("co", frame=frame)
+    return morph, native
+
+
 def case_idle(side):
     morph, native = grid(side, "Morph"), grid(side, "Native")
     for kind, settings in (('TWIST', {"twist_factor": 0.5}), ('TAPER', {"axis": 'X'}),
@@ -203,13 +319,19 @@ def case_idle(side):
 
 
 CASES = (
-    ("FFD 4x4x4, keyframed control points", "Lattice modifier", case_ffd_keyframed),
+    ("FFD 4x4x4, all 64 points keyframed, grid", "Lattice modifier", case_ffd_all(4)),
+    ("FFD 4x4x4, all 64 points keyframed, closed sphere", "Lattice modifier",
+     case_ffd_all(4, "sphere")),
+    ("FFD 8x8x8, all points keyframed", "Lattice modifier", case_ffd_all(8)),
+    ("FFD 17x17x17, all points keyframed", "Lattice modifier", case_ffd_all(17)),
     ("FFD, moving lattice (rebind each frame)", "Lattice modifier", case_ffd_moving),
     ("Taper", "Simple Deform taper", case_global('TAPER', 'TAPER', [0.0, 0.5], "start_scale")),
     ("Twist", "Simple Deform twist", case_global('TWIST', 'TWIST', [0.0, 2.0], "twist_factor")),
     ("Bend", "Simple Deform bend", case_global('BEND', 'BEND', [0.0, 0.8], "bend_rate")),
     ("Warp, keyframed displacement", "Warp modifier", case_warp),
     ("3-deformer stack (twist, FFD, taper)", "3 native modifiers", case_stack3),
+    ("2D grid, all points keyframed", "plain mesh", case_grid2d),
+    ("Polyline, all points keyframed", "plain mesh", case_polyline),
     ("Idle frame change, 5-deformer stack", "plain mesh", case_idle),
 )
 
@@ -232,19 +354,25 @@ def only_visible(objects, shown):
     bpy.context.view_layer.update()
 
 
-def measure(build, side, rounds, frames_per_round):
+def fresh_scene():
     bpy.ops.wm.read_homefile(use_empty=True)
     install()
     scene = bpy.context.scene
     scene.frame_start, scene.frame_end = FRAMES
+    return scene
+
+
+def measure(build, side, rounds, frames_per_round, warmup=2):
+    """Per-round medians (ms) of both sides, alternating Morph then native each round."""
+    scene = fresh_scene()
     morph, native = build(side)
     results = {"morph": [], "native": []}
     frames = list(range(2, 2 + frames_per_round))
     for _ in range(rounds):
         for key, obj in (("morph", morph), ("native", native)):
             only_visible((morph, native), obj)
-            time_frames(scene, obj, frames[:2])   # warm-up
-            results[key].append(time_frames(scene, obj, frames))
+            time_frames(scene, obj, frames[:warmup])   # warm-up
+            results[key].append(time_frames(scene, obj, frames) * 1000.0)
     live = addon("operators.live")
     problems = live.problems(morph)
     if problems:
@@ -253,8 +381,26 @@ def measure(build, side, rounds, frames_per_round):
     cache = live._caches.get(live.object_key(morph))
     if cache is not None and cache.bindings:
         binding = next(iter(cache.bindings.values()))[2]
-        extra["ffd_bytes_per_vertex"] = binding.nbytes / len(morph.data.vertices)
-    return len(morph.data.vertices), {k: statistics.median(v) * 1000.0 for k, v in results.items()}, extra
+        if hasattr(binding, "nbytes"):
+            extra["binding_bytes_per_vertex"] = binding.nbytes / len(morph.data.vertices)
+    return len(morph.data.vertices), results, extra
+
+
+def gemm_macs_per_s(rows, points, runs=3, block_bytes=256 * 2 ** 20):
+    """Multiply-adds per second of one numpy float32 GEMM ``(rows, points) @ (points, 3)``,
+    in row blocks of at most ``block_bytes`` (the full matrix may not fit); best of runs."""
+    block = max(1, min(rows, block_bytes // (4 * points)))
+    rng = np.random.default_rng(0)
+    w = rng.random((block, points), dtype=np.float32)
+    c = rng.random((points, 3), dtype=np.float32)
+    w @ c
+    best = math.inf
+    for _ in range(runs):
+        start = time.perf_counter()
+        w @ c
+        best = min(best, time.perf_counter() - start)
+    del w
+    return block * points * 3 / best, block
 
 
 def output_path_ms(side, frames=20):
@@ -290,7 +436,7 @@ def hop_rebind_ms(side):
     return (time.perf_counter() - start) * 1000.0
 
 
-def bumpy_sphere(lat=224, lon=224):
+def bumpy_sphere(lat=224, lon=224, bumps=(5, 4, 13)):
     """A closed star-shaped UV sphere with radial bumps (``2 lon (lat - 1)`` triangles:
     99,904 by default), star-shaped from the origin: every triangle's cone from the origin
     is its unit sphere triangle's, so every ray from the origin hits it once."""
@@ -299,7 +445,8 @@ def bumpy_sphere(lat=224, lon=224):
     ring = np.stack((np.sin(phi)[:, None] * np.cos(theta), np.sin(phi)[:, None] * np.sin(theta),
                      np.broadcast_to(-np.cos(phi)[:, None], (lat - 1, lon))), axis=2)
     d = np.concatenate(([[0.0, 0.0, -1.0]], ring.reshape(-1, 3), [[0.0, 0.0, 1.0]]))
-    r = 1.0 + 0.25 * np.sin(5 * d[:, 0]) * np.cos(4 * d[:, 1]) + 0.1 * np.sin(13 * d[:, 2])
+    a, b, c = bumps
+    r = 1.0 + 0.25 * np.sin(a * d[:, 0]) * np.cos(b * d[:, 1]) + 0.1 * np.sin(c * d[:, 2])
     top = len(d) - 1
     idx = 1 + np.arange((lat - 1) * lon).reshape(lat - 1, lon)
     nxt = np.roll(idx, -1, axis=1)
@@ -348,29 +495,65 @@ def ray_sampling(runs):
             "met": bool(fair <= RAY_TARGET)}
 
 
-def sphere_mapping():
-    """``sphere_map`` of the ~20k-vertex non-star-shaped helix (one run, seconds) and the
-    fold-overs of its result; ``{"available": False}`` while the code is not there."""
-    try:
-        sphere = importlib.import_module(f"{ADDON}.morph_addon.morph.sphere")
-        if REPO not in sys.path:
-            sys.path.insert(0, REPO)
-        nonstar = importlib.import_module("tests.core.nonstar_meshes")
-        v, f = nonstar.helix_20k()
-    except (ImportError, AttributeError) as exc:
-        return {"available": False, "why": f"{type(exc).__name__}: {exc}"}
-    row = {"available": True, "mesh": "helix_20k (tests/core/nonstar_meshes.py)",
-           "vertices": int(len(v)), "faces": int(len(f)), "target_s": SPHERE_TARGET_S}
+def _nonstar():
+    if REPO not in sys.path:
+        sys.path.insert(0, REPO)
+    return importlib.import_module("tests.core.nonstar_meshes")
+
+
+def _timed(row, call):
     start = time.perf_counter()
     try:
-        s = sphere.sphere_map(v, f)
+        result = call()
     except ValueError as exc:
-        row.update(seconds=time.perf_counter() - start, fold_overs=None, error=str(exc),
-                   met=False)
-        return row
+        row.update(seconds=time.perf_counter() - start, error=str(exc), met=False)
+        return None
     row["seconds"] = time.perf_counter() - start
-    row["fold_overs"] = int(sphere.fold_overs(s, f))
-    row["met"] = bool(row["seconds"] <= SPHERE_TARGET_S and row["fold_overs"] == 0)
+    return result
+
+
+def star_morph_pair():
+    """Star-shaped correspondence of a ~100k-vertex pair of bumpy spheres, as Morph Objects
+    runs it (``correspond(method="star")`` with its default resolution, 4 subdivisions)."""
+    morphing = importlib.import_module(f"{ADDON}.morph_addon.morph")
+    va, fa = bumpy_sphere(224, 448, (5, 4, 13))
+    vb, fb = bumpy_sphere(224, 448, (3, 6, 7))
+    row = {"what": "star-shaped Morph Objects, bumpy-sphere pair", "vertices": int(len(va)),
+           "target_s": ONCE_TARGETS_S["star"]}
+    out = _timed(row, lambda: morphing.correspond(va, fa, vb, fb, method="star",
+                                                  subdivisions=4))
+    if out is not None:
+        row["common_vertices"] = int(len(out[0]))
+        row["met"] = bool(row["seconds"] <= row["target_s"])
+    return row
+
+
+def sphere_mapping():
+    """``sphere_map`` of a ~100k-vertex non-star-shaped helix tube (one run, seconds) and
+    the fold-overs of its result."""
+    morphing = importlib.import_module(f"{ADDON}.morph_addon.morph")
+    v, f = _nonstar().helix(seg=64, rings=1545, cap_rings=16)
+    row = {"what": "sphere_map, helix tube (not star-shaped)", "vertices": int(len(v)),
+           "target_s": ONCE_TARGETS_S["sphere_map"]}
+    s = _timed(row, lambda: morphing.sphere_map(v, f))
+    if s is not None:
+        row["fold_overs"] = int(morphing.fold_overs(s, f))
+        row["met"] = bool(row["seconds"] <= row["target_s"] and row["fold_overs"] == 0)
+    return row
+
+
+def sphere_morph_pair():
+    """Sphere-mapped correspondence of a ~100k-vertex non-star-shaped pair (helix tube and
+    bent tube): ``correspond(method="sphere")``, both maps and the overlay."""
+    morphing = importlib.import_module(f"{ADDON}.morph_addon.morph")
+    va, fa = _nonstar().helix(seg=64, rings=1545, cap_rings=16)
+    vb, fb = _nonstar().bent_tube(seg=64, rings=1545, cap_rings=16)
+    row = {"what": "sphere-mapped morph, helix tube and bent tube", "vertices": int(len(va)),
+           "target_s": ONCE_TARGETS_S["sphere_morph"]}
+    out = _timed(row, lambda: morphing.correspond(va, fa, vb, fb, method="sphere"))
+    if out is not None:
+        row["common_vertices"] = int(len(out[0]))
+        row["met"] = bool(row["seconds"] <= row["target_s"])
     return row
 
 
@@ -387,19 +570,20 @@ def peak_rss_mb():
     return peak / (1024.0 * 1024.0) if sys.platform == "darwin" else peak / 1024.0
 
 
-def target_of(label):
-    """``(kind, limit)`` of a case: ("cost", ms) for the idle case, else ("ratio", x)."""
-    if label.startswith("Idle"):
-        return "cost", IDLE_TARGET_MS
-    return "ratio", TARGETS.get(label, RATIO_TARGET)
-
-
 def wanted(name, only):
     return not only or any(word in name.lower() for word in only)
 
 
+def load_now():
+    try:
+        return os.getloadavg()
+    except (OSError, AttributeError):
+        return (float("nan"),) * 3
+
+
 def machine():
-    info = {"machine": f"{platform.machine()}, {os.cpu_count()} cores, {platform.system()}",
+    cpus = os.cpu_count() or 1
+    info = {"machine": f"{platform.machine()}, {cpus} cores, {platform.system()}",
             "blender": bpy.app.version_string, "python": platform.python_version(),
             "numpy": np.__version__}
     try:
@@ -407,55 +591,156 @@ def machine():
         info["blas"] = f"{blas.get('name', '?')} {blas.get('version', '')}".strip()
     except (TypeError, AttributeError):
         info["blas"] = "unknown"
+    try:
+        info["morph threads"] = addon("morph_addon.parallel").thread_count()
+    except KeyError:
+        pass
     return info
+
+
+def free_cores(load):
+    return max(0.0, (os.cpu_count() or 1) - load)
 
 
 def _mark(met):
     return "met" if met else "**not met**"
 
 
+def _spread(values, fmt="{:.2f}"):
+    return (fmt.format(statistics.median(values)) + " (" + fmt.format(min(values)) + " - "
+            + fmt.format(max(values)) + ")")
+
+
+def read_baseline(path):
+    try:
+        with open(path, encoding="utf-8") as fh:
+            data = json.load(fh)
+    except (OSError, ValueError):
+        return {}
+    return {(r["case"], r["vertices"]): r for r in data.get("rows", []) if "case" in r}
+
+
+def row_for(label, native_label, build, size, count, res, extra, baseline):
+    """One table row from the rounds' medians ``res``, checked against its target."""
+    kind, limit = TARGETS.get(label, ("ratio", 1.5))
+    targeted = size >= TARGET_MIN_SIZE_K
+    morph, native = res["morph"], res["native"]
+    row = {"case": label, "native": native_label, "size_k": size, "vertices": count,
+           "kind": kind, "morph_ms": statistics.median(morph),
+           "native_ms": statistics.median(native), "morph_rounds_ms": morph,
+           "native_rounds_ms": native, "load": load_now()[0],
+           "target": limit if targeted else None}
+    ratios = [m / n for m, n in zip(morph, native)]
+    row["ratio"], row["ratio_min"], row["ratio_max"] = (statistics.median(ratios), min(ratios),
+                                                        max(ratios))
+    row["ratios"] = ratios
+    if kind == "cost":
+        costs = [m - n for m, n in zip(morph, native)]
+        row["addon_cost_ms"] = statistics.median(costs)
+        row["cost_min"], row["cost_max"] = min(costs), max(costs)
+        value, ok = row["addon_cost_ms"], row["addon_cost_ms"] <= limit
+    elif kind == "macs":
+        points = build.points ** 3
+        rate, block = gemm_macs_per_s(count, points)
+        macs = [count * points * 3 / (m / 1000.0) for m in morph]
+        row.update(points=points, morph_macs_per_s=statistics.median(macs),
+                   gemm_macs_per_s=rate, gemm_block_rows=block,
+                   macs_fraction=statistics.median(macs) / rate,
+                   macs_fraction_min=min(macs) / rate, macs_fraction_max=max(macs) / rate)
+        value, ok = row["macs_fraction"], row["macs_fraction"] >= limit
+    elif kind == "held":
+        row["ns_per_vertex"] = row["morph_ms"] * 1e6 / count
+        base = baseline.get((label, count))
+        row["baseline_ms"] = None if base is None else base["morph_ms"]
+        value = None if base is None else row["morph_ms"] / base["morph_ms"]
+        ok = None if base is None else value <= limit
+    else:
+        value, ok = row["ratio"], row["ratio"] <= limit
+    row["value"] = value
+    row["met"] = (bool(ok) if ok is not None else None) if targeted else None
+    row.update(extra)
+    return row
+
+
+def describe(row):
+    """The printed / tabled 'result' and 'target' cells of a row."""
+    kind, limit = TARGETS.get(row["case"], ("ratio", 1.5))
+    spread = f"{row['ratio']:.2f} ({row['ratio_min']:.2f} - {row['ratio_max']:.2f})"
+    if kind == "cost":
+        result = (f"add-on cost {row['addon_cost_ms']:.3f} ms ({row['cost_min']:.3f} - "
+                  f"{row['cost_max']:.3f})")
+        goal = f"add-on cost <= {limit:g} ms"
+    elif kind == "macs":
+        result = (f"{row['morph_macs_per_s'] / 1e9:.2f} G mult-adds/s = "
+                  f"{row['macs_fraction']:.2f} ({row['macs_fraction_min']:.2f} - "
+                  f"{row['macs_fraction_max']:.2f}) of GEMM's {row['gemm_macs_per_s'] / 1e9:.1f} G/s; "
+                  f"ratio {spread}")
+        goal = f">= {limit:g} x GEMM"
+    elif kind == "held":
+        result = f"{row['ns_per_vertex']:.1f} ns/vertex"
+        if row["baseline_ms"] is not None:
+            result += f", {row['value']:.2f} x baseline {row['baseline_ms']:.2f} ms"
+        else:
+            result += " (no baseline row: recorded as the baseline)"
+        goal = f"<= {limit:g} x baseline"
+    else:
+        result = spread
+        goal = f"<= {limit:g}"
+    if row["target"] is None:
+        return result, "(no target at this size)"
+    if row["met"] is None:
+        return result, f"{goal}: baseline recorded"
+    return result, f"{goal}: {_mark(row['met'])}"
+
+
+def frames_for(build, frames):
+    """Fewer measured frames for the lattices with many points (seconds per frame)."""
+    points = getattr(build, "points", 0)
+    return (max(2, frames // 3), 1) if points >= 17 else (frames, 2)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--sizes", default="16,65,262,1048",
-                        help="mesh sizes in thousands of vertices, e.g. 16,65,262,1048")
-    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--sizes", default="262,1048",
+                        help="mesh sizes in thousands of vertices, e.g. 16,262,1048")
+    parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--frames", type=int, default=7)
     parser.add_argument("--ray-runs", type=int, default=5,
                         help="runs of the ray sampling measurement (median)")
     parser.add_argument("--only", default="",
                         help="comma-separated words: only cases whose names contain one "
-                             "(e.g. ffd,twist,ray,sphere)")
+                             "(e.g. ffd,twist,ray,star,sphere)")
     parser.add_argument("--out", default=os.path.join(REPO, "docs"))
+    parser.add_argument("--baseline", default=None,
+                        help="benchmarks.json to compare the 2D grid and polyline rows with "
+                             "(default: the one in --out, read before it is overwritten)")
     argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:]
     args = parser.parse_args(argv)
     sizes = [int(s) for s in args.sizes.split(",")]
     only = [w.strip().lower() for w in args.only.split(",") if w.strip()]
+    baseline = read_baseline(args.baseline or os.path.join(args.out, "benchmarks.json"))
     install()
+    load_start = load_now()
+    started = time.time()
     rows, extras = [], {}
     for label, native_label, build in CASES:
         if not wanted(label, only):
             continue
-        kind, limit = target_of(label)
+        frames, warmup = frames_for(build, args.frames)
         for size in sizes:
             side = int(round((size * 1024) ** 0.5))
-            count, ms, extra = measure(build, side, args.rounds, args.frames)
-            extras.update(extra)
-            idle = kind == "cost"
-            value = ms["morph"] - ms["native"] if idle else ms["morph"] / ms["native"]
-            targeted = size >= TARGET_MIN_SIZE_K
-            rows.append({"case": label, "native": native_label, "size_k": size,
-                         "vertices": count, "morph_ms": ms["morph"], "native_ms": ms["native"],
-                         ("addon_cost_ms" if idle else "ratio"): value,
-                         "target": limit if targeted else None,
-                         "met": bool(value <= limit) if targeted else None})
-            shown = f"add-on cost {value:.3f} ms" if idle else f"ratio {value:.2f}"
-            verdict = (f"target <= {limit:g}: {'met' if value <= limit else 'NOT met'}"
-                       if targeted else "no target at this size")
-            print(f"{label:42s} {count:>9,} vertices: Morph {ms['morph']:8.2f} ms, "
-                  f"{native_label} {ms['native']:8.2f} ms, {shown} ({verdict})", flush=True)
+            count, res, extra = measure(build, side, args.rounds, frames, warmup)
+            for key, value in extra.items():
+                extras[f"{label}: {key}"] = value
+            row = row_for(label, native_label, build, size, count, res, extra, baseline)
+            rows.append(row)
+            result, goal = describe(row)
+            print(f"{label:50s} {count:>9,} vertices: Morph {row['morph_ms']:9.2f} ms, "
+                  f"{native_label} {row['native_ms']:9.2f} ms, {result} [{goal}] "
+                  f"(load {row['load']:.2f})", flush=True)
     grids = bool(rows)
     hops = ({size: hop_rebind_ms(int(round((size * 1024) ** 0.5))) for size in sizes}
-            if grids else {})
+            if grids and wanted("warp", only) else {})
     floor = ({size: output_path_ms(int(round((size * 1024) ** 0.5))) for size in sizes}
              if grids else {})
     ray = ray_sampling(args.ray_runs) if wanted("ray sampling", only) else None
@@ -465,50 +750,70 @@ def main():
               f"ray_cast {ray['bvh_cast_ms']:.1f} ms, ratio {ray['ratio_build_cast']:.2f} "
               f"(cast only {ray['ratio_cast']:.2f}), max |diff| {ray['max_abs_diff']:.2g}",
               flush=True)
-    sphere = sphere_mapping() if wanted("sphere mapping", only) else None
-    if sphere:
-        print("Sphere mapping: " + (f"{sphere['seconds']:.2f} s, fold-overs "
-                                    f"{sphere['fold_overs']}" if sphere["available"]
-                                    else f"not available ({sphere['why']})"), flush=True)
+    once = []
+    for word, measure_once in (("star morph", star_morph_pair),
+                               ("sphere mapping", sphere_mapping),
+                               ("sphere morph", sphere_morph_pair)):
+        if wanted(word, only):
+            row = measure_once()
+            once.append(row)
+            print(f"{row['what']}, {row['vertices']:,} vertices: {row.get('seconds', 0):.2f} s"
+                  + (f" (error: {row['error']})" if "error" in row else "")
+                  + (f", fold-overs {row['fold_overs']}" if "fold_overs" in row else ""),
+                  flush=True)
+    load_end = load_now()
     info = machine()
     info["peak RSS"] = f"{peak_rss_mb():.0f} MB"
+    cpus = os.cpu_count() or 1
+    load = {"start": list(load_start), "end": list(load_end), "cpu_count": cpus,
+            "free_cores_start": free_cores(load_start[0]),
+            "free_cores_end": free_cores(load_end[0]),
+            "minutes": (time.time() - started) / 60.0}
     os.makedirs(args.out, exist_ok=True)
     with open(os.path.join(args.out, "benchmarks.json"), "w") as fh:
-        json.dump({"machine": info, "targets": {"ratio": RATIO_TARGET, "idle_ms": IDLE_TARGET_MS,
-                                                "per_case": TARGETS, "ray": RAY_TARGET,
-                                                "sphere_s": SPHERE_TARGET_S},
+        json.dump({"machine": info, "load": load, "rounds": args.rounds, "frames": args.frames,
+                   "targets": {"per_case": TARGETS, "min_size_k": TARGET_MIN_SIZE_K,
+                               "ray": RAY_TARGET, "once_s": ONCE_TARGETS_S},
                    "rows": rows, "hop_distance_ms": hops, "output_path_ms": floor,
-                   "ray_sampling": ray, "sphere_mapping": sphere, **extras}, fh, indent=2)
+                   "ray_sampling": ray, "once": once, "extras": extras}, fh, indent=2)
     lines = ["# Benchmarks", "",
              "Made by `python dev.py bench`; absolute times are this machine's, the ratio "
-             "(Morph / Blender native) is what counts.", "",
-             "Machine: " + "; ".join(f"{k} {v}" for k, v in info.items()), ""]
+             "(Morph / Blender native, in one process) is what counts.", "",
+             "Machine: " + "; ".join(f"{k} {v}" for k, v in info.items()), "",
+             f"Load (1, 5, 15 min averages): {', '.join(f'{x:.2f}' for x in load_start)} at "
+             f"the start, {', '.join(f'{x:.2f}' for x in load_end)} at the end, on {cpus} "
+             f"cores: about {load['free_cores_start']:.1f} and {load['free_cores_end']:.1f} "
+             f"free cores (cpu count - 1-minute load; the machine is shared). The run took "
+             f"{load['minutes']:.1f} minutes.", ""]
     if rows:
-        lines += ["End to end per frame (`frame_set` until the evaluated mesh is available), "
-                  f"median. Targets (at {TARGET_MIN_SIZE_K}k vertices and more): ratio <= "
-                  f"{RATIO_TARGET:g} unless the row says otherwise (the idle frame: add-on "
-                  f"cost <= {IDLE_TARGET_MS:g} ms).", "",
-                  "| case | Blender native | vertices | Morph (ms) | native (ms) | ratio "
-                  "| target |", "| --- | --- | ---: | ---: | ---: | ---: | --- |"]
+        lines += [f"End to end per frame (`frame_set` until the evaluated mesh is available). "
+                  f"{args.rounds} rounds alternate Morph and native, each the median of "
+                  f"{args.frames} frames after a warm-up (fewer for the 17^3 lattice); Morph "
+                  f"and native are the medians of the rounds, the ratio is the median (min - "
+                  f"max) of the rounds' ratios, and targets (at {TARGET_MIN_SIZE_K}k vertices "
+                  f"and more) are checked on the median. The load column is the 1-minute "
+                  f"load average after the row.", "",
+                  "| case | Blender native | vertices | Morph (ms) | native (ms) | result "
+                  "| target | load |",
+                  "| --- | --- | ---: | ---: | ---: | --- | --- | ---: |"]
         for r in rows:
-            unit = " ms" if "addon_cost_ms" in r else ""
-            last = (f"add-on cost {r['addon_cost_ms']:.3f} ms" if unit
-                    else f"{r['ratio']:.2f}")
-            goal = ("(no target at this size)" if r["target"] is None
-                    else f"<= {r['target']:g}{unit}: {_mark(r['met'])}")
+            result, goal = describe(r)
             lines.append(f"| {r['case']} | {r['native']} | {r['vertices']:,} | "
-                         f"{r['morph_ms']:.2f} | {r['native_ms']:.2f} | {last} | {goal} |")
+                         f"{r['morph_ms']:.2f} | {r['native_ms']:.2f} | {result} | {goal} | "
+                         f"{r['load']:.1f} |")
         lines += ["", "Targets met per size:", ""]
         for size in sizes:
             if size < TARGET_MIN_SIZE_K:
                 continue
-            mine = [r for r in rows if r["size_k"] == size]
+            mine = [r for r in rows if r["size_k"] == size and r["met"] is not None]
+            if not mine:
+                continue
             missed = [r["case"] for r in mine if not r["met"]]
             lines.append(f"- {mine[0]['vertices']:,} vertices: {len(mine) - len(missed)} of "
                          f"{len(mine)}" + (f" (not met: {', '.join(missed)})" if missed else ""))
-    if ray or sphere:
-        lines += ["", "Morphing, measured once:", "",
-                  "| measurement | Morph | Blender / reference | result | target |",
+    if ray or once:
+        lines += ["", "Measured once:", "",
+                  "| measurement | Morph | reference | result | target |",
                   "| --- | ---: | ---: | --- | --- |"]
     if ray:
         lines.append(
@@ -518,16 +823,17 @@ def main():
             f"{ray['ratio_build_cast']:.2f} vs build + cast ({ray['ratio_cast']:.2f} vs cast "
             f"only); max abs difference {ray['max_abs_diff']:.2g} | <= {RAY_TARGET:g} x "
             f"build + cast: {_mark(ray['met'])} |")
-    if sphere:
-        if not sphere["available"]:
-            lines.append(f"| sphere mapping, 20k vertices, non-star-shaped | not available | "
-                         f"| | <= {SPHERE_TARGET_S:g} s, 0 fold-overs |")
+    for row in once:
+        if "error" in row:
+            result = f"failed: {row['error']}"
+        elif "fold_overs" in row:
+            result = f"{row['fold_overs']} fold-overs"
         else:
-            result = (f"{sphere['fold_overs']} fold-overs" if sphere["fold_overs"] is not None
-                      else f"failed: {sphere['error']}")
-            lines.append(f"| sphere mapping (`sphere_map`), {sphere['vertices']:,}-vertex "
-                         f"non-star-shaped helix | {sphere['seconds']:.2f} s | | {result} | "
-                         f"<= {SPHERE_TARGET_S:g} s, 0 fold-overs: {_mark(sphere['met'])} |")
+            result = f"{row.get('common_vertices', 0):,} common vertices"
+        extra = ", 0 fold-overs" if "fold_overs" in row or "sphere_map" in row["what"] else ""
+        lines.append(f"| {row['what']}, {row['vertices']:,} vertices | "
+                     f"{row.get('seconds', 0):.2f} s | | {result} | <= {row['target_s']:g} s"
+                     f"{extra}: {_mark(row['met'])} |")
     if ray:
         lines += ["", f"Ray sampling: {ray['rays']:,} directions (level-6 icosphere, as "
                   "star-shaped morphing uses) from the centre of a bumpy UV sphere, "
@@ -541,8 +847,8 @@ def main():
                   "star-shaped mesh there is one hit per ray, so they agree, to BVHTree's "
                   "single precision."]
     lines += ["", "Other figures:", ""]
-    if "ffd_bytes_per_vertex" in extras:
-        lines.append(f"- FFD 4x4x4 binding cache: {extras['ffd_bytes_per_vertex']:.1f} bytes per vertex")
+    for key, value in extras.items():
+        lines.append(f"- {key}: {value:.1f}")
     for size, ms in hops.items():
         lines.append(f"- Hop-distance rebind (warp seeds), {size}k-vertex grid: {ms:.1f} ms")
     for size, ms in floor.items():
@@ -550,19 +856,11 @@ def main():
     lines.append(f"- Peak resident memory of the benchmark process: {info['peak RSS']}")
     if floor:
         lines += ["", "The output floor is the time to write the live shape key and have Blender "
-                  "re-evaluate the mesh, with no deformation maths at all. Python add-ons cannot "
-                  "register modifiers, so every Morph deformer pays it; next to the cheapest "
-                  "native modifiers (Simple Deform, Warp) it is most of their whole time, which "
-                  "is what keeps those ratios above 1. `bench/output_probe.py` measured where it "
-                  "goes (262k vertices, Blender 5.3): Blender evaluates the mesh once per frame "
-                  "for Morph as for a native modifier (not twice), but that evaluation mixes the "
-                  "shape keys and copies the Key's blocks (1.2 ms with two free cores, 2.1 ms "
-                  "with one; about 0.35 ms more per further shape key), and Morph's Python around "
-                  "the maths adds about 0.45 ms. The native Warp modifier takes 0.8-1.1 ms in "
-                  "all, so warp stays near 2x even with free maths; taper's and bend's numpy "
-                  "maths (1.3 and 3.1 ms, one thread) exceed what is left under 1.5x. Blender's "
-                  "modifiers use both cores and numpy one, so those ratios move with the load "
-                  "(taper measured 1.38 with one core free, 1.72 with two)."]
+                  "re-evaluate the mesh, with no deformation maths at all (measured above, per "
+                  "size, in the same process). Python add-ons cannot register modifiers, so "
+                  "every Morph deformer pays it; next to the cheapest native modifiers (Simple "
+                  "Deform, Warp) it is a large part of their whole time. See "
+                  "`bench/output_probe.py` for the split of a frame."]
     with open(os.path.join(args.out, "benchmarks.md"), "w") as fh:
         fh.write("\n".join(lines) + "\n")
     print(f"Wrote {os.path.join(args.out, 'benchmarks.md')}")

@@ -1,7 +1,9 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""The benchmark runs (at a tiny size): it builds its scenes, measures Morph next to the
-native modifiers and writes the Markdown table and JSON. Not a timed test: no figure is
-checked, only that every requested row is there."""
+"""The benchmark runs (at a tiny size): it builds its scenes (grids, the closed sphere,
+lattices with every point keyframed, the 2D grid and polyline deformers), measures Morph
+next to the native modifiers in alternating rounds and writes the Markdown table and JSON.
+Not a timed test: no figure is checked, only that every requested row is there with its
+spread, and that the closed sphere it builds is closed."""
 
 import importlib.util
 import json
@@ -9,6 +11,8 @@ import os
 import sys
 import tempfile
 import unittest
+
+import numpy as np
 
 from tests.blender.support import MorphTestCase
 
@@ -23,31 +27,69 @@ def load_bench():
     return module
 
 
+ROWS = ("Twist", "Idle frame change, 5-deformer stack",
+        "FFD 4x4x4, all 64 points keyframed, grid",
+        "FFD 4x4x4, all 64 points keyframed, closed sphere",
+        "FFD 8x8x8, all points keyframed", "2D grid, all points keyframed",
+        "Polyline, all points keyframed")
+
+
 class TestBenchmark(MorphTestCase):
 
     def test_tiny_run_writes_the_table(self):
         bench = load_bench()
         out = tempfile.mkdtemp()
         argv = sys.argv
-        sys.argv = ["bench.py", "--", "--sizes", "1", "--rounds", "1", "--frames", "2",
-                    "--only", "twist,idle,ffd 4x4x4", "--out", out]
+        sys.argv = ["bench.py", "--", "--sizes", "1", "--rounds", "2", "--frames", "2",
+                    "--only", "twist,idle,ffd 4x4x4,ffd 8x8x8,2d grid,polyline", "--out", out,
+                    "--baseline", os.path.join(out, "none.json")]
         try:
             bench.main()
         finally:
             sys.argv = argv
         with open(os.path.join(out, "benchmarks.md"), encoding="utf-8") as f:
             table = f.read()
-        for row in ("Twist", "Idle frame change", "FFD 4x4x4, keyframed control points"):
-            self.assertIn(row, table)
+        for row in ROWS:
+            self.assertIn(f"| {row} |", table)
+        self.assertIn("free cores", table)
         with open(os.path.join(out, "benchmarks.json"), encoding="utf-8") as f:
             data = json.load(f)
-        cases = {r["case"] for r in data["rows"]}
-        self.assertLessEqual({"Twist", "FFD 4x4x4, keyframed control points",
-                              "Idle frame change, 5-deformer stack"}, cases)
+        rows = {r["case"]: r for r in data["rows"]}
+        self.assertLessEqual(set(ROWS), set(rows))
         for r in data["rows"]:
+            self.assertEqual(len(r["morph_rounds_ms"]), 2)
+            self.assertEqual(len(r["native_rounds_ms"]), 2)
             self.assertGreater(r["morph_ms"], 0.0)
             self.assertGreater(r["native_ms"], 0.0)
+            self.assertLessEqual(r["ratio_min"], r["ratio"])
+            self.assertLessEqual(r["ratio"], r["ratio_max"])
             self.assertIsNone(r["target"], "the issue's targets start at 262k vertices")
+        macs = rows["FFD 8x8x8, all points keyframed"]
+        self.assertEqual(macs["points"], 512)
+        self.assertGreater(macs["gemm_macs_per_s"], 0.0)
+        self.assertGreater(macs["macs_fraction"], 0.0)
+        self.assertIsNone(rows["2D grid, all points keyframed"]["baseline_ms"])
+        self.assertGreater(rows["Polyline, all points keyframed"]["ns_per_vertex"], 0.0)
+        self.assertIn("load", data)
+
+    def test_closed_sphere_is_closed(self):
+        bench = load_bench()
+        co, starts, loops = bench.sphere_arrays(1000)
+        sizes = np.diff(np.append(starts, len(loops)))
+        self.assertTrue(set(sizes.tolist()) <= {3, 4})
+        self.assertTrue(np.allclose(np.linalg.norm(co, axis=1), 1.0, atol=1e-6))
+        # every directed edge appears once and its reverse once: closed and oriented
+        edges = []
+        for start, size in zip(starts, sizes):
+            face = loops[start:start + size]
+            edges += [(int(face[i]), int(face[(i + 1) % size])) for i in range(size)]
+        directed = set(edges)
+        self.assertEqual(len(directed), len(edges))
+        self.assertTrue(all((b, a) in directed for a, b in edges))
+        v, e, f = len(co), len(edges) // 2, len(starts)
+        self.assertEqual(v - e + f, 2, "genus 0")
+        obj = bench.closed_sphere(1000, "Closed")
+        self.assertEqual(len(obj.data.vertices), len(co))
 
 
 if __name__ == "__main__":

@@ -5,6 +5,7 @@ import ast
 import importlib.util
 import inspect
 import math
+import os
 import pathlib
 import sys
 import unittest
@@ -490,3 +491,205 @@ class TestPackage(unittest.TestCase):
 
 if __name__ == "__main__":
     unittest.main()
+
+
+# ------------------------------------------------------------- blocks, runs and threads
+
+class TestFastPaths(unittest.TestCase):
+    """The blocked / threaded evaluation and the once-per-run trigonometry give the same
+    results as the plain formulas, on inputs large enough to take those paths."""
+
+    def setUp(self):
+        self._env = os.environ.get("MORPH_THREADS")
+
+    def tearDown(self):
+        if self._env is None:
+            os.environ.pop("MORPH_THREADS", None)
+        else:
+            os.environ["MORPH_THREADS"] = self._env
+
+    @staticmethod
+    def rows_grid(side=400, dtype=np.float32):
+        # rows of equal z (as a grid stood up): few runs of the axis coordinate
+        u = np.linspace(-1.0, 1.0, side)
+        x, z = np.meshgrid(u, u)
+        return np.stack((x.ravel(), 0.3 * x.ravel() ** 2, z.ravel()), 1).astype(dtype)
+
+    @staticmethod
+    def reference_twist(co, k, axis=2, limits=None):
+        p = co.astype(np.float64)
+        a, b = (axis + 1) % 3, (axis + 2) % 3
+        z = p[:, axis] if limits is None else np.clip(p[:, axis], *limits)
+        c, s = np.cos(k * z), np.sin(k * z)
+        out = p.copy()
+        out[:, a] = p[:, a] * c - p[:, b] * s
+        out[:, b] = p[:, a] * s + p[:, b] * c
+        return out
+
+    @staticmethod
+    def reference_bend(co, k, center=0.0, limits=None, axis=2, direction=0):
+        # Barr's closed form (fine away from k = 0)
+        p = co.astype(np.float64)
+        y, z = p[:, axis], p[:, direction]
+        yh = y if limits is None else np.clip(y, *limits)
+        th = k * (yh - center)
+        out = p.copy()
+        out[:, axis] = -np.sin(th) * (z - 1 / k) + center + np.cos(th) * (y - yh)
+        out[:, direction] = np.cos(th) * (z - 1 / k) + 1 / k + np.sin(th) * (y - yh)
+        return out
+
+    def inputs(self):
+        rng = np.random.default_rng(11)
+        grid = self.rows_grid()
+        return {"rows": grid, "random": rng.uniform(-1, 1, grid.shape).astype(np.float32),
+                "rows64": grid.astype(np.float64)}
+
+    def test_twist_matches_the_formula(self):
+        for threads in ("1", "2", "3"):
+            os.environ["MORPH_THREADS"] = threads
+            for name, co in self.inputs().items():
+                for axis in range(3):
+                    for limits in (None, (-0.5, 0.25)):
+                        with self.subTest(threads=threads, input=name, axis=axis, limits=limits):
+                            got = gd.twist(co, 2.3, axis=axis, limits=limits)
+                            self.assertEqual(got.dtype, co.dtype)
+                            tol = 1e-6 if co.dtype == np.float32 else 1e-13
+                            np.testing.assert_allclose(
+                                got, self.reference_twist(co, 2.3, axis, limits), atol=tol)
+                            np.testing.assert_array_equal(got[:, axis], co[:, axis])
+
+    def test_bend_matches_the_closed_form(self):
+        for threads in ("1", "2"):
+            os.environ["MORPH_THREADS"] = threads
+            for name, co in self.inputs().items():
+                for axis, direction in ((2, 0), (0, 1), (1, 2)):
+                    for limits in (None, (-0.4, 0.6)):
+                        with self.subTest(threads=threads, input=name, axis=axis,
+                                          limits=limits):
+                            got = gd.bend(co, 0.9, center=0.1, limits=limits, axis=axis,
+                                          direction=direction)
+                            tol = 2e-6 if co.dtype == np.float32 else 1e-12
+                            np.testing.assert_allclose(
+                                got, self.reference_bend(co, 0.9, 0.1, limits, axis, direction),
+                                atol=tol)
+                            other = 3 - axis - direction
+                            np.testing.assert_array_equal(got[:, other], co[:, other])
+
+    def test_taper_matches_the_formula(self):
+        for threads in ("1", "2"):
+            os.environ["MORPH_THREADS"] = threads
+            for name, co in self.inputs().items():
+                for limits in (None, (-0.5, 0.5)):
+                    with self.subTest(threads=threads, input=name, limits=limits):
+                        got = gd.taper(co, start_scale=0.7, end_scale=1.9, limits=limits)
+                        p = co.astype(np.float64)
+                        lo, hi = (p[:, 2].min(), p[:, 2].max()) if limits is None else limits
+                        zc = np.clip(p[:, 2], lo, hi)
+                        s = (0.7 * (hi - zc) + 1.9 * (zc - lo)) / (hi - lo)
+                        want = p * np.stack((s, s, np.ones_like(s)), 1)
+                        tol = 1e-6 if co.dtype == np.float32 else 1e-13
+                        np.testing.assert_allclose(got, want, atol=tol)
+
+    def test_runs_and_elementwise_paths_agree_bit_for_bit(self):
+        # The same rows, once in order (few runs) and once shuffled (no runs): equal results.
+        co = self.rows_grid()
+        order = np.random.default_rng(2).permutation(len(co))
+        for call in (lambda c: gd.twist(c, 1.7), lambda c: gd.bend(c, 0.8, limits=(-0.3, 0.9)),
+                     lambda c: gd.taper(c, start_scale=0.5)):
+            np.testing.assert_array_equal(call(co)[order], call(co[order]))
+
+    def test_threads_do_not_change_the_result(self):
+        co = self.inputs()["random"]
+        results = {}
+        for threads in ("1", "2", "4"):
+            os.environ["MORPH_THREADS"] = threads
+            results[threads] = [gd.twist(co, 1.1), gd.bend(co, 0.5), gd.taper(co)]
+        for a, b in zip(results["1"], results["2"]):
+            np.testing.assert_array_equal(a, b)
+        for a, b in zip(results["1"], results["4"]):
+            np.testing.assert_array_equal(a, b)
+
+    def test_bend_tiny_rate_is_stable_and_exact_at_the_centre_row(self):
+        co = self.rows_grid(300)
+        for k in (1e-30, 1e-9, 1e-5):
+            with self.subTest(k=k):
+                out = gd.bend(co, k)
+                self.assertTrue(np.isfinite(out).all())
+                # the displacement is about k |d| |z| + k d^2 / 2 <= 1.5 k here
+                np.testing.assert_allclose(out, co, atol=1e-6 + 1.5 * k)
+                if k >= 1e-9:   # the closed form itself loses 1/k's precision below
+                    np.testing.assert_allclose(out, self.reference_bend(co, k), atol=1e-6)
+        # rows with theta == 0 (y = centre) are reproduced exactly on the fast path
+        co = np.zeros((100_000, 3), np.float32)
+        co[:, 0] = np.linspace(-1, 1, len(co))
+        out = gd.bend(co, 0.7)
+        np.testing.assert_array_equal(out, co)
+
+    def test_large_input_overflow_is_reported(self):
+        co = self.rows_grid().copy()
+        co[5, 0] = 3e38
+        co[5, 1] = 3e38
+        with self.assertRaisesRegex(ValueError, "not finite"):
+            gd.twist(co, 0.7)
+
+    def test_input_not_modified(self):
+        co = self.rows_grid()
+        before = co.copy()
+        gd.twist(co, 1.0)
+        gd.bend(co, 1.0, limits=(-0.2, 0.2))
+        gd.taper(co, limits=(-0.5, 0.5))
+        np.testing.assert_array_equal(co, before)
+
+
+class TestParallel(unittest.TestCase):
+    def setUp(self):
+        self._env = os.environ.get("MORPH_THREADS")
+
+    def tearDown(self):
+        if self._env is None:
+            os.environ.pop("MORPH_THREADS", None)
+        else:
+            os.environ["MORPH_THREADS"] = self._env
+
+    def test_slices_cover_the_range_in_order(self):
+        from morph_addon import parallel
+        for threads in ("1", "2", "3", "4"):
+            os.environ["MORPH_THREADS"] = threads
+            for n, min_chunk in ((0, 1), (1, 1), (10, 3), (1000, 100), (1001, 7)):
+                got = parallel.run_chunks(lambda s: (s.start, s.stop), n, min_chunk)
+                self.assertEqual(got[0][0], 0)
+                self.assertEqual(got[-1][1], n)
+                for (_, stop), (start, _) in zip(got, got[1:]):
+                    self.assertEqual(stop, start)
+                self.assertLessEqual(len(got), int(threads))
+                if len(got) > 1:
+                    self.assertTrue(all(b - a >= min_chunk for a, b in got))
+
+    def test_one_thread_is_a_plain_call(self):
+        import threading
+        from morph_addon import parallel
+        os.environ["MORPH_THREADS"] = "1"
+        names = parallel.run_chunks(lambda s: threading.current_thread().name, 10 ** 6, 1)
+        self.assertEqual(names, [threading.current_thread().name])
+
+    def test_thread_count(self):
+        from morph_addon import parallel
+        os.environ["MORPH_THREADS"] = "3"
+        self.assertEqual(parallel.thread_count(), 3)
+        os.environ["MORPH_THREADS"] = "junk"
+        self.assertIn(parallel.thread_count(), (1, 2, 3, 4))
+        os.environ.pop("MORPH_THREADS")
+        self.assertTrue(1 <= parallel.thread_count() <= 4)
+
+    def test_errors_reach_the_caller(self):
+        from morph_addon import parallel
+        os.environ["MORPH_THREADS"] = "2"
+
+        def fail_second(s):
+            if s.start > 0:
+                raise ValueError("second slice")
+            return 1
+
+        with self.assertRaisesRegex(ValueError, "second slice"):
+            parallel.run_chunks(fail_second, 1000, 10)
+        self.assertEqual(parallel.run_chunks(lambda s: s.stop - s.start, 1000, 10), [500, 500])

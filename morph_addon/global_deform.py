@@ -49,11 +49,13 @@ def _per_value(v, fn):
         change = v[1:] != v[:-1]
         runs = int(np.count_nonzero(change)) + 1
         if runs * _RUNS_FRACTION <= m:
-            starts = np.empty(runs, dtype=np.intp)
+            starts = np.empty(runs + 1, dtype=np.intp)
             starts[0] = 0
-            starts[1:] = np.flatnonzero(change) + 1
-            lengths = np.diff(starts, append=m)
-            return tuple(np.repeat(a, lengths) for a in fn(v[starts]))
+            starts[1:runs] = np.flatnonzero(change)
+            starts[1:runs] += 1
+            starts[runs] = m
+            lengths = starts[1:] - starts[:-1]
+            return tuple(a.repeat(lengths) for a in fn(v[starts[:runs]]))
     return fn(v)
 
 
@@ -137,27 +139,29 @@ def taper(co, axis=2, start_scale=1.0, end_scale=0.0, limits=None):
     clamp = None if lim is None else (zmin, zmax)
 
     def scale(z):
-        if clamp is None:
-            zc = z
-        else:
-            zc = np.clip(z.astype(np.float64), *clamp)
+        zc = z if clamp is None else np.clip(z.astype(np.float64), *clamp)
         s = zmax - zc
         s *= s0
         t = zc - zmin
         t *= s1
         s += t
         s /= extent
-        return (s,)
+        return s
+
+    # |s| <= max(|start|, |end|) (a convex combination of the two): with both at most 1
+    # in size nothing can overflow and the result needs no finiteness check.
+    bounded = max(abs(s0), abs(s1)) <= 1.0
 
     def block(rows):
-        z = _column(p, rows, ax)
-        (s,) = _per_value(z, scale)
-        x = np.multiply(p[rows, a], s, dtype=s.dtype)
-        y = np.multiply(p[rows, b], s, dtype=s.dtype)
-        out[rows, a] = x
-        out[rows, b] = y
-        out[rows, ax] = z
-        return _all_finite(out[rows, a], out[rows, b]) if dt != s.dtype else _all_finite(x, y)
+        o = out[rows]
+        np.copyto(o, p[rows])
+        s = scale(o[:, ax])
+        xo, yo = o[:, a], o[:, b]
+        np.multiply(xo, s, out=xo, casting="unsafe")
+        np.multiply(yo, s, out=yo, casting="unsafe")
+        if bounded and float(s.max()) <= 1.0 and float(s.min()) >= -1.0:
+            return True
+        return _all_finite(xo, yo)
 
     out = np.empty_like(p)
     return _finish(out, _run(p, out, block), func, arr.dtype)

@@ -694,9 +694,14 @@ def describe(row):
 
 
 def frames_for(build, frames):
-    """Fewer measured frames for the lattices with many points (seconds per frame)."""
+    """(measured frames, warm-up frames) per round: fewer for the lattices with many points
+    (up to seconds per frame)."""
     points = getattr(build, "points", 0)
-    return (max(2, frames // 3), 1) if points >= 17 else (frames, 2)
+    if points >= 17:
+        return max(2, frames // 3), 1
+    if points >= 8:
+        return max(3, frames // 2), 1
+    return frames, 2
 
 
 def main():
@@ -711,6 +716,9 @@ def main():
                         help="comma-separated words: only cases whose names contain one "
                              "(e.g. ffd,twist,ray,star,sphere)")
     parser.add_argument("--out", default=os.path.join(REPO, "docs"))
+    parser.add_argument("--big-lattice-sizes", default=None,
+                        help="sizes for the 17x17x17 lattice row (default: --sizes); at 1M "
+                             "vertices it takes seconds per frame")
     parser.add_argument("--baseline", default=None,
                         help="benchmarks.json to compare the 2D grid and polyline rows with "
                              "(default: the one in --out, read before it is overwritten)")
@@ -727,7 +735,10 @@ def main():
         if not wanted(label, only):
             continue
         frames, warmup = frames_for(build, args.frames)
-        for size in sizes:
+        case_sizes = sizes
+        if getattr(build, "points", 0) >= 17 and args.big_lattice_sizes:
+            case_sizes = [int(s) for s in args.big_lattice_sizes.split(",")]
+        for size in case_sizes:
             side = int(round((size * 1024) ** 0.5))
             count, res, extra = measure(build, side, args.rounds, frames, warmup)
             for key, value in extra.items():

@@ -26,6 +26,9 @@ Sections (``--only`` words, default all):
 - ``scene``: the frame handler next to 2000 other objects (its scan of the scene).
 - ``maths``: the core deform functions alone: time, share of the input/output checks,
   and the same call split over two threads.
+- ``profile``: cProfile of Morph's frame handler per case (taper, twist, bend, warp, FFD
+  4x4x4 with every point keyframed, the 3-deformer stack): the functions with the most own
+  time per frame.
 - ``ratios``: Morph / native for taper, twist, bend and warp, timed as ``bench.measure``
   does, with Morph's write as it is and as it was before (the Mesh tagged too),
   alternating in one process.
@@ -68,7 +71,11 @@ CASES = {
     "twist": bench.case_global('TWIST', 'TWIST', [0.0, 2.0], "twist_factor"),
     "bend": bench.case_global('BEND', 'BEND', [0.0, 0.8], "bend_rate"),
     "warp": bench.case_warp,
+    "ffd64": bench.case_ffd_all(4),
+    "ffd64sphere": bench.case_ffd_all(4, "sphere"),
+    "stack3": bench.case_stack3,
 }
+PROFILE_CASES = ("taper", "twist", "bend", "warp", "ffd64", "stack3")
 
 
 def live():
@@ -633,7 +640,56 @@ def ratios(side, rounds, frames=7):
               f"{med_cpu['after'] / med_cpu['native']:.2f})", flush=True)
 
 
-SECTIONS = ("count", "split", "floor", "alt", "scene", "maths", "ratios")
+def profile_handler(side, frames=30, cases=PROFILE_CASES, top=14):
+    """cProfile of Morph's frame handler (frame_change_post) over ``frames`` frames per
+    case: per-frame ms of the handler and of the whole frame_set, and the functions with
+    the most own time (ms per frame), so the Python around the maths is measured."""
+    import cProfile
+    import pstats
+    print(f"\n== profile: cProfile of Morph's handler ({side * side:,} vertices), "
+          f"{frames} frames per case, ms per frame ==")
+    h = handlers()
+    for name in cases:
+        scene = fresh_scene()
+        morph, native = CASES[name](side)
+        bench.only_visible((morph, native), morph)
+        post = bpy.app.handlers.frame_change_post
+        index = post.index(h.on_frame_change)
+        original = post[index]
+        prof = cProfile.Profile()
+        spent = []
+
+        def handler(scene, depsgraph=None):
+            start = time.perf_counter()
+            prof.enable()
+            try:
+                original(scene, depsgraph)
+            finally:
+                prof.disable()
+                spent.append((time.perf_counter() - start) * 1000.0)
+
+        seq = Frames()
+        for _ in range(3):
+            frame_ms(scene, morph, seq())
+        post[index] = handler
+        totals = []
+        try:
+            for _ in range(frames):
+                totals.append(frame_ms(scene, morph, seq()))
+        finally:
+            post[index] = original
+        stats = pstats.Stats(prof)
+        rows = sorted(stats.stats.items(), key=lambda kv: kv[1][2], reverse=True)[:top]
+        print(f"{name}: frame_set {statistics.median(totals):.3f} ms, handler (profiled) "
+              f"{statistics.median(spent):.3f} ms")
+        for (path, line, func), (_cc, calls, tottime, cumtime, _) in rows:
+            where = os.path.basename(path) if path != "~" else "builtin"
+            print(f"   {tottime * 1000.0 / frames:8.3f} own {cumtime * 1000.0 / frames:8.3f} cum "
+                  f"{calls / frames:7.1f} calls  {where}:{line} {func}")
+
+
+# -- main --------------------------------------------------------------------------
+SECTIONS = ("count", "split", "floor", "alt", "scene", "maths", "ratios", "profile")
 
 
 def main():
@@ -661,6 +717,8 @@ def main():
         maths(args.side)
     if "ratios" in only:
         ratios(args.side, args.rounds)
+    if "profile" in only:
+        profile_handler(args.side)
 
 
 main()

@@ -8,6 +8,8 @@ as for Blender's own float32 modifiers), anything else in float64. Bad input rai
 """
 
 
+import os
+
 import numpy as np
 
 from . import _validate, parallel
@@ -59,6 +61,21 @@ def _per_value(v, fn):
     return fn(v)
 
 
+def _min_chunk():
+    """Rows per thread at least: ``_MIN_CHUNK`` while a core is free (``os.cpu_count()``
+    minus the 1-minute load average >= 1), else no splitting: measured on a saturated
+    machine (load 14 on 2 cores), the hand-over to a second thread cost more than it saved
+    (the worker waits for a core); with a free core the second thread takes half the rows.
+    ``MORPH_THREADS`` set explicitly always splits (as ``parallel.run_chunks`` says)."""
+    if os.environ.get("MORPH_THREADS", "").strip():
+        return _MIN_CHUNK
+    try:
+        load = os.getloadavg()[0]
+    except (AttributeError, OSError):       # not available (Windows): split
+        return _MIN_CHUNK
+    return _MIN_CHUNK if (os.cpu_count() or 1) - load >= 1.0 else 1 << 62
+
+
 def _run(p, out, block_fn):
     """Run ``block_fn(rows)`` over blocks of rows of ``p`` (on threads for large arrays);
     ``block_fn`` writes ``out[rows]`` and returns whether that part is finite."""
@@ -71,7 +88,7 @@ def _run(p, out, block_fn):
         return ok
 
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        return all(parallel.run_chunks(chunk, n, _MIN_CHUNK))
+        return all(parallel.run_chunks(chunk, n, _min_chunk()))
 
 
 def _finish(out, ok, func, dtype):

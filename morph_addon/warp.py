@@ -29,6 +29,7 @@ __all__ = [
     "euclidean_distance",
     "mean_edge_length",
     "distance",
+    "displace",
     "pull",
 ]
 
@@ -369,6 +370,49 @@ def pull(co, edges, seeds, displacement, n, k, metric="HOPS"):
     n = _validate.finite_scalar(n, func, "n", minimum=0.0)
     k = _validate.finite_scalar(k, func, "k")
     metric = _validate.choice(metric, METRICS, func, "metric")
-    p = _validate.as_f64(arr)
-    weights = _falloff(_distance(p, e, s, metric, n, func), n, k)
-    return (p + weights[:, None] * d).astype(arr.dtype, copy=False)
+    weights = _falloff(_distance(_validate.as_f64(arr), e, s, metric, n, func), n, k)
+    return _displace(arr, weights, d, np.flatnonzero(weights), func)
+
+
+def _displace(arr, weights, d, moving, func):
+    """``arr + weights[:, None] * d`` computed on the rows ``moving`` only (the others have
+    weight 0 and are copied): in float64, cast back to ``arr``'s dtype, so a float32 result
+    is the float64 sum rounded once, the same as computing every row in float64."""
+    out = arr.copy()
+    if moving.size:
+        step = d if d.ndim == 1 else d[moving]
+        rows = arr[moving].astype(np.float64)
+        rows += weights[moving, None] * step
+        rows = _validate.finite_result(rows, func, arr.dtype)
+        out[moving] = rows
+    return out
+
+
+def displace(co, weights, displacement, moving=None):
+    """The pull itself (SPEC.md section 1): ``co' = co + weights[:, None] * D``.
+
+    ``weights`` ``(N,)`` are the per-vertex factors ``S(i)`` (e.g. :func:`pull_weights` of a
+    cached :func:`distance`), ``D = displacement`` a 3-vector or ``(N, 3)`` per-vertex
+    vectors. ``moving``: optionally the indices of the vertices whose weight is not 0 (e.g.
+    ``np.flatnonzero(weights)``, cached with the weights); only those rows are computed, the
+    others are copied. Returns a new array with the dtype of ``co`` (float32 stays float32:
+    the moving rows are summed in float64 and rounded once).
+    """
+    func = "displace"
+    arr = _validate.points(co, func)
+    n = arr.shape[0]
+    w = _validate.finite_array(weights, func, "weights", ndim=1)
+    if w.shape[0] != n:
+        _validate.fail(func, f"weights must have one value per vertex ({n}), got {w.shape[0]}")
+    d = _validate.vector(displacement, func, "displacement", rows=n)
+    if moving is None:
+        idx = np.flatnonzero(w)
+    else:
+        idx = _validate.as_array(moving, func, "moving")
+        if idx.ndim != 1 or (idx.size and idx.dtype.kind not in "iu"):
+            _validate.fail(func, "moving must be a 1-D array of vertex indices")
+        if idx.size and (int(idx.min()) < 0 or int(idx.max()) >= n):
+            _validate.fail(func, f"moving has vertex indices outside 0..{n - 1}")
+        if np.count_nonzero(w) > idx.size:
+            _validate.fail(func, "moving leaves out vertices whose weight is not 0")
+    return _displace(arr, w, d, idx.astype(np.intp, copy=False), func)

@@ -693,3 +693,43 @@ class TestParallel(unittest.TestCase):
         with self.assertRaisesRegex(ValueError, "second slice"):
             parallel.run_chunks(fail_second, 1000, 10)
         self.assertEqual(parallel.run_chunks(lambda s: s.stop - s.start, 1000, 10), [500, 500])
+
+
+class TestWarpDisplace(unittest.TestCase):
+    """warp.displace (the per-frame step of the pull) against the plain formula."""
+
+    def test_matches_the_formula_and_pull(self):
+        rng = np.random.default_rng(4)
+        co = rng.uniform(-1, 1, (500, 3))
+        w = np.where(rng.random(500) < 0.2, rng.random(500), 0.0)
+        d = np.array([0.3, -0.2, 1.5])
+        for dtype in (np.float32, np.float64):
+            c = co.astype(dtype)
+            want = (c.astype(np.float64) + w[:, None] * d).astype(dtype)
+            for moving in (None, np.flatnonzero(w)):
+                got = warp.displace(c, w, d, moving)
+                self.assertEqual(got.dtype, dtype)
+                np.testing.assert_array_equal(got, want)
+        per_vertex = rng.normal(size=(500, 3))
+        np.testing.assert_array_equal(warp.displace(co, w, per_vertex), co + w[:, None] * per_vertex)
+        edges = np.stack((np.arange(499), np.arange(1, 500)), 1)
+        weights = warp.pull_weights(warp.distance(co, edges, [0]), 5, 0)
+        np.testing.assert_array_equal(warp.pull(co, edges, [0], d, 5, 0),
+                                      warp.displace(co, weights, d))
+
+    def test_input_kept_and_bad_input(self):
+        co = np.zeros((4, 3), np.float32)
+        before = co.copy()
+        out = warp.displace(co, [1.0, 0.0, 0.5, 0.0], (0, 0, 2))
+        np.testing.assert_array_equal(co, before)
+        np.testing.assert_array_equal(out[:, 2], [2.0, 0.0, 1.0, 0.0])
+        for args, message in ((([1.0, 0.0], (0, 0, 1)), "one value per vertex"),
+                              (([1.0, 0, 0, 0], (0, 0, 1), [7]), "outside"),
+                              (([1.0, 1.0, 0, 0], (0, 0, 1), [0]), "leaves out"),
+                              (([np.nan, 0, 0, 0], (0, 0, 1)), "NaN"),
+                              (([1.0, 0, 0, 0], (0, 0, 3e38 * 10)), "")):
+            with self.subTest(message=message), self.assertRaisesRegex(ValueError, message):
+                warp.displace(co, *args)
+        big = np.full((2, 3), 3e38, np.float32)
+        with self.assertRaisesRegex(ValueError, "not finite"):
+            warp.displace(big, [1.0, 1.0], (3e38, 0, 0))

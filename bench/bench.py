@@ -362,17 +362,85 @@ def fresh_scene():
     return scene
 
 
+class Split:
+    """Times Morph's frame handler and the deformers' evaluation (``live._apply``: the maths
+    and the little Python around each deformer) per frame while it is active, so a row
+    can say where its frame goes: deformers, the rest of the handler (reading, signature,
+    writing the live key), and Blender (the rest of ``frame_set``: animation, depsgraph,
+    the mesh evaluation with the shape key)."""
+
+    def __init__(self):
+        self.live = addon("operators.live")
+        self.handlers = addon("operators.handlers")
+        self.handler_ms, self.apply_ms = [0.0], [0.0]
+        self.on = False
+
+    def __enter__(self):
+        post = bpy.app.handlers.frame_change_post
+        self.index = post.index(self.handlers.on_frame_change)
+        self.original_handler = post[self.index]
+        self.original_apply = self.live._apply
+        split = self
+
+        def handler(scene, depsgraph=None):
+            start = time.perf_counter()
+            try:
+                split.original_handler(scene, depsgraph)
+            finally:
+                split.handler_ms[-1] += (time.perf_counter() - start) * 1000.0
+
+        def apply(*args, **kwargs):
+            start = time.perf_counter()
+            try:
+                return split.original_apply(*args, **kwargs)
+            finally:
+                split.apply_ms[-1] += (time.perf_counter() - start) * 1000.0
+
+        post[self.index] = handler
+        self.live._apply = apply
+        return self
+
+    def __exit__(self, *_exc):
+        bpy.app.handlers.frame_change_post[self.index] = self.original_handler
+        self.live._apply = self.original_apply
+
+    def frames(self, scene, obj, frames, record):
+        """time_frames with the handler and _apply times of each frame recorded."""
+        times = []
+        for frame in frames:
+            self.handler_ms.append(0.0)
+            self.apply_ms.append(0.0)
+            start = time.perf_counter()
+            scene.frame_set(frame)
+            depsgraph = bpy.context.evaluated_depsgraph_get()
+            obj.evaluated_get(depsgraph).data.vertices[0].co
+            wall = (time.perf_counter() - start) * 1000.0
+            times.append(wall)
+            if record is not None:
+                record.append((wall, self.handler_ms[-1], self.apply_ms[-1]))
+        return statistics.median(times) / 1000.0
+
+
 def measure(build, side, rounds, frames_per_round, warmup=2):
-    """Per-round medians (ms) of both sides, alternating Morph then native each round."""
+    """Per-round medians (ms) of both sides, alternating Morph then native each round, and
+    the split of Morph's frames (see Split)."""
     scene = fresh_scene()
     morph, native = build(side)
     results = {"morph": [], "native": []}
     frames = list(range(2, 2 + frames_per_round))
-    for _ in range(rounds):
-        for key, obj in (("morph", morph), ("native", native)):
-            only_visible((morph, native), obj)
-            time_frames(scene, obj, frames[:warmup])   # warm-up
-            results[key].append(time_frames(scene, obj, frames) * 1000.0)
+    record = []
+    with Split() as split:
+        for _ in range(rounds):
+            for key, obj in (("morph", morph), ("native", native)):
+                only_visible((morph, native), obj)
+                split.frames(scene, obj, frames[:warmup], None)   # warm-up
+                took = split.frames(scene, obj, frames, record if key == "morph" else None)
+                results[key].append(took * 1000.0)
+    results["split"] = {
+        "frame_ms": statistics.median(r[0] for r in record),
+        "deformers_ms": statistics.median(r[2] for r in record),
+        "handler_rest_ms": statistics.median(r[1] - r[2] for r in record),
+        "blender_ms": statistics.median(r[0] - r[1] for r in record)}
     live = addon("operators.live")
     problems = live.problems(morph)
     if problems:
@@ -626,6 +694,7 @@ def row_for(label, native_label, build, size, count, res, extra, baseline):
     targeted = size >= TARGET_MIN_SIZE_K
     morph, native = res["morph"], res["native"]
     row = {"case": label, "native": native_label, "size_k": size, "vertices": count,
+           "morph_split": res["split"],
            "kind": kind, "morph_ms": statistics.median(morph),
            "native_ms": statistics.median(native), "morph_rounds_ms": morph,
            "native_rounds_ms": native, "load": load_now()[0],
@@ -802,16 +871,24 @@ def main():
                   f"{args.frames} frames after a warm-up (fewer for the 17^3 lattice); Morph "
                   f"and native are the medians of the rounds, the ratio is the median (min - "
                   f"max) of the rounds' ratios, and targets (at {TARGET_MIN_SIZE_K}k vertices "
-                  f"and more) are checked on the median. The load column is the 1-minute "
-                  f"load average after the row.", "",
+                  f"and more) are checked on the median. The split of Morph's frames (medians "
+                  f"over all its measured frames): the deformers (`live._apply`: the maths and "
+                  f"the Python around each deformer), the rest of Morph's frame handler "
+                  f"(reading, signature, writing the live key with `foreach_set`) and Blender "
+                  f"(the rest of `frame_set`: animation, depsgraph, evaluating the mesh with "
+                  f"the live key). The load column is the 1-minute load average after the "
+                  f"row.", "",
                   "| case | Blender native | vertices | Morph (ms) | native (ms) | result "
-                  "| target | load |",
-                  "| --- | --- | ---: | ---: | ---: | --- | --- | ---: |"]
+                  "| target | Morph's frame: deformers / rest of handler / Blender (ms) "
+                  "| load |",
+                  "| --- | --- | ---: | ---: | ---: | --- | --- | --- | ---: |"]
         for r in rows:
             result, goal = describe(r)
+            sp = r["morph_split"]
             lines.append(f"| {r['case']} | {r['native']} | {r['vertices']:,} | "
                          f"{r['morph_ms']:.2f} | {r['native_ms']:.2f} | {result} | {goal} | "
-                         f"{r['load']:.1f} |")
+                         f"{sp['deformers_ms']:.2f} / {sp['handler_rest_ms']:.2f} / "
+                         f"{sp['blender_ms']:.2f} | {r['load']:.1f} |")
         lines += ["", "Targets met per size:", ""]
         for size in sizes:
             if size < TARGET_MIN_SIZE_K:

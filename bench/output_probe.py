@@ -642,8 +642,9 @@ def ratios(side, rounds, frames=7):
 
 def profile_handler(side, frames=30, cases=PROFILE_CASES, top=14):
     """cProfile of Morph's frame handler (frame_change_post) over ``frames`` frames per
-    case: per-frame ms of the handler and of the whole frame_set, and the functions with
-    the most own time (ms per frame), so the Python around the maths is measured."""
+    case: per-frame wall ms of the handler and of the whole frame_set, and the functions
+    with the most own process CPU time (ms per frame), so the Python around the maths is
+    measured."""
     import cProfile
     import pstats
     print(f"\n== profile: cProfile of Morph's handler ({side * side:,} vertices), "
@@ -656,7 +657,9 @@ def profile_handler(side, frames=30, cases=PROFILE_CASES, top=14):
         post = bpy.app.handlers.frame_change_post
         index = post.index(h.on_frame_change)
         original = post[index]
-        prof = cProfile.Profile()
+        # Process CPU time: on a shared machine less disturbed than wall time (it counts
+        # every thread of the process, Blender's workers included while the handler runs).
+        prof = cProfile.Profile(time.process_time)
         spent = []
 
         def handler(scene, depsgraph=None):
@@ -680,8 +683,9 @@ def profile_handler(side, frames=30, cases=PROFILE_CASES, top=14):
             post[index] = original
         stats = pstats.Stats(prof)
         rows = sorted(stats.stats.items(), key=lambda kv: kv[1][2], reverse=True)[:top]
-        print(f"{name}: frame_set {statistics.median(totals):.3f} ms, handler (profiled) "
-              f"{statistics.median(spent):.3f} ms")
+        print(f"{name}: frame_set {statistics.median(totals):.3f} ms wall, handler "
+              f"(profiled) {statistics.median(spent):.3f} ms wall; below: process CPU ms per "
+              f"frame")
         for (path, line, func), (_cc, calls, tottime, cumtime, _) in rows:
             where = os.path.basename(path) if path != "~" else "builtin"
             print(f"   {tottime * 1000.0 / frames:8.3f} own {cumtime * 1000.0 / frames:8.3f} cum "

@@ -507,6 +507,34 @@ def _rescue_reference(obj, cache, kb):
                "it is now the Basis (the rest shape before it could not be recovered)"))
 
 
+def _rescue_bake_reference(obj, cache):
+    """A baked key of Morph's became the reference key (the Basis was deleted while the
+    baked key was right below it): restore the rest shape Morph knows into it (this
+    session only), make it the Basis and take it off the bake list: it is the user's now."""
+    keys = obj.data.shape_keys
+    ref = keys.reference_key
+    stack = obj.morph
+    entries = ownership.bake_entries(stack.bake_keys)
+    entry = next(((name, fp) for name, fp in entries if name == ref.name), None)
+    if entry is None or (entry[1] and not ownership.holds(ref, entry[1])):
+        return None
+    n = len(obj.data.vertices)
+    restored = (cache.reference is not None and cache.reference.shape[0] == n
+                and bool(np.isfinite(cache.reference).all()))
+    if restored:
+        flat = np.ascontiguousarray(cache.reference, dtype=np.float32).ravel()
+        ref.points.foreach_set("co", flat)
+        obj.data.vertices.foreach_set("co", flat)
+    stack.bake_keys = ownership.format_bake_entries([e for e in entries if e != entry])
+    ref.name = "Basis"
+    cache.touched = True
+    cache.key_notice = ("A baked shape key had become the reference key: it is the Basis now, "
+                        + ("with the rest shape restored" if restored else
+                           "holding that baked frame (the rest shape before it could not be "
+                           "recovered)"))
+    return cache.key_notice
+
+
 def _result_applied(obj, cache):
     """Every shape key is gone while the stack had its live key. If the mesh is no longer
     the rest shape Morph knows, the result went into it (Convert to Mesh, Delete All Shape
@@ -705,10 +733,11 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
         return
     stack = obj.morph
     graph = depsgraph
-    # During an animation render only the render depsgraph's copy carries the animated
-    # values (nothing is flushed back to the original); in the viewport the original
-    # has them and is never stale, so it is what we read there.
-    if depsgraph is None or getattr(depsgraph, "mode", 'VIEWPORT') != 'RENDER':
+    # During an animation render, and for a scene that is not the window's (a script's
+    # ``other_scene.frame_set()``), only that depsgraph's copy carries the animated values
+    # (nothing is flushed back to the original); for the active depsgraph the original has
+    # them and is never stale, so it is what we read there.
+    if depsgraph is None or not _reads_copies(depsgraph):
         depsgraph = None
     source = evaluated(obj, depsgraph)
     if [d.uid for d in source.morph.deformers] != [d.uid for d in stack.deformers]:
@@ -745,6 +774,8 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
         # Renamed, deleted, promoted to reference, or not seen yet in this session:
         # settle which key is Morph's before the rest shape is read.
         notice = _verify_live_key(obj, cache)
+    if keys is not None and stack.bake_keys:
+        notice = _rescue_bake_reference(obj, cache) or notice
     shared, owner = _shared_mesh(obj)
     if owner is not None:
         _set_status(okey, "", f"Shares its mesh '{mesh.name}' with '{owner.name}', whose Morph "
@@ -885,6 +916,19 @@ def _deformer_message(d, exc):
         if prefix and text.startswith(prefix):
             text = text[len(prefix):]
     return text
+
+
+def _reads_copies(depsgraph):
+    """Must animated values be read from ``depsgraph``'s evaluated copies?"""
+    if getattr(depsgraph, "mode", 'VIEWPORT') == 'RENDER':
+        return True
+    try:
+        context_scene = bpy.context.scene
+        graph_scene = depsgraph.scene
+    except (AttributeError, ReferenceError, RuntimeError):
+        return False
+    return context_scene is not None and graph_scene is not None and (
+        getattr(graph_scene, "original", graph_scene) != context_scene)
 
 
 def _context_depsgraph():

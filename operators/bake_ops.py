@@ -183,6 +183,82 @@ class MORPH_OT_bake_stack(SteppedOperator, bpy.types.Operator):
         return {'FINISHED'}
 
 
+class MORPH_OT_bake_for_export(bpy.types.Operator):
+    """Bake the animated Morph stacks of the selected objects (all objects when none is selected) to shape keys over a frame range, so glTF, FBX and USD exports, and render machines without Morph, get the animation"""
+    bl_idname = "morph.bake_for_export"
+    bl_label = "Bake for Export"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    frame_start: IntProperty(name="Start", default=-1,
+                             description="First frame to bake (default: scene start)")
+    frame_end: IntProperty(name="End", default=-1,
+                           description="Last frame to bake (default: scene end)")
+    frame_step: IntProperty(name="Step", default=1, min=1, description="Bake every n-th frame")
+
+    @staticmethod
+    def targets(context):
+        chosen = [o for o in context.selected_objects if o.type == 'MESH']
+        pool = chosen or [o for o in context.scene.objects if o.type == 'MESH']
+        return [o for o in pool if o.morph.deformers and not o.morph.baked
+                and not live.read_only_reason(o)]
+
+    @classmethod
+    def poll(cls, context):
+        if context.mode != 'OBJECT':
+            cls.poll_message_set("Switch to Object Mode first")
+            return False
+        if not cls.targets(context):
+            cls.poll_message_set("No selected mesh has an unbaked Morph stack")
+            return False
+        return True
+
+    def _frames(self, scene):
+        start = scene.frame_start if self.frame_start < 0 else self.frame_start
+        end = scene.frame_end if self.frame_end < 0 else self.frame_end
+        return list(range(start, end + 1, self.frame_step))
+
+    def size(self, context):
+        frames = len(self._frames(context.scene))
+        return sum(budget.bake_bytes(len(o.data.vertices), frames) // 2
+                   for o in self.targets(context)), frames
+
+    def invoke(self, context, _event):
+        return context.window_manager.invoke_props_dialog(self)
+
+    def draw(self, context):
+        layout = self.layout
+        layout.prop(self, "frame_start")
+        layout.prop(self, "frame_end")
+        layout.prop(self, "frame_step")
+        size, frames = self.size(context)
+        layout.label(text=f"{len(self.targets(context))} object(s), {frames} frames: about "
+                          f"{budget.size_text(size)} of shape keys", icon='INFO')
+
+    def execute(self, context):
+        targets = self.targets(context)
+        size, frames = self.size(context)
+        done, failed = [], []
+        for obj in targets:
+            with context.temp_override(active_object=obj, object=obj, selected_objects=[obj]):
+                try:
+                    result = bpy.ops.morph.bake_stack(frame_start=self.frame_start,
+                                                      frame_end=self.frame_end,
+                                                      frame_step=self.frame_step)
+                except RuntimeError as exc:
+                    failed.append(f"'{obj.name}': {str(exc).removeprefix('Error: ')}")
+                    continue
+            (done if result == {'FINISHED'} else failed).append(
+                obj.name if result == {'FINISHED'} else f"'{obj.name}': cancelled")
+        if failed:
+            self.report({'WARNING'}, f"Baked {len(done)} of {len(targets)} objects; not baked: "
+                                     + "; ".join(failed[:3]))
+        else:
+            self.report({'INFO'}, f"Baked {len(done)} object(s), {frames} frames "
+                                  f"({budget.size_text(size)} of shape keys): exports and "
+                                  "render machines without Morph now get the animation")
+        return {'FINISHED'} if done else {'CANCELLED'}
+
+
 class MORPH_OT_free_bake(bpy.types.Operator):
     """Remove the baked shape keys and return to live evaluation"""
     bl_idname = "morph.free_bake"
@@ -257,6 +333,7 @@ class MORPH_OT_apply_stack(bpy.types.Operator):
 
 classes = (
     MORPH_OT_bake_stack,
+    MORPH_OT_bake_for_export,
     MORPH_OT_free_bake,
     MORPH_OT_apply_stack,
 )

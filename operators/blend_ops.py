@@ -157,7 +157,7 @@ class MORPH_OT_add_blend_space(bpy.types.Operator):
 
     @staticmethod
     def _control(context, obj, d):
-        empty = bpy.data.objects.new(f"{obj.name} Blend Control", None)
+        empty = kinds.base.mark_created(bpy.data.objects.new(f"{obj.name} Blend Control", None))
         empty.empty_display_type = 'SPHERE'
         empty.empty_display_size = 0.1
         (obj.users_collection[0] if obj.users_collection

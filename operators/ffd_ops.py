@@ -76,7 +76,7 @@ def new_lattice(name, resolution, box_world, collection):
     """A new lattice object whose rest box is ``box_world`` applied to the unit box
     [-0.5, 0.5]^3 (whatever spacing Blender gives the new lattice's rest grid)."""
     data = bpy.data.lattices.new(name)
-    lat = bpy.data.objects.new(name, data)
+    lat = kinds.base.mark_created(bpy.data.objects.new(name, data))
     collection.objects.link(lat)
     # With an object, Blender spaces the rest grid in the unit box (as Add > Lattice does).
     data.points_u, data.points_v, data.points_w = resolution
@@ -125,6 +125,10 @@ class MORPH_OT_add_ffd(bpy.types.Operator):
         obj = context.object
         if obj.mode == 'EDIT':
             obj.update_from_editmode()
+        others = [o for o in context.selected_objects
+                  if o.type == 'MESH' and o != obj and not live.read_only_reason(o)]
+        if others and obj.mode == 'OBJECT' and self.fit == 'OBJECT' and not self.to_active:
+            return self._for_selection(context, [obj] + others)
         bounds = common.vertex_bounds(obj, self.fit == 'SELECTION')
         if bounds is None:
             self.report({'ERROR'}, "Nothing to fit: the mesh has no vertices" if self.fit == 'OBJECT'
@@ -165,6 +169,61 @@ class MORPH_OT_add_ffd(bpy.types.Operator):
             return {'CANCELLED'}
         report_added(self, obj, d, f"{'Gave' if self.to_active else 'Added'} {d.name} "
                                    f"{'a new' if self.to_active else 'with'} lattice '{lat.name}'")
+        return {'FINISHED'}
+
+    def _for_selection(self, context, meshes):
+        """Several meshes selected: one lattice fitted around all of them (in world space)
+        and an FFD deformer on each, bound to it."""
+        corners = []
+        for o in meshes:
+            bounds = common.vertex_bounds(o, False)
+            if bounds is None:
+                continue
+            m = np.array(o.matrix_world, dtype=np.float64)
+            lo, hi = bounds
+            box = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                            for z in (lo[2], hi[2])])
+            corners.append(box @ m[:3, :3].T + m[:3, 3])
+        if not corners:
+            self.report({'ERROR'}, "Nothing to fit: the selected meshes have no vertices")
+            return {'CANCELLED'}
+        pts = np.concatenate(corners)
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        size = hi - lo
+        thin = max(float(size.max()) * 0.05, 1e-3)
+        size = np.maximum(size, thin) * (1.0 + self.margin)
+        world = Matrix.Translation(Vector((lo + hi) / 2.0)) @ Matrix.Diagonal(Vector((*size, 1.0)))
+        largest = max(len(o.data.vertices) for o in meshes)
+        try:
+            budget.check(budget.ffd_binding_bytes(largest, [r - 1 for r in self.resolution]),
+                         f"Binding {largest:,} vertices to a "
+                         f"{'x'.join(map(str, self.resolution))} lattice",
+                         "choose fewer lattice points")
+        except budget.OverBudget as exc:
+            self.report({'ERROR'}, f"Nothing added: {exc}")
+            return {'CANCELLED'}
+        obj = context.object
+        collection = obj.users_collection[0] if obj.users_collection else context.scene.collection
+        lat = new_lattice(f"{obj.name} FFD", tuple(self.resolution), world, collection)
+        added = []
+        try:
+            for o in meshes:
+                d = add_deformer(o, 'FFD')
+                d.lattice_object = lat
+                added.append((o, d))
+                live.evaluate_object(o, force=True)
+        except MemoryError:
+            for o, d in added:
+                self._roll_back(o, None, d)
+            self._roll_back(obj, lat, None)
+            self.report({'ERROR'}, "Not enough memory to add the FFDs: nothing was added")
+            return {'CANCELLED'}
+        trouble = [f"'{o.name}': {live.status(o, d)}" for o, d in added if live.status(o, d)]
+        message = (f"Added an FFD to {len(added)} objects with lattice '{lat.name}'")
+        if trouble:
+            self.report({'WARNING'}, message + "; " + "; ".join(trouble[:3]))
+        else:
+            self.report({'INFO'}, message)
         return {'FINISHED'}
 
     @staticmethod

@@ -92,6 +92,52 @@ def on_render_done(*args):
     live.evaluate_all(_scene(args))
 
 
+#: files (paths) whose unbaked animated stacks were pointed out this session
+_told = set()
+#: what the last save found (the Bake & Apply panel shows it)
+travel_notice = {}
+
+
+def unbaked_animated(objects):
+    return [o for o in objects if o.type == 'MESH' and live.stack_is_animated(o)]
+
+
+@persistent
+def on_save(*_args):
+    """Saving a file with animated, unbaked stacks: tell the user once per file and
+    session that render machines need Morph, or a bake (the Bake button is in the panel)."""
+    found = unbaked_animated(bpy.data.objects)
+    path = bpy.data.filepath
+    travel_notice.clear()
+    if not found:
+        return
+    names = ", ".join(f"'{o.name}'" for o in found[:3]) + (" ..." if len(found) > 3 else "")
+    message = (f"Morph: {len(found)} animated stack(s) not baked ({names}): a machine that "
+               "renders this file needs the Morph extension, or bake them first (Morph tab > "
+               "Bake & Apply > Bake Morph Stack, or Object > Morph > Bake for Export)")
+    for o in found:
+        travel_notice[o.name] = message
+    if path in _told:
+        return
+    _told.add(path)
+    print(message)
+    if bpy.app.background:
+        return
+
+    def draw(menu, _context):
+        menu.layout.label(text=message[len("Morph: "):])
+        menu.layout.operator("morph.bake_for_export", icon='RENDER_ANIMATION')
+
+    def show():     # after the save has finished, in the window's own context
+        wm = bpy.context.window_manager
+        if wm is not None and wm.windows:
+            wm.popup_menu(draw, title="Morph: render machines need Morph or a bake",
+                          icon='INFO')
+        return None
+
+    bpy.app.timers.register(show, first_interval=0.1)
+
+
 HANDLERS = (
     ("frame_change_post", on_frame_change),
     ("depsgraph_update_post", on_depsgraph_update),
@@ -101,6 +147,7 @@ HANDLERS = (
     ("render_init", on_render_init),
     ("render_complete", on_render_done),
     ("render_cancel", on_render_done),
+    ("save_post", on_save),
 )
 
 

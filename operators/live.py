@@ -1144,6 +1144,44 @@ def stack_offset(obj):
     return read_points(kb.points, n).astype(np.float64) - cache.reference
 
 
+def stack_is_animated(obj):
+    """Does the object's live stack change over time (keyframed or driven deformer
+    parameters, animated control objects or frame objects, a matrix field using t)?"""
+    if not obj.morph.deformers or obj.morph.baked:
+        return False
+
+    def animated(idb):
+        anim = getattr(idb, "animation_data", None)
+        if anim is not None and (anim.action is not None or len(anim.drivers)):
+            return True
+        data = getattr(idb, "data", None)
+        keys = getattr(data, "shape_keys", None)
+        return data is not None and (getattr(getattr(data, "animation_data", None), "action",
+                                             None) is not None or
+                                     (keys is not None and keys.animation_data is not None))
+
+    anim = obj.animation_data
+    if anim is not None:
+        paths = [fc.data_path for fc in getattr(anim.action, "fcurves", ()) or ()]
+        paths += [fc.data_path for fc in anim.drivers]
+        if any(p.startswith("morph.") for p in paths) or (anim.action is not None
+                                                          and not paths):
+            return True
+    for d in obj.morph.deformers:
+        kind = kinds.KINDS.get(d.kind)
+        for name in (kind.controls if kind is not None else ()) + ("frame_object",):
+            control = getattr(d, name, None)
+            if control is not None and animated(control):
+                return True
+        if d.kind == 'MATRIX_FIELD':
+            try:
+                if kind.compiled(d).uses_time:
+                    return True
+            except kinds.DeformerError:
+                pass
+    return False
+
+
 def cache_of(obj):
     """The object's live cache (bindings, rest shape, what kinds keep), or None."""
     return _caches.get(object_key(obj))

@@ -7,7 +7,7 @@ import numpy as np
 from bpy.props import EnumProperty, FloatProperty, IntProperty, IntVectorProperty
 
 from . import lattice as lattices
-from . import common, live
+from . import common, kinds, live
 from .common import follow
 from .stack_ops import add_deformer, editable_mesh_object, report_added
 
@@ -61,7 +61,7 @@ class MORPH_OT_add_grid2d(bpy.types.Operator):
         size = np.maximum(hi - lo, max(float((hi - lo).max()) * 0.05, 1e-3)) * (1 + self.margin)
         centre = (lo + hi) / 2.0
         data = bpy.data.lattices.new(f"{obj.name} Grid")
-        grid = bpy.data.objects.new(data.name, data)
+        grid = kinds.base.mark_created(bpy.data.objects.new(data.name, data))
         _collection(obj, context).objects.link(grid)
         # With an object, Blender keeps the rest grid in the unit box when resized later.
         data.points_u, data.points_v, data.points_w = self.cells[0] + 1, self.cells[1] + 1, 1
@@ -171,7 +171,7 @@ class MORPH_OT_add_polyline(bpy.types.Operator):
         spline = curve.splines.new('POLY')
         spline.points.add(len(local) - 1)
         spline.points.foreach_set("co", np.column_stack([local, np.ones(len(local))]).ravel())
-        curve_obj = bpy.data.objects.new(curve.name, curve)
+        curve_obj = kinds.base.mark_created(bpy.data.objects.new(curve.name, curve))
         _collection(obj, context).objects.link(curve_obj)
         follow(curve_obj, obj, frame)
         context.view_layer.update()          # world matrices for the binding

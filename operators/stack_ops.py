@@ -4,7 +4,7 @@
 import re
 
 import bpy
-from bpy.props import EnumProperty
+from bpy.props import BoolProperty, EnumProperty
 
 from . import animpaths, kinds, live
 
@@ -141,14 +141,75 @@ class _ActiveDeformerOperator:
         return editable_mesh_object(cls, context, need_deformer=True)
 
 
+def removable_controls(obj, d):
+    """Control objects of deformer ``d`` that Morph created and that no other deformer of
+    any object uses: Remove may delete them with the deformer."""
+    kind = kinds.KINDS.get(d.kind)
+    if kind is None:
+        return []
+    mine = []
+    for name in kind.controls:
+        control = getattr(d, name, None)
+        if control is not None and control.get(kinds.base.CREATED_MARK) and control not in mine:
+            mine.append(control)
+    if not mine:
+        return []
+    used = set()
+    for other in bpy.data.objects:
+        for x in other.morph.deformers:
+            if other == obj and x.uid == d.uid:
+                continue
+            k = kinds.KINDS.get(x.kind)
+            for name in (k.controls if k is not None else ()):
+                control = getattr(x, name, None)
+                if control is not None:
+                    used.add(control.name)
+    return [c for c in mine if c.name not in used]
+
+
+def delete_controls(controls):
+    for control in controls:
+        data = control.data
+        bpy.data.objects.remove(control)
+        if data is not None and data.users == 0:
+            for collection in (bpy.data.lattices, bpy.data.curves):
+                if data.name in collection and collection[data.name] == data:
+                    collection.remove(data)
+                    break
+
+
 class MORPH_OT_remove_deformer(_ActiveDeformerOperator, bpy.types.Operator):
     """Remove the active deformer from the Morph stack (its keyframes go with it)"""
     bl_idname = "morph.remove_deformer"
     bl_label = "Remove Morph Deformer"
 
+    remove_control: BoolProperty(
+        name="Remove Control Object", default=False,
+        description=("Also delete the lattice, grid, curve or Empty that Morph created for this "
+                     "deformer, when no other deformer uses it"),
+    )
+
+    def invoke(self, context, event):
+        obj = context.object
+        controls = removable_controls(obj, obj.morph.active)
+        if controls and context.window is not None:
+            self._names = ", ".join(f"'{c.name}'" for c in controls)
+            self.remove_control = True
+            return context.window_manager.invoke_props_dialog(self)
+        return self.execute(context)
+
+    def draw(self, _context):
+        self.layout.prop(self, "remove_control",
+                         text=f"Also delete {getattr(self, '_names', 'its control object')}")
+
     def execute(self, context):
         obj = context.object
+        controls = removable_controls(obj, obj.morph.active) if self.remove_control else []
         remove_deformer(obj, obj.morph.active_index)
+        if controls:
+            names = ", ".join(f"'{c.name}'" for c in controls)
+            delete_controls(controls)
+            self.report({'INFO'}, f"Removed the deformer and {names}")
         live.evaluate_object(obj, force=True)
         return {'FINISHED'}
 

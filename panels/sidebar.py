@@ -3,7 +3,7 @@
 
 import bpy
 
-from ..operators import continuity, kinds, live
+from ..operators import continuity, handlers, kinds, live
 
 
 class MORPH_UL_deformers(bpy.types.UIList):
@@ -179,7 +179,11 @@ class MORPH_PT_bake(_MorphPanel, bpy.types.Panel):
             layout.label(text="Baked to shape keys", icon='CHECKMARK')
             layout.operator("morph.free_bake", icon='TRASH')
         else:
+            notice = handlers.travel_notice.get(obj.name)
+            if notice:
+                layout.label(text="Render machines need Morph or a bake", icon='INFO')
             layout.operator("morph.bake_stack", icon='RENDER_ANIMATION')
+            layout.operator("morph.bake_for_export", icon='EXPORT')
             layout.operator("morph.apply_stack", icon='CHECKMARK')
         layout.operator("morph.refresh_stack", icon='FILE_REFRESH')
 

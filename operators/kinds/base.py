@@ -53,6 +53,8 @@ class Kind:
     finite_output = False
     #: (scene property, label, description) of this kind's viewport overlay toggle, or None
     overlay_toggle = None
+    #: properties pointing at control objects (Remove may delete those Morph created)
+    controls = ()
 
     def signature(self, d, ctx):
         """Everything the result depends on besides the input points (hashable)."""
@@ -169,6 +171,15 @@ def bind_and_reevaluate(self, context):
         if kind is not None:
             kind.on_bind(obj, self)
     rebind_and_reevaluate(self, context)
+
+
+#: custom property marking a control object Morph created (Remove may delete it)
+CREATED_MARK = "morph_created"
+
+
+def mark_created(obj):
+    obj[CREATED_MARK] = True
+    return obj
 
 
 def lattice_poll(_self, obj):

@@ -81,6 +81,7 @@ class BlendSpace(Kind):
     params = ('blend_dimensions', 'blend_position')
     uses_frame = False
     add_operator = "morph.add_blend_space"
+    controls = ("blend_control",)
     classes = (MorphBlendTarget,)
     properties = PROPERTIES
     finite_output = True        # blend_space.mix refuses non-finite results

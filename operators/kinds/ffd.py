@@ -29,6 +29,7 @@ class FreeForm(Kind):
     params = ('ffd_outside', 'ffd_falloff')
     uses_frame = False
     add_operator = "morph.add_ffd"
+    controls = ("lattice_object", "ffd_final", "ffd_parent")
     overlay_toggle = ("show_ffd_cage", "FFD Cages",
                       "Draw each FFD lattice's Bezier-deformed cage (the map Morph's FFD uses)")
     properties = {

@@ -23,6 +23,7 @@ class Grid2D(Kind):
     params = ()
     uses_frame = False
     add_operator = "morph.add_grid2d"
+    controls = ("grid_object",)
     properties = {
         "grid_object": PointerProperty(
             type=bpy.types.Object, name="Grid", poll=lattice_poll, update=rebind_and_reevaluate,

@@ -39,6 +39,7 @@ class Polyline(Kind):
     params = ()
     uses_frame = False
     add_operator = "morph.add_polyline"
+    controls = ("curve_object",)
     classes = (MorphPoint,)
     overlay_toggle = ("show_polyline_boundaries", "Polyline Boundaries",
                       "Draw the boundary lines (bisectors and end perpendiculars) of "

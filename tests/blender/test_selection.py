@@ -44,7 +44,8 @@ class TestAddFFDForASelection(MorphTestCase):
             p.co_deform.z += 0.5
         settle()
         for obj in (a, b):     # every control point up by 0.5: a translation of both
-            self.assertClose(evaluated_positions(obj), before[obj.name] + (0.0, 0.0, 0.5),
+            shift = m[:3, :3] @ np.array([0.0, 0.0, 0.5])      # lattice space -> world
+            self.assertClose(evaluated_positions(obj), before[obj.name] + shift,
                              atol=1e-4, msg=obj.name)
 
 

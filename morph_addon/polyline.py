@@ -48,6 +48,7 @@ __all__ = [
     "PolylineBinding",
     "boundary_slopes",
     "bind",
+    "bind_cost",
     "deform",
 ]
 
@@ -60,6 +61,9 @@ FOLD_TOLERANCE = 1e-6
 # Point-segment pairs per block of bind: small blocks keep the ~30 temporaries (128 kB each)
 # in cache, which measured about twice as fast as blocks of a million pairs.
 _PAIR_BLOCK = 1 << 14
+
+# Points per block of deform (the gathered constants stay in cache).
+_DEFORM_BLOCK = 1 << 16
 
 # Relative tolerance under which two region distances are a tie (then |d| decides).
 _TIE = 1e-9
@@ -275,7 +279,405 @@ def _bind_block(p, fr):
     return seg, d_k, r
 
 
-def bind(points, polyline):
+# ------------------------------------------------------------------- the indexed search
+#
+# bind() gives every point the segment that the exhaustive rule of _bind_block picks, but
+# tests only the segments that can win.  The points are sorted along a Morton (Z-order)
+# curve and cut into chunks; each chunk is a quadtree whose cells are the points' own
+# bounding boxes.  For a cell (centre c, half-diagonal h) and a segment k, every quantity
+# the rule compares is bounded over the cell by its value at c plus or minus h: the signed
+# distances to the lines and |d| are 1-Lipschitz, the Euclidean distance to the region is
+# 1-Lipschitz and is a lower bound of the rule's region distance, and the rule's region
+# distance is at most the distance to the crossing of the two boundary lines (and equals
+# the Euclidean distance where no point of the cell lies beyond both lines).  A segment is
+# dropped from a cell when, for every point of the cell, (1) its region distance exceeds the
+# tie tolerance of the smallest region distance, or (2) another candidate's region contains
+# the whole cell and has a smaller |d|.  Neither can hold for the segment the rule picks,
+# and a dropped segment changes neither the smallest distance nor the tie set of the winner,
+# so the leaves, evaluated exactly with the operations of _bind_block on the remaining
+# candidates, give the same segment, d and r bit for bit.  Every bound carries a slack of
+# _SLACK times the magnitudes involved, far above float64 rounding.
+
+_CHUNK = 1 << 16          # points per chunk (progress is reported between chunks)
+_EVAL_BLOCK = 1 << 14     # point-segment pairs per vectorised block (cache sized)
+_LEAF_POINTS = 4          # a cell with this many points or fewer is evaluated exactly
+_LEAF_PAIRS = 32         # ... and one with at most this many point-segment pairs
+_CODE_BITS = 26           # bits per axis of the Morton code (2 * 26 < 53: exact in float64)
+_SLACK = 1e-12            # relative slack of every bound (float64 rounding is ~1e-15)
+_HUGE = 1e100             # beyond this coordinate magnitude the exhaustive search is used
+_EXHAUSTIVE_PAIRS = 1 << 16   # problems this small (points x segments) are searched exhaustively
+_PAIR_BYTES = 360         # temporaries per pair in a block (about 45 float64 values)
+
+
+_DENSE = 10               # rows of the segment table gathered for every pair
+
+
+def _segment_table(fr):
+    """(13, K) per-segment constants, computed with exactly the operations of _bind_block
+    (the last three rows, used only where a crossing's distance is needed: d_apex, s_apex,
+    parallel)."""
+    cA, cB, L = fr.cA, fr.cB, fr.L
+    wA = 1.0 / np.sqrt(1.0 + cA * cA)
+    wB = 1.0 / np.sqrt(1.0 + cB * cB)
+    k_ab = -(1.0 + cA * cB) * wA * wB
+    parallel = cA == cB
+    den = np.where(parallel, 1.0, cA - cB)
+    d_apex = np.where(parallel, 0.0, L / den)
+    s_apex = cA * d_apex
+    return np.stack((fr.A[:, 0], fr.A[:, 1], fr.t[:, 0], fr.t[:, 1], L, cA, cB, wA, wB,
+                     k_ab, d_apex, s_apex, parallel.astype(np.float64)))
+
+
+def _pair_terms(px, py, g):
+    """The per-pair quantities of _bind_block (same operations, so the same bits) for
+    points ``px, py`` and gathered segment constants ``g`` (rows of _segment_table). The
+    distance to the crossing (``apex``, a hypot) is computed only where it is used."""
+    ax, ay, tx, ty, L, cA, cB, wA, wB, k_ab = g
+    rx = px - ax
+    ry = py - ay
+    s = rx * tx + ry * ty
+    d = ry * tx - rx * ty
+    gA = s - cA * d
+    gB = (L + cB * d) - s
+    dA = gA * wA
+    dB = gB * wB
+    out_a = gA < 0.0
+    out_b = gB < 0.0
+    only_a = out_a & ~out_b
+    only_b = out_b & ~out_a
+    both = out_a & out_b
+    proj_a = dB - dA * k_ab >= 0.0
+    proj_b = dA - dB * k_ab >= 0.0
+    dist = np.where(only_a, -dA, 0.0)
+    dist = np.where(only_b, -dB, dist)
+    need = (only_a & ~proj_a) | (only_b & ~proj_b) | both
+    return d, gA, gB, dA, dB, dist, need, both, proj_a, proj_b, s
+
+
+def _apex(mask, s, d, dA, dB, tab, seg):
+    """The rule's distance to the crossing of the boundary lines where ``mask``."""
+    k = seg[mask]
+    apex = np.hypot(s[mask] - tab[11, k], d[mask] - tab[10, k])
+    return np.where(tab[12, k] != 0.0, np.maximum(-dA[mask], -dB[mask]), apex)
+
+
+def _ratio(ga, gb, length):
+    """r of _bind_block from the chosen pair's gA, gB and the segment length."""
+    inside = (ga >= 0.0) & (gb >= 0.0)
+    total = ga + gb
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r_in = np.where(total > 0.0, ga / total, 0.0)
+    use_a = ga < 0.0
+    return np.where(inside, r_in, np.where(use_a, ga / length, 1.0 - gb / length))
+
+
+def _cell_bounds(cx, cy, h, g, scale, tab, seg):
+    """Bounds over a cell (centre, half-diagonal) of one segment's quantities, per pair:
+    lower and upper bounds of the rule's region distance, lower and upper bounds of |d|,
+    and whether the cell lies wholly on the inner side of the first / second boundary line.
+
+    At the centre: ``euclid`` is the Euclidean distance to the region (``max(-dA, -dB, 0)``
+    where the nearest point is the projection on a boundary line, else the distance to the
+    lines' crossing); the rule's distance is ``euclid`` except beyond both lines of a sector,
+    where it is the crossing's distance (never smaller, and never larger than it anywhere).
+    """
+    ax, ay, tx, ty, L, cA, cB, wA, wB, k_ab = g
+    rx = cx - ax
+    ry = cy - ay
+    s = rx * tx + ry * ty
+    d = ry * tx - rx * ty
+    dA = (s - cA * d) * wA
+    dB = ((L + cB * d) - s) * wB
+    base = scale + h
+    margin = h + _SLACK * base
+    in_a = dA >= margin
+    in_b = dB >= margin
+    out = np.maximum(np.maximum(-dA, -dB), 0.0)
+    valid = ((dA < 0.0) & (dB - dA * k_ab >= 0.0)) | ((dB < 0.0) & (dA - dB * k_ab >= 0.0))
+    valid |= out == 0.0
+    parallel = cA == cB
+    one_side = parallel | in_a | in_b
+    apex = out.copy()
+    wanted = ~(valid & one_side) & ~parallel
+    if wanted.any():
+        k = seg[wanted]
+        apex[wanted] = np.hypot(s[wanted] - tab[11, k], d[wanted] - tab[10, k])
+    euclid = np.where(valid, out, apex)
+    upper = np.where(one_side, euclid, apex)
+    upper = np.where(in_a & in_b, 0.0, upper + h + _SLACK * (base + upper))
+    lower = euclid - h - _SLACK * (base + euclid)
+    absd = np.abs(d)
+    spread = h + _SLACK * (base + absd)
+    return lower, upper, absd - spread, absd + spread, in_a, in_b
+
+
+def _segment_starts(counts):
+    starts = np.zeros(counts.size, dtype=np.int64)
+    np.cumsum(counts[:-1], out=starts[1:])
+    return starts
+
+
+def _expand(starts, counts):
+    """Concatenated ``arange(starts[i], starts[i] + counts[i])``."""
+    total = int(counts.sum())
+    offsets = _segment_starts(counts)
+    return np.repeat(starts - offsets, counts) + np.arange(total, dtype=np.int64)
+
+
+_BAND = 5                 # bands of up to 2**_BAND consecutive segments
+
+
+def _band_bound(cand, starts, d_hi, in_a, in_b):
+    """Per cell, the smallest over bands of the largest upper bound ``d_hi`` of |d| in the
+    band (infinity when there is none). A band is a run ``a..b`` of consecutive candidate
+    segments with the cell inside the first boundary line of ``a`` and the second one of
+    ``b``: the union of the regions ``a..b`` covers the intersection of those two
+    half-planes (walking from ``a``, a point leaves a region only across its second line,
+    into the next region), so a point of the cell lies in one of them. The band ending at
+    the first ``b`` of each stretch of ``in_b`` is tried, from the last ``a`` before it."""
+    n = cand.size
+    out = np.full(starts.size, np.inf)
+    run = np.ones(n, dtype=bool)
+    run[1:] = cand[1:] != cand[:-1] + 1
+    run[starts] = True
+    b_pos = in_b.copy()
+    b_pos[1:] &= ~in_b[:-1] | run[1:]
+    b_pos = np.flatnonzero(b_pos)
+    a_pos = np.flatnonzero(in_a)
+    if not (b_pos.size and a_pos.size):
+        return out
+    runs = np.flatnonzero(run)
+    k = np.searchsorted(a_pos, b_pos, side="right") - 1
+    ok = k >= 0
+    b_pos, a = b_pos[ok], a_pos[k[ok]]
+    start = runs[np.searchsorted(runs, b_pos, side="right") - 1]
+    span = b_pos - a
+    ok = (a >= start) & (span < (1 << _BAND))
+    b_pos, a, span = b_pos[ok], a[ok], span[ok]
+    if not b_pos.size:
+        return out
+    top = d_hi[b_pos].copy()
+    for off in range(1, int(span.max()) + 1):
+        m = np.flatnonzero(span >= off)
+        top[m] = np.maximum(top[m], d_hi[b_pos[m] - off])
+    cell = np.searchsorted(starts, b_pos, side="right") - 1
+    np.minimum.at(out, cell, top)
+    return out
+
+
+def _prune(cx, cy, h, counts, cand, tab, scale, extent):
+    """Mask of the candidates (grouped by cell, ``counts`` per cell) that can still win,
+    and per cell the |d| bound used to drop covered segments (infinity when none)."""
+    n_pairs = cand.size
+    cxr = np.repeat(cx, counts)
+    cyr = np.repeat(cy, counts)
+    hr = np.repeat(h, counts)
+    lower = np.empty(n_pairs)
+    upper = np.empty(n_pairs)
+    d_lo = np.empty(n_pairs)
+    d_hi = np.empty(n_pairs)
+    in_a = np.empty(n_pairs, dtype=bool)
+    in_b = np.empty(n_pairs, dtype=bool)
+    for a in range(0, n_pairs, _EVAL_BLOCK):
+        b = min(n_pairs, a + _EVAL_BLOCK)
+        seg = cand[a:b]
+        lower[a:b], upper[a:b], d_lo[a:b], d_hi[a:b], in_a[a:b], in_b[a:b] = _cell_bounds(
+            cxr[a:b], cyr[a:b], hr[a:b], np.take(tab[:_DENSE], seg, axis=1), scale, tab, seg)
+    starts = _segment_starts(counts)
+    best = np.minimum.reduceat(upper, starts)          # >= the smallest region distance
+    tie = best + _TIE * (extent + best)
+    tie = tie + _SLACK * (scale + h + tie)
+    enclosing = _band_bound(cand, starts, d_hi, in_a, in_b)
+    # Written as "not (provably worse)" so that a NaN bound never drops a segment.
+    keep = ~((lower > np.repeat(tie, counts)) | (d_lo > np.repeat(enclosing, counts)))
+    return keep, enclosing
+
+
+def _evaluate(xs, ys, pts, cstart, ccount, limit, cand, tab, extent, seg_out, d_out, r_out):
+    """Exact rule of _bind_block for points ``pts`` over their cells' candidates. Returns
+    the points whose result is not certified (their winner is not tied with distance
+    <= _TIE * extent and |d| <= ``limit``, the bound used to drop covered segments)."""
+    n = pts.size
+    failed = []
+    if not n:
+        return failed
+    pair_end = np.cumsum(ccount)
+    a = 0
+    while a < n:
+        # As many points as fit in a block of pairs (at least one).
+        base = pair_end[a - 1] if a else 0
+        b = int(np.searchsorted(pair_end, base + _EVAL_BLOCK, side="right"))
+        b = min(n, max(b, a + 1))
+        counts = ccount[a:b]
+        owner = np.repeat(np.arange(b - a, dtype=np.int64), counts)
+        seg = cand[_expand(cstart[a:b], counts)]
+        p = pts[a:b]
+        g = np.take(tab[:_DENSE], seg, axis=1)
+        d, gA, gB, dA, dB, dist, need, _, _, _, s = _pair_terms(np.repeat(xs[p], counts),
+                                                                np.repeat(ys[p], counts), g)
+        if need.any():
+            dist[need] = _apex(need, s, d, dA, dB, tab, seg)
+        starts = _segment_starts(counts)
+        best = np.minimum.reduceat(dist, starts)[owner]
+        tied = dist <= best + _TIE * (extent + best)
+        key = np.where(tied, np.abs(d), np.inf)
+        smallest = np.minimum.reduceat(key, starts)[owner]
+        # Candidates are in increasing segment order: the first smallest key is argmin's.
+        index = np.arange(key.size, dtype=np.int64)
+        pick = np.minimum.reduceat(np.where(key == smallest, index, key.size), starts)
+        pick = np.minimum(pick, key.size - 1)
+        chosen = seg[pick]
+        seg_out[p] = chosen
+        d_k = d[pick]
+        d_out[p] = d_k
+        r_out[p] = _ratio(gA[pick], gB[pick], tab[4, chosen])
+        lim = limit[a:b]
+        bad = ~((dist[pick] <= _TIE * extent) & (np.abs(d_k) <= lim)) & (lim < np.inf)
+        if bad.any():
+            failed.append(p[bad])
+        a = b
+    return failed
+
+
+def _bind_chunk(xs, ys, codes, tab, fr, scale, seg_out, d_out, r_out):
+    """Bind one Morton-ordered chunk of points with the quadtree search."""
+    n = xs.size
+    k = tab.shape[1]
+    extent = fr.extent
+    xe = np.append(xs, 0.0)
+    ye = np.append(ys, 0.0)
+    lo = np.zeros(1, dtype=np.int64)
+    hi = np.full(1, n, dtype=np.int64)
+    counts = np.full(1, k, dtype=np.int64)
+    limit = np.full(1, np.inf)
+    cand = np.arange(k, dtype=np.int64)
+    failed = []
+    while lo.size:
+        ends = np.empty(2 * lo.size, dtype=np.int64)
+        ends[0::2] = lo
+        ends[1::2] = hi
+        x0 = np.minimum.reduceat(xe, ends)[0::2]
+        x1 = np.maximum.reduceat(xe, ends)[0::2]
+        y0 = np.minimum.reduceat(ye, ends)[0::2]
+        y1 = np.maximum.reduceat(ye, ends)[0::2]
+        cx = 0.5 * (x0 + x1)
+        cy = 0.5 * (y0 + y1)
+        h = 0.5 * np.hypot(x1 - x0, y1 - y0)
+        keep, enclosing = _prune(cx, cy, h, counts, cand, tab, scale, extent)
+        limit = np.fmin(limit, enclosing)
+        kept = np.concatenate(([0], np.cumsum(keep)))
+        cstart = _segment_starts(counts)
+        counts = kept[cstart + counts] - kept[cstart]
+        cand = cand[keep]
+        cstart = _segment_starts(counts)
+        size = hi - lo
+        leaf = ((counts <= 1) | (size <= _LEAF_POINTS) | (codes[lo] == codes[hi - 1])
+                | (size * counts <= _LEAF_PAIRS))
+        if leaf.any():
+            sizes = size[leaf]
+            pts = _expand(lo[leaf], sizes)
+            failed += _evaluate(xs, ys, pts, np.repeat(cstart[leaf], sizes),
+                                np.repeat(counts[leaf], sizes), np.repeat(limit[leaf], sizes),
+                                cand, tab, extent, seg_out, d_out, r_out)
+        split = ~leaf
+        if not split.any():
+            break
+        lo, hi, size = lo[split], hi[split], size[split]
+        counts, cstart, limit = counts[split], cstart[split], limit[split]
+        # Children: the quadtree cells one level below the cell's common code prefix.
+        diff = (codes[lo] ^ codes[hi - 1]).astype(np.float64)
+        shift = 2 * ((np.frexp(diff)[1].astype(np.int64) - 1) // 2)
+        pts = _expand(lo, size)
+        parent = np.repeat(np.arange(lo.size, dtype=np.int64), size)
+        key = codes[pts] >> shift[parent]
+        first = np.ones(pts.size, dtype=bool)
+        first[1:] = (key[1:] != key[:-1]) | (parent[1:] != parent[:-1])
+        child_lo = pts[first]
+        child_parent = parent[first]
+        child_hi = np.empty_like(child_lo)
+        child_hi[:-1] = child_lo[1:]
+        last = np.ones(child_lo.size, dtype=bool)
+        last[:-1] = child_parent[1:] != child_parent[:-1]
+        child_hi[last] = hi[child_parent[last]]
+        child_counts = counts[child_parent]
+        cand = cand[_expand(cstart[child_parent], child_counts)]
+        lo, hi, counts = child_lo, child_hi, child_counts
+        limit = limit[child_parent]
+    if failed:
+        # Not certified (float rounding at a band's inner bisectors): search exhaustively.
+        p = np.concatenate(failed)
+        pts = np.stack((xs[p], ys[p]), axis=1)
+        for a in range(0, p.size, max(1, _PAIR_BLOCK // k)):
+            b = min(p.size, a + max(1, _PAIR_BLOCK // k))
+            q = p[a:b]
+            seg_out[q], d_out[q], r_out[q] = _bind_block(pts[a:b], fr)
+    return sum(f.size for f in failed)
+
+
+def _spread(v):
+    """Bits of ``v`` (< 2**26) moved to the even positions of an int64."""
+    v = (v | (v << 16)) & 0x0000FFFF0000FFFF
+    v = (v | (v << 8)) & 0x00FF00FF00FF00FF
+    v = (v | (v << 4)) & 0x0F0F0F0F0F0F0F0F
+    v = (v | (v << 2)) & 0x3333333333333333
+    return (v | (v << 1)) & 0x5555555555555555
+
+
+def _morton(p):
+    """Morton (Z-order) codes of points on a square grid over their bounding box."""
+    lo = p.min(axis=0)
+    span = float((p.max(axis=0) - lo).max())
+    top = (1 << _CODE_BITS) - 1
+    scale = top / span if span > 0.0 else 0.0
+    cells = np.clip(((p - lo) * scale).astype(np.int64), 0, top)
+    return _spread(cells[:, 0]) | (_spread(cells[:, 1]) << 1)
+
+
+def _bind_indexed(p, fr, scale, progress=None):
+    """(segment, d, r) of validated float64 points with the quadtree search."""
+    n = p.shape[0]
+    seg = np.empty(n, dtype=np.int64)
+    d = np.empty(n, dtype=np.float64)
+    r = np.empty(n, dtype=np.float64)
+    if not n:
+        return seg, d, r
+    tab = _segment_table(fr)
+    codes = _morton(p)
+    order = np.argsort(codes, kind="stable")
+    codes = codes[order]
+    xs = p[order, 0]
+    ys = p[order, 1]
+    for a in range(0, n, _CHUNK):
+        b = min(n, a + _CHUNK)
+        s_c = np.empty(b - a, dtype=np.int64)
+        d_c = np.empty(b - a)
+        r_c = np.empty(b - a)
+        _bind_chunk(xs[a:b], ys[a:b], codes[a:b], tab, fr, scale, s_c, d_c, r_c)
+        where = order[a:b]
+        seg[where], d[where], r[where] = s_c, d_c, r_c
+        if progress is not None:
+            progress(b / n)
+    return seg, d, r
+
+
+def _bind_exhaustive(p, fr, progress=None):
+    """(segment, d, r) testing every segment for every point (_bind_block in blocks)."""
+    n_pts = p.shape[0]
+    k = fr.L.shape[0]
+    seg = np.empty(n_pts, dtype=np.int64)
+    d = np.empty(n_pts, dtype=np.float64)
+    r = np.empty(n_pts, dtype=np.float64)
+    rows = max(1, _PAIR_BLOCK // k)
+    report = max(rows, _CHUNK)
+    for a in range(0, n_pts, rows):
+        b = min(n_pts, a + rows)
+        seg[a:b], d[a:b], r[a:b] = _bind_block(p[a:b], fr)
+        if progress is not None and (b == n_pts or b // report != a // report):
+            progress(b / n_pts)
+    return seg, d, r
+
+
+def bind(points, polyline, progress=None):
     """Bind 2-D points to a polyline: ``segment``, ``d``, ``r`` (SPEC.md section 3).
 
     Boundary lines: the angle bisectors at interior polyline points (the perpendicular where
@@ -297,10 +699,11 @@ def bind(points, polyline):
       (also for self-intersecting polylines; ties go to the lowest segment number).
     * **Uncovered points** (beyond the end perpendiculars, or on the inner side of a sharp
       bend past the crossing of a segment's boundary lines): the segment whose region is
-      nearest (Euclidean distance to the region; distances within ``1e-9 (extent +
-      distance)`` of the smallest count as ties, again decided by ``|d|``). This is
-      continuous at the border of the covered area: just outside a region, the point keeps
-      that region's segment.
+      nearest (distances within ``1e-9 (extent + distance)`` of the smallest count as ties,
+      again decided by ``|d|``). The distance to a region is the Euclidean distance, except
+      for a point beyond both of a sector's boundary lines (past their crossing), where it is
+      the distance to the crossing. This is continuous at the border of the covered area:
+      just outside a region, the point keeps that region's segment.
     * Neighbouring segments join continuously across their shared bisector. Where the
       choice switches between segments that are not neighbours (between overlapping regions,
       e.g. half-way across a U, or between two uncovered areas), a moved polyline can pull
@@ -321,28 +724,67 @@ def bind(points, polyline):
     zero-length. A fold-back (a turn within ``FOLD_TOLERANCE`` radians of 180 degrees, where
     the bisector would run along the segments) is refused too. Self-intersecting polylines are accepted.
 
-    ``points``: ``(N, 2)``; ``polyline``: ``(M, 2)``, ``M >= 2``. Returns a
-    :class:`PolylineBinding`. Vectorised over points and segments in blocks of 16384
-    point-segment pairs (memory stays bounded; a million points and 50 segments take a few
-    seconds).
+    **Cost.** The result is that of testing every segment for every point, but the search
+    tests only the segments that can win: the points are sorted along a Z-order curve and,
+    in chunks of 65536, put in a quadtree whose cells keep the segments that are not
+    provably worse than another for every point of the cell (bounds of the distances over
+    the cell). The work grows roughly with ``N + chunks x M`` for curves that are not
+    pathological (a million points and a 10,000-point curve take seconds), and memory stays
+    bounded (a few tens of MB besides the ``N``-sized arrays); see :func:`bind_cost`.
+    Tiny problems and coordinates beyond ``1e100`` are searched exhaustively.
+
+    ``points``: ``(N, 2)``; ``polyline``: ``(M, 2)``, ``M >= 2``. ``progress``: optional
+    callable receiving the fraction done (0..1, a float) between chunks; any exception it
+    raises (e.g. to cancel) propagates, and nothing is left half-made. Returns a
+    :class:`PolylineBinding`.
     """
     func = "bind"
     p = _validate.as_f64(_validate.points(points, func, "points", dim=2))
     q = _polyline(polyline, func)
+    if progress is not None:
+        _validate.callable_(progress, func, "progress")
     fr = _Frames(q, func)
     n_pts = p.shape[0]
     k = fr.L.shape[0]
-    seg = np.empty(n_pts, dtype=np.int64)
-    d = np.empty(n_pts, dtype=np.float64)
-    r = np.empty(n_pts, dtype=np.float64)
-    rows = max(1, _PAIR_BLOCK // k)
-    with np.errstate(over="ignore", invalid="ignore"):
-        for a in range(0, n_pts, rows):
-            b = min(n_pts, a + rows)
-            seg[a:b], d[a:b], r[a:b] = _bind_block(p[a:b], fr)
+    scale = float(np.abs(q).max())
+    if n_pts:
+        scale = max(scale, float(np.abs(p).max()))
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        if n_pts * k <= _EXHAUSTIVE_PAIRS or k == 1 or not scale <= _HUGE:
+            seg, d, r = _bind_exhaustive(p, fr, progress)
+        else:
+            seg, d, r = _bind_indexed(p, fr, scale, progress)
     if not (np.isfinite(d).all() and np.isfinite(r).all()):
         _validate.fail(func, "binding overflows (points too far from the polyline)")
     return PolylineBinding._make(seg, d, r, q.shape[0])
+
+
+def bind_cost(n_points, n_polyline):
+    """Estimated cost of :func:`bind` for ``n_points`` points and an ``n_polyline``-point
+    polyline: ``(work, peak_bytes)``.
+
+    ``work`` counts point-segment tests (each about 20 to 40 float operations; machine
+    independent), for a curve that is not pathological (the search tests a handful of
+    segments per point, plus every segment once per chunk of 65536 points and a few
+    quadtree levels); ``peak_bytes`` is the memory bind needs besides its input: the sorted
+    copy, the codes and the result arrays (about 80 bytes per point) plus the temporaries of
+    one block of tests. Both are estimates, meant to warn before a long bind.
+    """
+    func = "bind_cost"
+    n = _validate.count(n_points, func, "n_points")
+    m = _validate.count(n_polyline, func, "n_polyline")
+    if m < 2:
+        _validate.fail(func, f"n_polyline must be >= 2, got {m}")
+    k = m - 1
+    if n * k <= _EXHAUSTIVE_PAIRS or k == 1:
+        work = n * k
+        block = min(n * k, max(_PAIR_BLOCK, k))
+    else:
+        chunks = -(-n // _CHUNK)
+        work = n * min(k, 24) + chunks * k * 24
+        block = max(_EVAL_BLOCK, k)
+    peak = 80 * n + _PAIR_BYTES * block + 32 * min(k * 4, n * 4)
+    return int(work), int(peak)
 
 
 def deform(binding, polyline):
@@ -373,15 +815,21 @@ def deform(binding, polyline):
     q = _polyline(polyline, func, vertex_count=binding.n_vertices)
     fr = _Frames(q, func)
     k, d, r = binding.segment, binding.d, binding.r
-    length = fr.L[k]
+    # One gather of the per-segment constants (rows stay contiguous), then the formula.
+    table = np.stack((fr.A[:, 0], fr.A[:, 1], fr.t[:, 0], fr.t[:, 1], fr.L, fr.cA, fr.cB))
+    out = np.empty((k.shape[0], 2))
     with np.errstate(over="ignore", invalid="ignore"):
-        s_a = fr.cA[k] * d
-        s_b = length + fr.cB[k] * d
-        s = np.where(r < 0.0, s_a + r * length,
-                     np.where(r > 1.0, s_b + (r - 1.0) * length, (1.0 - r) * s_a + r * s_b))
-        t = fr.t[k]
-        normal = np.stack((-t[:, 1], t[:, 0]), axis=1)
-        out = fr.A[k] + d[:, None] * normal + s[:, None] * t
+        for a in range(0, k.shape[0], _DEFORM_BLOCK):
+            b = min(k.shape[0], a + _DEFORM_BLOCK)
+            ax, ay, tx, ty, length, ca, cb = table[:, k[a:b]]
+            dd, rr = d[a:b], r[a:b]
+            s_a = ca * dd
+            s_b = length + cb * dd
+            s = np.where(rr < 0.0, s_a + rr * length,
+                         np.where(rr > 1.0, s_b + (rr - 1.0) * length,
+                                  (1.0 - rr) * s_a + rr * s_b))
+            out[a:b, 0] = ax + dd * -ty + s * tx
+            out[a:b, 1] = ay + dd * tx + s * ty
     if not np.isfinite(out).all():
         _validate.fail(func, "deformed points overflow (coordinates too large)")
     return out

@@ -36,7 +36,9 @@ function returns NEW float64 arrays (float32, float64 and integer inputs are acc
 modifies its inputs, and raises ``ValueError("<function>: <problem>")`` for bad input.
 """
 
+import concurrent.futures
 import math
+import os
 
 import numpy as np
 
@@ -306,6 +308,7 @@ _CODE_BITS = 26           # bits per axis of the Morton code (2 * 26 < 53: exact
 _SLACK = 1e-12            # relative slack of every bound (float64 rounding is ~1e-15)
 _HUGE = 1e100             # beyond this coordinate magnitude the exhaustive search is used
 _EXHAUSTIVE_PAIRS = 1 << 16   # problems this small (points x segments) are searched exhaustively
+_THREADS = min(2, os.cpu_count() or 1)   # worker threads over chunks
 _PAIR_BYTES = 360         # temporaries per pair in a block (about 45 float64 values)
 
 
@@ -571,6 +574,12 @@ def _bind_chunk(xs, ys, codes, tab, fr, scale, seg_out, d_out, r_out):
         cand = cand[keep]
         cstart = _segment_starts(counts)
         size = hi - lo
+        empty = counts == 0     # impossible (the winner always stays); searched exhaustively
+        if empty.any():
+            failed.append(_expand(lo[empty], size[empty]))
+            full = ~empty
+            lo, hi, size, limit = lo[full], hi[full], size[full], limit[full]
+            counts, cstart = counts[full], cstart[full]
         leaf = ((counts <= 1) | (size <= _LEAF_POINTS) | (codes[lo] == codes[hi - 1])
                 | (size * counts <= _LEAF_PAIRS))
         if leaf.any():
@@ -647,16 +656,37 @@ def _bind_indexed(p, fr, scale, progress=None):
     codes = codes[order]
     xs = p[order, 0]
     ys = p[order, 1]
-    for a in range(0, n, _CHUNK):
+    def run(a):
         b = min(n, a + _CHUNK)
         s_c = np.empty(b - a, dtype=np.int64)
         d_c = np.empty(b - a)
         r_c = np.empty(b - a)
-        _bind_chunk(xs[a:b], ys[a:b], codes[a:b], tab, fr, scale, s_c, d_c, r_c)
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            _bind_chunk(xs[a:b], ys[a:b], codes[a:b], tab, fr, scale, s_c, d_c, r_c)
         where = order[a:b]
         seg[where], d[where], r[where] = s_c, d_c, r_c
-        if progress is not None:
-            progress(b / n)
+        return b
+
+    chunks = range(0, n, _CHUNK)
+    if _THREADS > 1 and len(chunks) > 1:
+        # Chunks are independent; numpy releases the GIL in its loops. Progress is reported
+        # from the calling thread, in order; an exception from it cancels what has not run.
+        with concurrent.futures.ThreadPoolExecutor(_THREADS) as pool:
+            futures = [pool.submit(run, a) for a in chunks]
+            try:
+                for future in futures:
+                    b = future.result()
+                    if progress is not None:
+                        progress(b / n)
+            except BaseException:
+                for future in futures:
+                    future.cancel()
+                raise
+    else:
+        for a in chunks:
+            b = run(a)
+            if progress is not None:
+                progress(b / n)
     return seg, d, r
 
 

@@ -23,7 +23,9 @@ segment ``k``, ``c_A = tan(theta / 2)``) and at ``s = L + c_B d`` (end of segmen
 
 **Binding** (:func:`bind`): ``segment``, ``d`` and ``r = d2 / d1`` (0 on the first boundary
 line, 1 on the second), for the segment whose two boundary lines enclose the point
-(``s_A <= s <= s_B``), the one with the smallest ``|d|`` when several do.
+(``s_A <= s <= s_B``), the one with the smallest ``|d|`` when several do. A spatial index
+(a quadtree over the points) tests only the segments that can win, with the result of
+testing them all.
 
 **Reconstruction** (:func:`deform`): the same ``s_A``, ``s_B`` on the moved polyline, and
 ``P' = A' + d n' + s' t'`` with ``s' = (1 - r) s_A' + r s_B'``, i.e. the point at ratio ``r``
@@ -36,9 +38,7 @@ function returns NEW float64 arrays (float32, float64 and integer inputs are acc
 modifies its inputs, and raises ``ValueError("<function>: <problem>")`` for bad input.
 """
 
-import concurrent.futures
 import math
-import os
 
 import numpy as np
 
@@ -308,7 +308,6 @@ _CODE_BITS = 26           # bits per axis of the Morton code (2 * 26 < 53: exact
 _SLACK = 1e-12            # relative slack of every bound (float64 rounding is ~1e-15)
 _HUGE = 1e100             # beyond this coordinate magnitude the exhaustive search is used
 _EXHAUSTIVE_PAIRS = 1 << 16   # problems this small (points x segments) are searched exhaustively
-_THREADS = min(2, os.cpu_count() or 1)   # worker threads over chunks
 _PAIR_BYTES = 360         # temporaries per pair in a block (about 45 float64 values)
 
 
@@ -656,6 +655,7 @@ def _bind_indexed(p, fr, scale, progress=None):
     codes = codes[order]
     xs = p[order, 0]
     ys = p[order, 1]
+
     def run(a):
         b = min(n, a + _CHUNK)
         s_c = np.empty(b - a, dtype=np.int64)
@@ -667,26 +667,10 @@ def _bind_indexed(p, fr, scale, progress=None):
         seg[where], d[where], r[where] = s_c, d_c, r_c
         return b
 
-    chunks = range(0, n, _CHUNK)
-    if _THREADS > 1 and len(chunks) > 1:
-        # Chunks are independent; numpy releases the GIL in its loops. Progress is reported
-        # from the calling thread, in order; an exception from it cancels what has not run.
-        with concurrent.futures.ThreadPoolExecutor(_THREADS) as pool:
-            futures = [pool.submit(run, a) for a in chunks]
-            try:
-                for future in futures:
-                    b = future.result()
-                    if progress is not None:
-                        progress(b / n)
-            except BaseException:
-                for future in futures:
-                    future.cancel()
-                raise
-    else:
-        for a in chunks:
-            b = run(a)
-            if progress is not None:
-                progress(b / n)
+    for a in range(0, n, _CHUNK):
+        b = run(a)
+        if progress is not None:
+            progress(b / n)
     return seg, d, r
 
 
@@ -754,14 +738,17 @@ def bind(points, polyline, progress=None):
     zero-length. A fold-back (a turn within ``FOLD_TOLERANCE`` radians of 180 degrees, where
     the bisector would run along the segments) is refused too. Self-intersecting polylines are accepted.
 
-    **Cost.** The result is that of testing every segment for every point, but the search
-    tests only the segments that can win: the points are sorted along a Z-order curve and,
-    in chunks of 65536, put in a quadtree whose cells keep the segments that are not
-    provably worse than another for every point of the cell (bounds of the distances over
-    the cell). The work grows roughly with ``N + chunks x M`` for curves that are not
-    pathological (a million points and a 10,000-point curve take seconds), and memory stays
-    bounded (a few tens of MB besides the ``N``-sized arrays); see :func:`bind_cost`.
-    Tiny problems and coordinates beyond ``1e100`` are searched exhaustively.
+    **Cost.** The result is exactly (bit for bit) that of testing every segment for every
+    point, but only the segments that can win are tested: the points are sorted along a
+    Z-order curve and, in chunks of 65536, put in a quadtree
+    whose cells keep only the segments not provably beaten for every point of the cell (by
+    bounds of the distances over the cell, and by bands of consecutive regions covering the
+    cell); a point whose result the bounds do not certify is searched exhaustively. The
+    work per point grows with the number of segments near it within the spacing of the
+    points, not with ``M``: a million points and a 10,000-point curve take seconds, and
+    memory stays bounded (tens of MB per chunk besides the ``N``-sized arrays); see
+    :func:`bind_cost`. Tiny problems and coordinates beyond ``1e100`` are searched
+    exhaustively.
 
     ``points``: ``(N, 2)``; ``polyline``: ``(M, 2)``, ``M >= 2``. ``progress``: optional
     callable receiving the fraction done (0..1, a float) between chunks; any exception it

@@ -247,19 +247,17 @@ class TestSameAsExhaustive(_Same, unittest.TestCase):
         np.testing.assert_array_equal(b.r, ref[2])
 
     def test_bind_uses_the_index_and_many_chunks(self):
-        # bind itself, several chunks, with and without worker threads.
+        # bind itself, several chunks.
         rng = np.random.default_rng(11)
         poly = _spiral(300, 5.0)
         pts = np.concatenate((_box_points(poly, 12000, rng, margin=10.0),
                               _boundary_points(poly, rng)))
         ref = _reference_bind(pts, poly)
-        for threads in (1, 2):
-            with mock.patch.object(pl, "_CHUNK", 1000), mock.patch.object(pl, "_THREADS",
-                                                                          threads):
-                b = pl.bind(pts, poly)
-            np.testing.assert_array_equal(b.segment, ref[0])
-            np.testing.assert_array_equal(b.d, ref[1])
-            np.testing.assert_array_equal(b.r, ref[2])
+        with mock.patch.object(pl, "_CHUNK", 1000):
+            b = pl.bind(pts, poly)
+        np.testing.assert_array_equal(b.segment, ref[0])
+        np.testing.assert_array_equal(b.d, ref[1])
+        np.testing.assert_array_equal(b.r, ref[2])
 
     def test_uncertified_points_are_searched_exhaustively(self):
         # A band bound that is too small drops the true winners; the leaf check must catch
@@ -326,13 +324,10 @@ class TestProgressAndCost(unittest.TestCase):
             calls.append(fraction)
             raise Cancelled
 
-        for threads in (1, 2):
-            calls.clear()
-            with mock.patch.object(pl, "_CHUNK", 1024), \
-                    mock.patch.object(pl, "_THREADS", threads):
-                with self.assertRaises(Cancelled):
-                    pl.bind(pts, poly, progress=cancel)
-            self.assertEqual(len(calls), 1)
+        with mock.patch.object(pl, "_CHUNK", 1024):
+            with self.assertRaises(Cancelled):
+                pl.bind(pts, poly, progress=cancel)
+        self.assertEqual(len(calls), 1)
         with self.assertRaises(Cancelled):
             pl.bind(pts[:10], poly[:4], progress=cancel)
 

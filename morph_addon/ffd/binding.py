@@ -1,0 +1,327 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""The cached FFD binding for animation, its outside rule and memory (SPEC.md section 5).
+
+Points are bound once to a lattice (local coordinates and per-axis Bernstein tables); every
+frame the Bernstein volume ``X(s,t,u) = sum_i B_i^l(s) sum_j B_j^m(t) sum_k B_k^n(u) P_ijk``
+is evaluated as the bound point plus the volume of the control points' displacement from the
+undeformed lattice, ``X = p + sum B (P - P_rest)`` (equal because the Bernstein volume of the
+undeformed lattice is the identity, ``sum B P_rest = P0 + s S + t T + u U = p``).
+"""
+
+import numpy as np
+
+from .. import _validate
+from . import _kernel
+from ._checks import (INSIDE_TOLERANCE, OUTSIDE_MODES, _control_points, _degrees,
+                      _finite_result, _float_dtype, _frame, _frozen, _indices)
+from .volume import _bernstein, _local, _rest
+
+# Points per block while binding (bounds the temporary memory of a bind).
+_BIND_BLOCK = 32768
+
+
+def _smooth_weight(d, falloff):
+    """``w = (1 - x)^2 (1 + 2x)``, ``x = d / falloff`` (C1 smoothstep from 1 to 0), 0 past 1."""
+    x = np.clip(d / falloff, 0.0, 1.0)
+    return (1.0 - x) ** 2 * (1.0 + 2.0 * x)
+
+
+def _bind_scratch_bytes(degrees):
+    """Upper bound of the temporary bytes of one bind block (local coordinates, masks,
+    float64 Bernstein rows of the three axes)."""
+    per_point = 8 * (3 * 4 + 2 * sum(d + 1 for d in degrees)) + 16
+    return _BIND_BLOCK * per_point
+
+
+def binding_bytes(n_vertices, degrees, dtype=np.float32, points_dtype=np.float64):
+    """Upper bound of the bytes an :class:`FFD` binding allocates (SPEC.md section 5).
+
+    For ``n_vertices`` points of dtype ``points_dtype`` bound to a lattice of ``degrees``
+    ``(l, m, n)`` with tables of ``dtype`` (the :class:`FFD` argument): the arrays the binding
+    keeps (its :attr:`FFD.nbytes`, at most ``n_vertices * (3 p + 1 + (l+m+n+3) d + 16)`` bytes
+    with ``p``, ``d`` the two item sizes: the points, the inside mask, the per-axis Bernstein
+    tables and, when only some points are evaluated or a falloff applies, their row indices
+    and weights) plus the bounded temporaries of binding, a few MB whatever ``n_vertices``.
+    Computed without allocating anything, so a caller can refuse a binding above a memory
+    budget before making it. The per-frame :meth:`FFD.deform` allocates its ``(N, 3)``
+    float64 result (24 bytes per point) and about 1 MB of blocks per thread besides.
+    Raises ValueError for a negative count, degrees out of ``1..MAX_DEGREE`` or a dtype other
+    than float32/float64.
+    """
+    func = "binding_bytes"
+    n = _validate.count(n_vertices, func, "n_vertices")
+    degrees = _degrees(degrees, func)
+    item = _float_dtype(dtype, func).itemsize
+    p_item = _float_dtype(points_dtype, func).itemsize
+    per_point = 3 * p_item + 1 + sum(d + 1 for d in degrees) * item + 16
+    rest = 8 * 3 * np.prod([d + 1 for d in degrees]) + 4 * 8 * 3
+    scratch = _bind_scratch_bytes(degrees) if n else 0
+    return int(n * per_point + rest + scratch)
+
+
+def apply(points, origin, S, T, U, control_points, outside="KEEP", falloff=0.0):
+    """One-shot FFD of world points, with the outside rule of :class:`FFD` (SPEC.md section 5).
+
+    ``local_coords`` then ``X(s,t,u)`` for points inside the box; points outside follow
+    ``outside`` exactly as documented in :class:`FFD` (``"KEEP"``: unchanged; ``"FALLOFF"``:
+    ``p + w D``). The degrees are those of ``control_points``. Equal (to rounding) to
+    ``FFD(points, origin, S, T, U, degrees, outside, falloff, dtype=np.float64)
+    .deform(control_points)``, without keeping a cache. Returns a new ``(N, 3)`` float64 array.
+    """
+    func = "apply"
+    cp = _control_points(control_points, func)
+    degrees = tuple(d - 1 for d in cp.shape[:3])
+    binding = FFD._build(points, origin, S, T, U, degrees, outside, falloff, np.float64, func)
+    return binding._deform(cp)
+
+
+class FFD:
+    """A cached FFD binding of fixed points to a lattice, for animation (SPEC.md section 5).
+
+    ``FFD(points, origin, S, T, U, degrees, outside="KEEP", falloff=0.0, dtype=np.float32)``
+    computes the local coordinates ``(s, t, u)`` of the ``(N, 3)`` ``points`` once (seed
+    formulas, see :func:`local_coords`) and caches per-axis Bernstein tables ``B_i^l(s)``,
+    ``B_j^m(t)``, ``B_k^n(u)`` (``(N, l+1)``, ``(N, m+1)``, ``(N, n+1)`` in ``dtype``), not
+    the full ``N x (l+1)(m+1)(n+1)`` weight matrix (see :meth:`weights_matrix`): the binding
+    grows with the degree sum, ``(l+m+n+3)`` table entries per point (see
+    :func:`binding_bytes`). Then every frame :meth:`deform` maps the points through
+    ``X(s,t,u) = sum_i B_i^l(s) sum_j B_j^m(t) sum_k B_k^n(u) P_ijk`` for new control points,
+    evaluated as ``X = p + sum_ijk B_i^l(s) B_j^m(t) B_k^n(u) (P_ijk - P_rest_ijk)`` (the
+    bound point plus the volume of the control points' displacement from the undeformed
+    lattice :attr:`rest_control_points`; the two are equal, the Bernstein volume of the
+    undeformed lattice being the identity). ``degrees = (l, m, n)``, each in
+    ``1..MAX_DEGREE``.
+
+    Accuracy: an undeformed lattice (control points equal to :attr:`rest_control_points`)
+    returns every point exactly (bitwise, as float64), at any distance from the origin and any
+    degree. For deformed lattices the rounding is relative to the DISPLACEMENT, not to the
+    coordinates: with ``dtype=float32`` (default; the products run in float32) the error is
+    at most about ``1e-7 * max |P - P_rest|`` (measured: below ``1.5e-7`` at degree 12,
+    tests/core/test_ffd_accuracy.py), with ``dtype=float64`` about ``1e-15`` of it.
+
+    Inside means ``-INSIDE_TOLERANCE <= s, t, u <= 1 + INSIDE_TOLERANCE`` (``[0, 1]``
+    inclusive, widened by 1e-9 for points exactly on the box); inside points always get the
+    full Bernstein map at their own ``(s, t, u)``. Points outside:
+
+    * ``outside="KEEP"`` (default): unchanged (``p' = p``). Simple and exact, but not
+      continuous at the box surface if the outer layer of control points is moved.
+    * ``outside="FALLOFF"`` with ``falloff > 0`` (a distance in the units of the points, like
+      Maya's lattice "falloff distance"): ``p' = p + w D`` with
+      ``D = X(stu_c) - P(stu_c)`` the lattice's displacement at the clamped parameter
+      ``stu_c = clip(stu, 0, 1)`` (the nearest point of the box in parameter space, whose
+      undeformed position is ``P(stu_c) = P0 + s_c S + t_c T + u_c U``), and
+      ``w = (1 - x)^2 (1 + 2x)``, ``x = min(d / falloff, 1)`` (a C1 smoothstep from 1 at the
+      box surface to 0 at ``d = falloff``), ``d = |P(stu) - P(stu_c)|`` the world distance
+      ``|(s - s_c) S + (t - t_c) T + (u - u_c) U|``. Continuous across the box surface, and
+      the identity for an undeformed lattice. ``falloff = 0`` behaves as ``"KEEP"``.
+
+    Attributes (read-only arrays): ``stu`` (N, 3) float64 (recomputed from the kept points on
+    each access), ``inside`` (N,) bool, ``degrees``, ``rest_control_points`` (the undeformed
+    :func:`lattice_points`), ``origin``, ``S``, ``T``, ``U``, ``outside``, ``falloff``,
+    ``dtype``, ``n_points`` and ``nbytes`` (bytes held by the cache). Raises ValueError for
+    bad points, a degenerate box, degrees out of range, an unknown ``outside``, a negative or
+    non-finite ``falloff`` or a dtype other than float32/float64, and MemoryError (with the
+    size needed; nothing is kept) when numpy cannot allocate the binding.
+    """
+
+    def __init__(self, points, origin, S, T, U, degrees, outside="KEEP", falloff=0.0,
+                 dtype=np.float32):
+        self._setup(points, origin, S, T, U, degrees, outside, falloff, dtype, "FFD")
+
+    @classmethod
+    def _build(cls, points, origin, S, T, U, degrees, outside, falloff, dtype, func):
+        obj = cls.__new__(cls)
+        obj._setup(points, origin, S, T, U, degrees, outside, falloff, dtype, func)
+        return obj
+
+    def _setup(self, points, origin, S, T, U, degrees, outside, falloff, dtype, func):
+        p = _validate.points(points, func, "points")
+        o, s, t, u = _frame(origin, S, T, U, func)
+        degrees = _degrees(degrees, func)
+        outside = _validate.choice(outside, OUTSIDE_MODES, func, "outside")
+        falloff = _validate.finite_scalar(falloff, func, "falloff", minimum=0.0)
+        dtype = _float_dtype(dtype, func)
+        try:
+            state = _bind(p, o, s, t, u, degrees, outside, falloff, dtype, func)
+        except MemoryError:
+            need = binding_bytes(p.shape[0], degrees, dtype, p.dtype)
+            raise MemoryError(
+                f"{func}: not enough memory to bind {p.shape[0]} points to a "
+                f"{degrees[0] + 1}x{degrees[1] + 1}x{degrees[2] + 1} lattice "
+                f"(needs about {need / 2**20:.0f} MB)") from None
+        # Everything is computed before anything is stored: a failed bind leaves no state.
+        self._degrees, self._outside, self._falloff, self._dtype = degrees, outside, falloff, dtype
+        self._origin, self._S, self._T, self._U = (_frozen(v.copy()) for v in (o, s, t, u))
+        for name, value in state.items():
+            setattr(self, name, value)
+
+    # ---------------------------------------------------------------------- attributes
+    @property
+    def stu(self):
+        """Local coordinates (N, 3) float64, read-only (SPEC.md section 5 formulas)."""
+        return _frozen(_local(_validate.as_f64(self._p), self._origin, self._S, self._T,
+                              self._U, "FFD.stu"))
+
+    @property
+    def inside(self):
+        """(N,) bool: ``-1e-9 <= s, t, u <= 1 + 1e-9`` (SPEC.md section 5), read-only."""
+        return self._inside
+
+    @property
+    def degrees(self):
+        """``(l, m, n)`` (SPEC.md section 5)."""
+        return self._degrees
+
+    @property
+    def rest_control_points(self):
+        """Undeformed lattice ``P0 + (i/l) S + (j/m) T + (k/n) U`` (SPEC.md section 5)."""
+        return self._rest.copy()
+
+    origin = property(lambda self: self._origin, doc="Box origin P0 (SPEC.md section 5).")
+    S = property(lambda self: self._S, doc="Edge vector S (SPEC.md section 5).")
+    T = property(lambda self: self._T, doc="Edge vector T (SPEC.md section 5).")
+    U = property(lambda self: self._U, doc="Edge vector U (SPEC.md section 5).")
+    outside = property(lambda self: self._outside, doc="Outside rule (SPEC.md section 5).")
+    falloff = property(lambda self: self._falloff, doc="Falloff distance (SPEC.md section 5).")
+    dtype = property(lambda self: self._dtype,
+                     doc="dtype of the cached tables (SPEC.md section 5).")
+    n_points = property(lambda self: self._n, doc="Number of bound points (SPEC.md section 5).")
+
+    @property
+    def nbytes(self):
+        """Bytes held by the cache (points, tables, masks; SPEC.md section 5), per point about
+        ``3 p + 1 + (l+m+n+3) d`` for point and table item sizes ``p``, ``d``."""
+        arrays = [self._p, self._inside, self._rows, self._weight, *self._tables]
+        if self._n == 0:
+            return 0
+        return int(sum(a.nbytes for a in arrays if a is not None))
+
+    def __repr__(self):
+        return (f"FFD(n_points={self._n}, degrees={self._degrees}, outside={self._outside!r}, "
+                f"falloff={self._falloff!r}, dtype={self._dtype.name})")
+
+    # ---------------------------------------------------------------------- deformation
+    def deform(self, control_points):
+        """Deformed points for new control points (SPEC.md section 5), a new (N, 3) float64 array.
+
+        ``X(s,t,u) = sum_i B_i^l(s) sum_j B_j^m(t) sum_k B_k^n(u) P_ijk`` from the cached
+        tables for inside points, as ``p + sum B (P - P_rest)``; outside points follow the
+        ``outside`` rule (see the class). ``control_points`` must have shape
+        ``(l+1, m+1, n+1, 3)``.
+        """
+        cp = _control_points(control_points, "FFD.deform", degrees=self._degrees)
+        with np.errstate(over="ignore", invalid="ignore"):   # e.g. float32 tables: checked
+            out = self._deform(cp)
+        return _finite_result(out, "FFD.deform", "deformed points")
+
+    def _deform(self, cp, threads=None):
+        out = np.array(self._p, dtype=np.float64)
+        delta = cp - self._rest
+        if self._tables[0].shape[1] and delta.any():
+            _kernel.displace(self._tables, delta, out, self._rows, self._weight,
+                             threads=threads)
+        return out
+
+    def _table_rows(self, idx):
+        """Table rows of the points ``idx`` (-1 where the point is kept unchanged)."""
+        if self._rows is None:
+            return idx.copy()
+        pos = np.searchsorted(self._rows, idx)
+        pos = np.minimum(pos, max(self._rows.size - 1, 0))
+        hit = self._rows.size > 0
+        ok = (self._rows[pos] == idx) if hit else np.zeros(idx.shape, dtype=bool)
+        return np.where(ok, pos, -1)
+
+    def _affine(self, idx):
+        """``(W, c, ok)``: deformed points ``idx`` = ``W @ control_points.reshape(-1, 3) + c``;
+        ``ok`` marks the points that depend on the control points."""
+        l1, m1, n1 = (d + 1 for d in self._degrees)
+        rows = self._table_rows(idx)
+        ok = rows >= 0
+        r = rows[ok]
+        # The very weights deform() uses: the products of the cached per-axis tables.
+        ta, tb, tc = (t[:, r].T.astype(np.float64) for t in self._tables)
+        w_ok = (ta[:, :, None, None] * tb[:, None, :, None] * tc[:, None, None, :])
+        w_ok = w_ok.reshape(r.size, l1 * m1 * n1)
+        if self._weight is not None:
+            w_ok *= self._weight[r][:, None]
+        w_full = np.zeros((idx.size, l1 * m1 * n1), dtype=np.float64)
+        w_full[ok] = w_ok
+        # deformed = p + W (P - P_rest) = W P + (p - W P_rest)
+        const = np.array(self._p[idx], dtype=np.float64)
+        const[ok] -= w_ok @ self._rest.reshape(-1, 3)
+        return w_full, const, ok
+
+    def weights_matrix(self, indices=None):
+        """Full FFD weights ``B_i^l(s) B_j^m(t) B_k^n(u)`` per point (SPEC.md section 5), on demand.
+
+        Returns a new float64 array ``(len(indices), (l+1)(m+1)(n+1))`` (all points when
+        ``indices`` is None), columns in C order of ``(i, j, k)``, so that for inside points
+        ``deform(P)[indices] == weights_matrix(indices) @ P.reshape(-1, 3)``. It is the
+        derivative of the deformed points with respect to the control points: rows of points
+        kept unchanged (outside, ``"KEEP"``) are zero, rows of falloff points are ``w`` times
+        the weights at ``stu_c`` (their deformed position is ``p + w (X(stu_c) - P(stu_c))``).
+        """
+        idx = (np.arange(self._n, dtype=np.int64) if indices is None
+               else _indices(indices, self._n, "FFD.weights_matrix"))
+        return self._affine(idx)[0]
+
+
+def _bind(p, o, s, t, u, degrees, outside, falloff, dtype, func):
+    """The arrays of a binding (a dict of attributes), computed in blocks of points."""
+    n = p.shape[0]
+    pts = _frozen(np.array(p, copy=True))
+    edges = np.stack((s, t, u))
+    tol = INSIDE_TOLERANCE
+    inside = np.empty(n, dtype=bool)
+    use_falloff = outside == "FALLOFF" and falloff > 0.0
+    fall_idx, fall_w = [], []
+    for lo in range(0, n, _BIND_BLOCK):
+        hi = min(n, lo + _BIND_BLOCK)
+        stu = _local(_validate.as_f64(pts[lo:hi]), o, s, t, u, func)
+        ins = ((stu >= -tol) & (stu <= 1.0 + tol)).all(axis=1)
+        inside[lo:hi] = ins
+        if use_falloff and not ins.all():
+            out_idx = np.flatnonzero(~ins)
+            stu_o = stu[out_idx]
+            with np.errstate(over="ignore", invalid="ignore"):   # inf: far away, weight 0
+                dist = np.linalg.norm((stu_o - np.clip(stu_o, 0.0, 1.0)) @ edges, axis=1)
+            w = _smooth_weight(dist, falloff)
+            active = w > 0.0
+            fall_idx.append(out_idx[active] + lo)
+            fall_w.append(w[active])
+    evaluated = inside
+    if fall_idx and sum(a.size for a in fall_idx):
+        evaluated = inside.copy()
+        fall_idx = np.concatenate(fall_idx)
+        evaluated[fall_idx] = True
+    else:
+        fall_idx = None
+    n_eval = int(np.count_nonzero(evaluated))
+    rows = None if n_eval == n else np.flatnonzero(evaluated)
+    weight = None
+    if fall_idx is not None:
+        weight = np.ones(n_eval, dtype=np.float64)
+        pos = fall_idx if rows is None else np.searchsorted(rows, fall_idx)
+        weight[pos] = np.concatenate(fall_w)
+    tables = tuple(np.empty((d + 1, n_eval), dtype=dtype) for d in degrees)
+    for lo in range(0, n_eval, _BIND_BLOCK):
+        hi = min(n_eval, lo + _BIND_BLOCK)
+        sel = slice(lo, hi) if rows is None else rows[lo:hi]
+        stu = _local(_validate.as_f64(pts[sel]), o, s, t, u, func)
+        if fall_idx is not None:                 # falloff points: the clamped parameter
+            out = ~inside[sel]
+            stu[out] = np.clip(stu[out], 0.0, 1.0)
+        for ax in range(3):
+            tables[ax][:, lo:hi] = _bernstein(degrees[ax], stu[:, ax]).T
+    for table in tables:
+        _frozen(table)
+    return {
+        "_n": n,
+        "_p": pts,
+        "_inside": _frozen(inside),
+        "_rows": None if rows is None else _frozen(rows),
+        "_weight": None if weight is None else _frozen(weight),
+        "_tables": tables,
+        "_rest": _frozen(_rest(o, s, t, u, degrees)),
+    }

@@ -1,0 +1,181 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Local coordinates, the lattice and the Bernstein volume (SPEC.md section 5).
+
+``s = (T x U).(P - P0) / ((T x U).S)`` (likewise t, u), the lattice
+``P_ijk = P0 + (i/l) S + (j/m) T + (k/n) U``, the Bernstein basis
+``B_i^n(t) = C(n,i) t^i (1-t)^(n-i)`` and the map
+``X(s,t,u) = sum_i B_i^l(s) sum_j B_j^m(t) sum_k B_k^n(u) P_ijk`` with its parameter-space
+derivative.
+"""
+
+import numpy as np
+
+from .. import _validate
+from ._checks import (_CHUNK, _control_points, _degree, _finite_result, _frame, _stu)
+
+def _local(p, o, s, t, u, func):
+    """Local coordinates (float64) of validated float64 points, seed formulas verbatim."""
+    d = p - o
+    tu, us, st = np.cross(t, u), np.cross(u, s), np.cross(s, t)
+    out = np.empty(p.shape, dtype=np.float64)
+    with np.errstate(over="ignore", invalid="ignore"):
+        # element-wise dot products (no BLAS): the same digits whatever the block of points
+        for a, (n, e) in enumerate(((tu, s), (us, t), (st, u))):
+            out[:, a] = (d[:, 0] * n[0] + d[:, 1] * n[1] + d[:, 2] * n[2]) / np.dot(n, e)
+    _finite_result(out, func, "local coordinates")
+    return out
+
+
+def _bernstein(n, t):
+    """``B_i^n(t)`` for ``i = 0..n`` (n >= 0), shape ``t.shape + (n+1,)``, float64.
+
+    The de Casteljau triangle ``B_i^r = (1-t) B_i^(r-1) + t B_(i-1)^(r-1)``: for t in [0, 1]
+    every step is a convex combination of non-negative numbers (relative error O(n eps)).
+    """
+    t = np.asarray(t, dtype=np.float64)
+    # Rows per degree index, each contiguous over the points (fast vector operations);
+    # the result is the transposed view.
+    out = np.zeros((n + 1,) + t.shape, dtype=np.float64)
+    out[0] = 1.0
+    s = 1.0 - t
+    for r in range(1, n + 1):
+        out[1:r + 1] = s * out[1:r + 1] + t * out[0:r]
+        out[0] *= s
+    return np.moveaxis(out, 0, -1)
+
+
+def _contract(bs, bt, bu, cp):
+    """``sum_i bs_i sum_j bt_j sum_k bu_k cp_ijk`` per row; tables ``(N, deg+1)``, float64 out.
+
+    Staged: ``u`` is contracted with one BLAS matrix product per block of vertices, then the
+    ``(s, t)`` weights with a batched product; blocks of ``_CHUNK`` vertices bound the
+    temporary memory to about ``_CHUNK * (l+1)(m+1) * 32`` bytes.
+    """
+    n_pts = bs.shape[0]
+    l1, m1, n1 = cp.shape[:3]
+    out = np.empty((n_pts, 3), dtype=np.float64)
+    pu = np.ascontiguousarray(cp.transpose(2, 0, 1, 3).reshape(n1, l1 * m1 * 3))
+    for a in range(0, n_pts, _CHUNK):
+        b = min(n_pts, a + _CHUNK)
+        y = (bu[a:b] @ pu).reshape(b - a, l1 * m1, 3)
+        w = (bs[a:b, :, None].astype(np.float64) * bt[a:b, None, :]).reshape(b - a, 1, l1 * m1)
+        np.matmul(w, y, out=out[a:b, None, :])
+    return out
+
+
+def _tables(stu, degrees):
+    return tuple(_bernstein(degrees[a], stu[:, a]) for a in range(3))
+
+
+def _evaluate(stu, cp):
+    """Bezier volume at validated float64 ``stu`` for control points of any degrees >= 0."""
+    degrees = tuple(d - 1 for d in cp.shape[:3])
+    return _contract(*_tables(stu, degrees), cp)
+
+
+def _derivative(stu, cp, axis):
+    """Parameter-space partial derivative: degree times the differenced control net."""
+    deg = cp.shape[axis] - 1
+    return _evaluate(stu, deg * np.diff(cp, axis=axis))
+
+
+def _rest(o, s, t, u, degrees):
+    l, m, n = degrees
+    i = (np.arange(l + 1) / l)[:, None, None, None]
+    j = (np.arange(m + 1) / m)[None, :, None, None]
+    k = (np.arange(n + 1) / n)[None, None, :, None]
+    return o + i * s + j * t + k * u
+
+
+def local_coords(points, origin, S, T, U):
+    """Local coordinates ``(s, t, u)`` in a parallelepiped (SPEC.md section 5).
+
+    The box has origin ``P0 = origin`` and edge vectors ``S, T, U`` (any three linearly
+    independent vectors, not necessarily orthogonal)::
+
+        s = (T x U) . (P - P0) / ((T x U) . S)
+        t = (U x S) . (P - P0) / ((U x S) . T)
+        u = (S x T) . (P - P0) / ((S x T) . U)
+
+    so that ``P = P0 + s S + t T + u U``; the box is ``0 <= s, t, u <= 1``.
+
+    ``points``: ``(N, 3)``; returns a new ``(N, 3)`` float64 array. Raises ValueError when
+    S, T, U are (nearly) coplanar, ``|det[S,T,U]| <= 1e-9 |S||T||U|``, when one is zero, or
+    for non-finite values and wrong shapes.
+    """
+    func = "local_coords"
+    p = _validate.as_f64(_validate.points(points, func, "points"))
+    o, s, t, u = _frame(origin, S, T, U, func)
+    return _local(p, o, s, t, u, func)
+
+
+def lattice_points(origin, S, T, U, l, m, n):
+    """The undeformed lattice ``P_ijk = P0 + (i/l) S + (j/m) T + (k/n) U`` (SPEC.md section 5).
+
+    Returns a new float64 array of shape ``(l+1, m+1, n+1, 3)``; ``l, m, n`` are the degrees
+    (numbers of divisions of S, T, U), integers in ``1..MAX_DEGREE``. Raises ValueError for a
+    degenerate box (see :func:`local_coords`) or degrees out of range.
+    """
+    func = "lattice_points"
+    o, s, t, u = _frame(origin, S, T, U, func)
+    degrees = (_degree(l, func, "l"), _degree(m, func, "m"), _degree(n, func, "n"))
+    return _rest(o, s, t, u, degrees)
+
+
+def bernstein(degree, t):
+    """Bernstein basis ``B_i^n(t) = C(n,i) t^i (1-t)^(n-i)``, ``i = 0..n`` (SPEC.md section 5).
+
+    ``degree`` (``n``) is an integer in ``1..MAX_DEGREE``; ``t`` a finite scalar or array.
+    Returns a new float64 array of shape ``t.shape + (n+1,)`` (``(N, n+1)`` for a 1-D ``t``).
+    Evaluated with the de Casteljau recurrence ``B_i^r = (1-t) B_i^(r-1) + t B_(i-1)^(r-1)``,
+    which is numerically stable on ``[0, 1]`` (each step a convex combination; the values
+    are >= 0 and sum to 1 to rounding); ``t`` outside ``[0, 1]`` is allowed and gives the
+    value of the same polynomial.
+    """
+    func = "bernstein"
+    n = _degree(degree, func, "degree")
+    t = _validate.finite_array(t, func, "t")
+    with np.errstate(over="ignore", invalid="ignore"):
+        out = _bernstein(n, t)
+    return _finite_result(out, func, "Bernstein values")
+
+
+def deform(stu, control_points):
+    """The FFD map (SPEC.md section 5).
+
+    ``X(s,t,u) = sum_i B_i^l(s) sum_j B_j^m(t) sum_k B_k^n(u) P_ijk``.
+
+    ``stu``: ``(N, 3)`` local coordinates (e.g. from :func:`local_coords`), evaluated as given:
+    there is no inside/outside logic here (outside ``[0, 1]`` the polynomial is
+    extrapolated; see :class:`FFD` and :func:`apply` for the documented outside behaviour).
+    ``control_points``: ``(l+1, m+1, n+1, 3)``, each degree in ``1..MAX_DEGREE``.
+    Returns a new ``(N, 3)`` float64 array. The sums are contracted in stages (``u``, then
+    ``t`` and ``s``), vectorised over the points.
+    """
+    func = "deform"
+    stu = _stu(stu, func)
+    cp = _control_points(control_points, func)
+    with np.errstate(over="ignore", invalid="ignore"):
+        out = _evaluate(stu, cp)
+    return _finite_result(out, func, "deformed points")
+
+
+def derivative(stu, control_points, axis):
+    """Partial derivative of the FFD map in parameter space (SPEC.md section 5).
+
+    ``dX/ds`` (``axis=0``), ``dX/dt`` (1) or ``dX/du`` (2).
+
+    Analytic, in parameter space: for axis 0
+    ``dX/ds = l sum_i B_i^(l-1)(s) sum_j B_j^m(t) sum_k B_k^n(u) (P_(i+1)jk - P_ijk)``,
+    i.e. the Bezier volume of the differenced control net (one degree less along ``axis``)
+    times the degree; likewise for the other axes. ``stu``: ``(N, 3)``; returns ``(N, 3)``
+    float64. Divide by the box edge length along ``axis`` for a derivative per world unit
+    (for an undeformed lattice ``dX/ds = S``).
+    """
+    func = "derivative"
+    stu = _stu(stu, func)
+    cp = _control_points(control_points, func)
+    ax = _validate.axis_index(axis, func)
+    with np.errstate(over="ignore", invalid="ignore"):
+        out = _derivative(stu, cp, ax)
+    return _finite_result(out, func, "derivatives")

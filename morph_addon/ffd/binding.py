@@ -27,9 +27,10 @@ def _smooth_weight(d, falloff):
 
 
 def _bind_scratch_bytes(degrees):
-    """Upper bound of the temporary bytes of one bind block (local coordinates, masks,
-    float64 Bernstein rows of the three axes)."""
-    per_point = 8 * (3 * 4 + 2 * sum(d + 1 for d in degrees)) + 16
+    """Upper bound of the temporary bytes of one bind block: float64 copies of the points,
+    their local coordinates and the expression temporaries (9 triples), masks, and the
+    de Casteljau rows of one axis with their two temporaries."""
+    per_point = 8 * (3 * 9 + 3 * (max(degrees) + 1)) + 16
     return _BIND_BLOCK * per_point
 
 
@@ -96,8 +97,10 @@ class FFD:
     returns every point exactly (bitwise, as float64), at any distance from the origin and any
     degree. For deformed lattices the rounding is relative to the DISPLACEMENT, not to the
     coordinates: with ``dtype=float32`` (default; the products run in float32) the error is
-    at most about ``1e-7 * max |P - P_rest|`` (measured: below ``1.5e-7`` at degree 12,
-    tests/core/test_ffd_accuracy.py), with ``dtype=float64`` about ``1e-15`` of it.
+    at most about ``2e-7 * max |P - P_rest|`` (measured up to ``1.3e-7`` of it at degrees 1
+    to 16, ``1.1e-7`` at degree 12), so within ``1e-7`` of the coordinates' magnitude for any
+    displacement up to half of it (tests/core/test_ffd_accuracy.py); with
+    ``dtype=float64`` about ``1e-15`` of the displacement.
 
     Inside means ``-INSIDE_TOLERANCE <= s, t, u <= 1 + INSIDE_TOLERANCE`` (``[0, 1]``
     inclusive, widened by 1e-9 for points exactly on the box); inside points always get the

@@ -1,0 +1,153 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""The FFD per-frame kernel (factored per-axis contraction, blocks, threads) against a
+brute-force Bernstein sum (SPEC.md section 5; issue 15), and morph_addon.parallel."""
+
+import math
+import threading
+import unittest
+
+import numpy as np
+
+from morph_addon import ffd, parallel
+from morph_addon.ffd import _kernel
+
+BOX = ((0.5, -1.0, 2.0), (2.0, 0.0, 0.3), (0.2, 1.5, 0.0), (0.0, -0.1, 1.0))
+
+
+def _brute(stu, cp):
+    """``sum_ijk C(l,i) s^i (1-s)^(l-i) C(m,j) ... P_ijk`` term by term (float64)."""
+    l, m, n = (d - 1 for d in cp.shape[:3])
+    out = np.zeros((len(stu), 3))
+    s, t, u = stu.T
+    for i in range(l + 1):
+        bi = math.comb(l, i) * s ** i * (1 - s) ** (l - i)
+        for j in range(m + 1):
+            bj = math.comb(m, j) * t ** j * (1 - t) ** (m - j)
+            for k in range(n + 1):
+                bk = math.comb(n, k) * u ** k * (1 - u) ** (n - k)
+                out += (bi * bj * bk)[:, None] * cp[i, j, k]
+    return out
+
+
+def _points(n, seed, spread=(0.0, 1.0)):
+    r = np.random.default_rng(seed)
+    stu = r.uniform(*spread, (n, 3))
+    return np.asarray(BOX[0]) + stu @ np.stack(BOX[1:])
+
+
+class TestKernel(unittest.TestCase):
+    def test_matches_brute_force_every_plan(self):
+        # mixed degrees put each axis last in turn; counts not multiples of the blocks
+        for degrees in ((3, 3, 3), (1, 16, 2), (7, 2, 9), (16, 16, 1), (2, 5, 5), (16, 16, 16)):
+            for n in (1, 17, 1000, 5003):
+                if n > 1000 and np.prod(degrees) > 500:
+                    continue                     # the brute force is slow there
+                with self.subTest(degrees=degrees, n=n):
+                    pts = _points(n, seed=n + sum(degrees))
+                    b = ffd.FFD(pts, *BOX, degrees, dtype=np.float64)
+                    r = np.random.default_rng(7)
+                    cp = b.rest_control_points + r.normal(0, 0.3, b.rest_control_points.shape)
+                    np.testing.assert_allclose(b.deform(cp), _brute(b.stu, cp), atol=1e-11)
+
+    def test_threads_and_blocks_agree(self):
+        n = 3 * _kernel.MIN_PARALLEL + 123
+        pts = _points(n, seed=3, spread=(-0.2, 1.2))
+        for degrees, outside in (((3, 3, 3), "KEEP"), ((8, 8, 8), "FALLOFF"),
+                                 ((16, 2, 16), "KEEP")):
+            for dtype in (np.float32, np.float64):
+                with self.subTest(degrees=degrees, outside=outside, dtype=dtype.__name__):
+                    b = ffd.FFD(pts, *BOX, degrees, outside=outside, falloff=0.4, dtype=dtype)
+                    r = np.random.default_rng(1)
+                    cp = b.rest_control_points + r.normal(0, 0.2, b.rest_control_points.shape)
+                    one = b._deform(cp, threads=1)
+                    two = b._deform(cp, threads=2)
+                    three = b._deform(cp, threads=3)
+                    tol = 1e-5 if dtype == np.float32 else 1e-12
+                    np.testing.assert_allclose(two, one, atol=tol)
+                    np.testing.assert_allclose(three, one, atol=tol)
+                    if outside == "KEEP":
+                        np.testing.assert_array_equal(one[~b.inside], pts[~b.inside])
+
+    def test_float32_tables_run_in_float32(self):
+        pts = _points(2000, seed=4).astype(np.float32)
+        b = ffd.FFD(pts, *BOX, (4, 4, 4))
+        self.assertTrue(all(t.dtype == np.float32 for t in b._tables))
+        self.assertEqual(b.deform(b.rest_control_points).dtype, np.float64)
+
+    def test_multiply_adds_count(self):
+        # outer product of the two largest axes, the product with the displacement matrix,
+        # the third axis per point
+        self.assertEqual(_kernel.multiply_adds(10, (3, 3, 3)), 10 * (16 + 3 * 64 + 12))
+        self.assertEqual(_kernel.plan((1, 16, 2)), (1, 2, 0))
+        self.assertEqual(_kernel.multiply_adds(1, (1, 16, 2)), 17 * 3 + 3 * 17 * 3 * 2 + 6)
+        for degrees in ((3, 3, 3), (16, 16, 16), (7, 1, 7)):
+            block, sub = _kernel.sizes(degrees, 4)
+            self.assertEqual(block % sub, 0)
+            a, b, f = _kernel.plan(degrees)
+            macs = sub * (degrees[a] + 1) * (degrees[b] + 1) * 3 * (degrees[f] + 1)
+            self.assertTrue(sub == 16 or macs <= _kernel._GEMM_MACS)
+
+    def test_unmoved_lattice_skips_the_work_exactly(self):
+        pts = _points(100, seed=5)
+        b = ffd.FFD(pts, *BOX, (5, 5, 5))
+        out = b.deform(b.rest_control_points)
+        np.testing.assert_array_equal(out, pts)
+        self.assertFalse(np.shares_memory(out, pts))
+
+
+class TestParallel(unittest.TestCase):
+    def test_slices_cover_in_order(self):
+        for n in (0, 1, 5, 10, 1001):
+            for parts in (1, 2, 3, 7):
+                with self.subTest(n=n, parts=parts):
+                    sl = parallel.slices(n, parts)
+                    covered = [i for s in sl for i in range(s.start, s.stop)]
+                    self.assertEqual(covered, list(range(n)))
+                    sizes = [s.stop - s.start for s in sl]
+                    self.assertLessEqual(max(sizes) - min(sizes), 1)
+
+    def test_run_chunks_results_in_order(self):
+        for workers in (None, 1, 2, 4):
+            with self.subTest(workers=workers):
+                res = parallel.run_chunks(lambda s: (s.start, s.stop), 1000, 100,
+                                          workers=workers)
+                self.assertEqual(res[0][0], 0)
+                self.assertEqual(res[-1][1], 1000)
+                for a, b in zip(res, res[1:]):
+                    self.assertEqual(a[1], b[0])
+                if workers and workers > 1:
+                    self.assertEqual(len(res), workers)
+        self.assertEqual(parallel.run_chunks(lambda s: s, 50, 100, workers=4), [slice(0, 50)])
+
+    def test_runs_on_other_threads(self):
+        seen = set()
+        lock = threading.Lock()
+
+        def fn(sl):
+            with lock:
+                seen.add(threading.get_ident())
+            return sl.stop - sl.start
+
+        self.assertEqual(sum(parallel.run_chunks(fn, 100, 10, workers=2)), 100)
+        if parallel.WORKERS > 1:
+            self.assertEqual(len(seen), 2)
+
+    def test_exception_propagates_and_pool_survives(self):
+        def fn(sl):
+            if sl.start == 0:
+                raise KeyError("first")
+            return 1
+
+        with self.assertRaises(KeyError):
+            parallel.run_chunks(fn, 100, 10, workers=3)
+        self.assertEqual(parallel.run_chunks(lambda s: 1, 100, 10, workers=3), [1, 1, 1])
+
+    def test_nested_calls_do_not_deadlock(self):
+        def inner(sl):
+            return sum(parallel.run_chunks(lambda s: s.stop - s.start, 40, 5, workers=4))
+
+        self.assertEqual(parallel.run_chunks(inner, 100, 10, workers=4), [40] * 4)
+
+
+if __name__ == "__main__":
+    unittest.main()

@@ -32,6 +32,9 @@ _MIN_BLOCK, _MAX_BLOCK = 256, 8192
 
 # Points per thread below which a deform runs in the calling thread only.
 MIN_PARALLEL = 32768
+# Multiply-adds per point below which one thread is used: the small lattices' work is
+# memory-bound and a second thread measured no faster (bench/ffd_core.py --threads 1,2).
+MIN_PARALLEL_MACS = 2000
 
 THREADS = None
 """Threads used by :func:`displace` (None: :data:`morph_addon.parallel.WORKERS`)."""
@@ -84,49 +87,43 @@ def displace(tables, delta, out, rows=None, weight=None, threads=None):
         np.transpose(delta, (f, 3, a, b)).reshape(sf * 3, sa * sb), dtype=dtype)
     block, sub = sizes(degrees, dtype.itemsize)
 
-    def run(lo, nsub, csub, wbuf, ybuf, dbuf, tbuf):
-        hi = lo + nsub * csub
-        w = wbuf[:nsub * sa * sb * csub].reshape(nsub, sa, sb, csub)
-        np.multiply(ta[:, None, lo:hi].reshape(sa, 1, nsub, csub),
-                    tb[None, :, lo:hi].reshape(1, sb, nsub, csub),
-                    out=w.transpose(1, 2, 0, 3))
-        y = ybuf[:nsub * sf * 3 * csub].reshape(nsub, sf * 3, csub)
-        for q in range(nsub):
-            np.matmul(dmat, w[q].reshape(sa * sb, csub), out=y[q])
-        yv = y.reshape(nsub, sf, 3, csub)
-        d = dbuf[:nsub * 3 * csub].reshape(nsub, 3, csub)
-        tmp = tbuf[:nsub * 3 * csub].reshape(nsub, 3, csub)
-        cf = tf[:, lo:hi].reshape(sf, nsub, 1, csub)
-        np.multiply(cf[0], yv[:, 0], out=d)
+    def run(lo, hi, wbuf, ybuf, dbuf, tbuf):
+        c = hi - lo
+        w = wbuf[:, :, :c]
+        np.multiply(ta[:, None, lo:hi], tb[None, :, lo:hi], out=w)
+        w2 = w.reshape(sa * sb, -1) if c == wbuf.shape[2] else None
+        y = ybuf[:, :c]
+        for q in range(0, c, sub):
+            r = min(c, q + sub)
+            src = w2[:, q:r] if w2 is not None else w[:, :, q:r].reshape(sa * sb, r - q)
+            np.matmul(dmat, src, out=y[:, q:r])
+        d = dbuf[:, :c]
+        tmp = tbuf[:, :c]
+        cf = tf[:, lo:hi]
+        np.multiply(cf[0], y[0:3], out=d)
         for k in range(1, sf):
-            np.multiply(cf[k], yv[:, k], out=tmp)
+            np.multiply(cf[k], y[3 * k:3 * k + 3], out=tmp)
             d += tmp
-        moved = d.transpose(0, 2, 1)                       # (nsub, csub, 3)
+        moved = d.T                                          # (c, 3)
         if weight is not None:
-            moved = moved * weight[lo:hi].reshape(nsub, csub, 1)
+            moved = moved * weight[lo:hi, None]
         if rows is None:
-            out[lo:hi].reshape(nsub, csub, 3)[...] += moved
+            out[lo:hi] += moved
         else:
-            out[rows[lo:hi]] += moved.reshape(nsub * csub, 3)
+            out[rows[lo:hi]] += moved
 
     def work(sl):
         size = min(block, sl.stop - sl.start)
-        wbuf = np.empty(size * sa * sb, dtype=dtype)
-        ybuf = np.empty(size * sf * 3, dtype=dtype)
-        dbuf = np.empty(size * 3, dtype=dtype)
-        tbuf = np.empty(size * 3, dtype=dtype)
-        lo = sl.start
-        while lo < sl.stop:
-            left = sl.stop - lo
-            if left >= block:
-                nsub, csub = block // sub, sub
-            elif left >= sub:
-                nsub, csub = left // sub, sub
-            else:
-                nsub, csub = 1, left
-            run(lo, nsub, csub, wbuf, ybuf, dbuf, tbuf)
-            lo += nsub * csub
+        wbuf = np.empty((sa, sb, size), dtype=dtype)
+        ybuf = np.empty((sf * 3, size), dtype=dtype)
+        dbuf = np.empty((3, size), dtype=dtype)
+        tbuf = np.empty((3, size), dtype=dtype)
+        for lo in range(sl.start, sl.stop, block):
+            run(lo, min(sl.stop, lo + block), wbuf, ybuf, dbuf, tbuf)
 
-    parallel.run_chunks(work, n_eval, MIN_PARALLEL,
-                        workers=threads if threads is not None else THREADS)
+    if threads is None:
+        threads = THREADS
+    if threads is None and multiply_adds(1, degrees) < MIN_PARALLEL_MACS:
+        threads = 1
+    parallel.run_chunks(work, n_eval, MIN_PARALLEL, workers=threads)
     return out

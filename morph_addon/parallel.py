@@ -50,9 +50,10 @@ def run_chunks(fn, n, min_chunk, workers=None):
     every slice has at least ``min_chunk`` items unless ``n < min_chunk``); ``workers``
     defaults to :data:`WORKERS`. With one slice ``fn`` runs directly in the calling thread.
     Otherwise the first ``k - 1`` slices go to the persistent pool and the last one runs in
-    the calling thread. Results come back in slice order; the first exception raised by any
-    ``fn`` is re-raised after all slices finished. Calls made from inside a pool thread run
-    serially (no nested waiting on the pool).
+    the calling thread. Results come back in slice order. When slices raise, one exception
+    is re-raised (the calling thread's, else the earliest slice's) after every slice has
+    finished. Calls made from inside a pool thread run serially (no nested waiting on the
+    pool).
     """
     n = int(n)
     k = WORKERS if workers is None else max(1, int(workers))

@@ -17,7 +17,7 @@ from ._checks import (INSIDE_TOLERANCE, OUTSIDE_MODES, _control_points, _degrees
 from .volume import _bernstein, _local, _rest
 
 # Points per block while binding (bounds the temporary memory of a bind).
-_BIND_BLOCK = 32768
+_BIND_BLOCK = 16384
 
 
 def _smooth_weight(d, falloff):
@@ -42,7 +42,8 @@ def binding_bytes(n_vertices, degrees, dtype=np.float32, points_dtype=np.float64
     keeps (its :attr:`FFD.nbytes`, at most ``n_vertices * (3 p + 1 + (l+m+n+3) d + 16)`` bytes
     with ``p``, ``d`` the two item sizes: the points, the inside mask, the per-axis Bernstein
     tables and, when only some points are evaluated or a falloff applies, their row indices
-    and weights) plus the bounded temporaries of binding, a few MB whatever ``n_vertices``.
+    and weights) plus the bounded temporaries of binding (blocks of points: at most about
+    11 MB, whatever ``n_vertices``).
     Computed without allocating anything, so a caller can refuse a binding above a memory
     budget before making it. The per-frame :meth:`FFD.deform` allocates its ``(N, 3)``
     float64 result (24 bytes per point) and about 1 MB of blocks per thread besides.

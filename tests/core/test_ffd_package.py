@@ -101,6 +101,24 @@ class TestPackage(unittest.TestCase):
                     with self.subTest(comment=line.strip()):
                         self.assertIsNone(TIMING.search(line))
 
+    def test_imports_are_numpy_stdlib_or_relative(self):
+        # the add-on's core: numpy only at run time, relative imports (the package is
+        # bl_ext.<repo>.morph.morph_addon inside Blender); test_global_deform checks only
+        # the top-level modules
+        allowed = {"numpy", "math", "numbers"}
+        for module in _modules():
+            tree = ast.parse(inspect.getsource(module))
+            for node in ast.walk(tree):
+                if isinstance(node, ast.Import):
+                    names = [alias.name.split(".")[0] for alias in node.names]
+                elif isinstance(node, ast.ImportFrom) and not node.level:
+                    names = [node.module.split(".")[0]]
+                else:
+                    continue
+                for name in names:
+                    with self.subTest(module=module.__name__, imports=name):
+                        self.assertIn(name, allowed)
+
     def test_timing_pattern_can_fail(self):
         for text in ("best 12.5 ms", "runs in 3 s", "several times faster", "5x faster"):
             self.assertIsNotNone(TIMING.search(text), text)

@@ -408,7 +408,8 @@ class TestMatrixField(CommonBehaviour, unittest.TestCase):
 
 class TestPackage(unittest.TestCase):
     FORBIDDEN = {"bpy", "mathutils", "bmesh", "scipy"}
-    ALLOWED_TOP_LEVEL = {"numpy", "ast", "functools", "math", "numbers", "heapq"}
+    ALLOWED_TOP_LEVEL = {"numpy", "ast", "functools", "math", "numbers", "heapq",
+                         "os", "threading", "concurrent"}   # parallel.py: a thread pool
 
     def _modules(self):
         files = sorted(PACKAGE_DIR.glob("*.py"))

@@ -205,11 +205,13 @@ class FreeForm(Kind):
 
 
 def _through_parent(lines, parent, depsgraph):
+    """The child's cage as it acts: carried by its parent level, ``parent(child)`` (the
+    core's hierarchical composition, ``ffd.deform_hierarchy``)."""
     matrix, points, data = lattices.state(parent, depsgraph)
     origin, s, t, u = lattices.frame(matrix, data)
     flat = lines.reshape(-1, 3)
-    binding = ffd.FFD(flat, origin, s, t, u, tuple(n - 1 for n in points.shape[:3]))
-    return binding.deform(lattices.to_world(matrix, points)).reshape(lines.shape)
+    moved = ffd.deform_hierarchy(flat, [(origin, s, t, u, lattices.to_world(matrix, points))])
+    return moved.reshape(lines.shape)
 
 
 class WorldBinding:

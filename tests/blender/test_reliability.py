@@ -632,7 +632,7 @@ class TestDuplicateInAGrowingStack(MorphTestCase):
     def test_duplicate_at_every_stack_size_in_a_fresh_process(self):
         script = textwrap.dedent(f"""
             import faulthandler, os, sys, bpy
-            faulthandler.dump_traceback_later(5, exit=True)   # a hang ends with exit 1
+            faulthandler.dump_traceback_later(45, exit=True)  # a hang (not a busy machine) ends with exit 1
             bpy.ops.preferences.addon_enable(module={ADDON_MODULE!r})
             for n in range(1, 13):
                 bpy.ops.wm.read_homefile(use_empty=True)

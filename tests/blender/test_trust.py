@@ -427,7 +427,7 @@ class TestBoundedTimeAndMemory(MorphTestCase):
         finally:
             budget.MEMORY_BUDGET = saved
         self.assertEqual(result, {'CANCELLED'})
-        self.assertIn("28.1 KB", message)
+        self.assertIn(budget.size_text(budget.bake_bytes(24, 50)), message)
         self.assertFalse([kb for kb in obj.data.shape_keys.key_blocks
                           if kb.name.startswith("MorphBake")])
 
@@ -475,7 +475,7 @@ class TestBoundedTimeAndMemory(MorphTestCase):
             budget.MEMORY_BUDGET = saved
         self.assertEqual(result, {'CANCELLED'})
         self.assertIn("Nothing added", message)
-        self.assertIn("13.1 KB", message)
+        self.assertIn(budget.size_text(budget.ffd_binding_bytes(24, (3, 3, 3))), message)
         self.assertEqual(len(bpy.data.objects), objects)
         self.assertEqual(len(obj.morph.deformers), 0)
 

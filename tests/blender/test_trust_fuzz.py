@@ -1,0 +1,58 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Trust (issue 12): Morph writes or removes only data it made. A seeded, stateful fuzzer
+(``tests/blender/trust_fuzz.py``) mixes Morph operators, edits a user or a script makes, undo
+and save/reopen, and checks after every step that no user shape key, vertex group or mesh
+was changed by Morph and nothing non-finite was written.
+
+The short run here takes ``MORPH_TRUST_STEPS`` steps (default trust_fuzz.SHORT_STEPS) with
+seed ``MORPH_TRUST_SEED`` (printed; default trust_fuzz.DEFAULT_SEED); ``python dev.py load``
+runs a long one. Each bug the fuzzer found has a minimal repro below: an expected failure
+while it is listed in ``trust_fuzz.KNOWN_BUGS`` (its steps are left out of the random run),
+an ordinary test once the entry is removed."""
+
+import tempfile
+import unittest
+
+from tests.blender import trust_fuzz
+from tests.blender.support import MorphTestCase
+
+
+class TestTrustFuzz(MorphTestCase):
+
+    def test_seeded_random_session_changes_no_user_data(self):
+        seed, steps = trust_fuzz.env_seed(), trust_fuzz.env_steps()
+        print(f"\ntrust fuzzer seed {seed}, replay with {trust_fuzz.SEED_ENV}={seed}")
+        session = trust_fuzz.Session(seed, trust_fuzz.disabled_steps(),
+                                     tmpdir=tempfile.mkdtemp(prefix="morph-trust-"))
+        summary = session.run(steps)
+        print(f"trust fuzzer: {summary['steps']} steps in {summary['seconds']:.1f} s, "
+              f"{summary['refused']} refused by Morph (reports); left out for known bugs: "
+              f"{summary['disabled'] or 'none'}")
+        self.assertEqual(summary["steps"], steps)
+        # The run exercised every kind of step it may take (a few hundred steps do).
+        if steps >= 200:
+            missing = {k for k, _ in session.kinds()} - set(summary["counts"])
+            self.assertLessEqual(len(missing), 3, f"step kinds never taken: {sorted(missing)}")
+
+    def test_known_bugs_have_repros(self):
+        self.assertEqual(sorted(set(trust_fuzz.KNOWN_BUGS) - set(trust_fuzz.REPROS)), [])
+        kinds = {k for k, _ in trust_fuzz.Session(0).kinds()}
+        for name, (_what, steps) in trust_fuzz.KNOWN_BUGS.items():
+            self.assertTrue(set(steps) <= kinds, name)
+
+
+def _repro_test(name):
+    def test(self):
+        session = trust_fuzz.Session(0, tmpdir=tempfile.mkdtemp(prefix="morph-trust-"))
+        session.replay(trust_fuzz.REPROS[name])
+    test.__name__ = f"test_repro_{name}"
+    test.__doc__ = trust_fuzz.KNOWN_BUGS.get(name, (name,))[0]
+    return unittest.expectedFailure(test) if name in trust_fuzz.KNOWN_BUGS else test
+
+
+class TestTrustRepros(MorphTestCase):
+    """The minimal step sequences of the bugs the fuzzer found."""
+
+
+for _name in trust_fuzz.REPROS:
+    setattr(TestTrustRepros, f"test_repro_{_name}", _repro_test(_name))

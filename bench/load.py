@@ -20,6 +20,15 @@ size (frames x vertices x 12 bytes) plus one frame's arrays (numpy's peak during
 evaluation of the stack, traced with tracemalloc). Printed: the figures and whether the
 bound holds.
 
+Trust (issue 12): a long run of the trust fuzzer (``tests/blender/trust_fuzz.py``):
+``--trust-steps`` random steps (3000) mixing Morph operators, a user's and a script's edits,
+undo and save/reopen, checking after every step that Morph changed no user data and wrote
+nothing non-finite. Seed: ``--trust-seed`` (default ``$MORPH_TRUST_SEED``, else a new one,
+printed: replay with ``MORPH_TRUST_SEED=<seed>``). The step kinds of the bugs listed in
+``trust_fuzz.KNOWN_BUGS`` are left out unless ``--trust-all``. Printed: the step count, the
+seed and the violation, if any (the script then fails). ``--trust-only`` runs only this part;
+``--trust-steps 0`` skips it.
+
 ``--quick`` uses tiny sizes (a check that the script works, not a measurement).
 """
 
@@ -304,6 +313,37 @@ def print_memory(m):
           f"the frames, {m['last_frames_s'] * 1000:.1f} ms over the last tenth")
 
 
+# -- trust ---------------------------------------------------------------------------
+def run_trust(steps=3000, seed=None, include_known=False):
+    """A long trust-fuzzer run; returns its summary with "violation" (None or the text)."""
+    from tests.blender import trust_fuzz
+    if seed is None:
+        seed = trust_fuzz.env_seed(default=int.from_bytes(os.urandom(3), "big"))
+    known = () if include_known else tuple(trust_fuzz.KNOWN_BUGS)
+    bpy.ops.wm.read_homefile(use_empty=True)
+    install()
+    print(f"\ntrust fuzzer seed {seed}, replay with {trust_fuzz.SEED_ENV}={seed}", flush=True)
+    session = trust_fuzz.Session(seed, known)
+    start = time.perf_counter()
+    try:
+        summary = session.run(steps)
+        summary["violation"] = None
+    except trust_fuzz.TrustViolation as exc:
+        summary = session.summary(time.perf_counter() - start)
+        summary["violation"] = str(exc)
+    return summary
+
+
+def print_trust(t):
+    print(f"\nTrust: {t['steps']} steps with seed {t['seed']} in {t['seconds']:.1f} s "
+          f"({t['refused']} refused by Morph with a report)")
+    if t["disabled"]:
+        print(f"Left out for the open bugs {', '.join(t['known'])}: "
+              f"{', '.join(t['disabled'])} (--trust-all takes them too)")
+    print("Steps taken: " + ", ".join(f"{k} {v}" for k, v in t["counts"].items()))
+    print("Violation: " + (t["violation"] or "none"))
+
+
 def default_zip():
     found = sorted(glob.glob(os.path.join(REPO, "dist", "morph-*.zip")), key=os.path.getmtime)
     return found[-1] if found else None
@@ -317,6 +357,14 @@ def main(argv=None):
     parser.add_argument("--bake-frames", type=int, default=500)
     parser.add_argument("--vertices", type=int, default=100_000,
                         help="vertices of the baked mesh (memory measurement)")
+    parser.add_argument("--trust-steps", type=int, default=3000,
+                        help="steps of the trust fuzzer (0: skip it)")
+    parser.add_argument("--trust-seed", type=int, default=None,
+                        help="seed of the trust fuzzer (default $MORPH_TRUST_SEED, else random)")
+    parser.add_argument("--trust-all", action="store_true",
+                        help="the trust fuzzer takes the steps of known open bugs too")
+    parser.add_argument("--trust-only", action="store_true",
+                        help="run only the trust fuzzer (no load or memory measurement)")
     parser.add_argument("--quick", action="store_true", help="tiny sizes: check the script")
     parser.add_argument("--zip", default=os.environ.get("MORPH_ZIP") or default_zip(),
                         help="the extension zip (default: $MORPH_ZIP, else the newest dist/*.zip)")
@@ -324,20 +372,32 @@ def main(argv=None):
     if args.quick:
         args.objects, args.vertices_per_object, args.frames = 3, 100, 5
         args.bake_frames, args.vertices = 5, 1000
+        args.trust_steps = min(args.trust_steps, 50)
     if ADDON not in bpy.context.preferences.addons:
         if not args.zip:
             raise SystemExit("load.py: no zip: build one (python dev.py build) or pass --zip")
         os.environ["MORPH_ZIP"] = os.path.abspath(args.zip)
-    # Memory first: its peak is then this process's own, even where it cannot be reset.
-    memory = run_memory(args.vertices, args.bake_frames)
-    print_memory(memory)
-    load = run_load(args.objects, args.vertices_per_object, args.frames)
-    print_load(load)
     failures = []
-    if memory["result"] != ['FINISHED'] or memory["baked_keys"] != args.bake_frames:
+    memory = load = None
+    if not args.trust_only:
+        # Memory first: its peak is then this process's own, even where it cannot be reset.
+        memory = run_memory(args.vertices, args.bake_frames)
+        print_memory(memory)
+        load = run_load(args.objects, args.vertices_per_object, args.frames)
+        print_load(load)
+    if args.trust_steps > 0:
+        trust = run_trust(args.trust_steps, args.trust_seed, args.trust_all)
+        print_trust(trust)
+        if trust["violation"]:
+            failures.append(f"trust fuzzer seed {trust['seed']}: a violation at step "
+                            f"{trust['steps']} (above)")
+    if memory is not None and (memory["result"] != ['FINISHED']
+                               or memory["baked_keys"] != args.bake_frames):
         failures.append(f"the bake did not finish: {memory['result']}, "
                         f"{memory['baked_keys']} keys")
     for what, result in (("load", load), ("bake", memory)):
+        if result is None:
+            continue
         if result["problems"]:
             failures.append(f"{what}: Morph messages: {result['problems']}")
         if result["tracebacks"]:

@@ -72,6 +72,11 @@ KNOWN_BUGS = {
         "obj.morph.live_key naming a user key (crafted or stale file): the user key is "
         "overwritten with the stack's result",
         ("craft_live_key",)),
+    "bake_key_reference": (
+        "a baked key that becomes the reference key (moved to the top, or the Basis above it "
+        "deleted) is not repaired as the live key is: the mesh and every user key then build "
+        "on a baked frame",
+        ()),
     "nan_key_value": (
         "a user shape key with value NaN: Morph writes NaN into its live key",
         ("key_value_nan",)),
@@ -100,10 +105,11 @@ def env_steps(default=SHORT_STEPS):
 
 
 def disabled_steps(known=None):
-    """Step kinds left out while their bug is listed in KNOWN_BUGS."""
+    """Step kinds left out while their bug is open (``known``: bug names, default all of
+    KNOWN_BUGS)."""
     out = set()
-    for _what, steps in (KNOWN_BUGS if known is None else known).values():
-        out.update(steps)
+    for name in (KNOWN_BUGS if known is None else known):
+        out.update(KNOWN_BUGS[name][1])
     return out
 
 
@@ -285,10 +291,13 @@ def _is_traceback_error(text):
 class Session:
     """One seeded run. ``run(steps)`` raises TrustViolation on the first violation."""
 
-    def __init__(self, seed, disabled=(), tmpdir=None, echo=None):
+    def __init__(self, seed, known=(), tmpdir=None, echo=None):
+        """``known``: names of open KNOWN_BUGS the run steers clear of (their step kinds
+        are left out); () finds everything."""
         self.seed = seed
         self.rng = random.Random(seed)
-        self.disabled = set(disabled)
+        self.known = set(known)
+        self.disabled = disabled_steps(self.known)
         self.tmpdir = tmpdir        # made on the first save when None
         self.echo = echo
         self.log = []            # (step number, description)
@@ -456,14 +465,18 @@ class Session:
         # A repair of a live key that became the reference key.
         if m.pending_rescue is not None:
             ref = keys.reference_key if keys is not None else None
+            rest, was_morph_basis, since = m.pending_rescue
             if ref is not None and ref.name in claimed:
-                return out + self._check_user_keys(mname, m, present, n, skip_verts=True)
-            rest, was_morph_basis = m.pending_rescue
+                # Morph's handlers ran since (settle): the repair is overdue.
+                return out + [f"mesh '{mname}': Morph's key '{ref.name}' became the "
+                              f"reference key at step {since} and was not repaired (the mesh "
+                              f"and every user key now build on Morph's result)"]
             m.pending_rescue = None
             if ref is not None and ref.name not in m.keys:
                 got = _co(ref.points, n)
                 if _differs(rest, got):
-                    out.append(f"mesh '{mname}': the repaired Basis '{ref.name}' " +
+                    out.append(f"mesh '{mname}': the Basis '{ref.name}' repaired after step "
+                               f"{since} " +
                                _describe("coordinates", rest, got))
                 m.keys[ref.name] = key_record(ref, n)
                 m.order.insert(0, ref.name)
@@ -476,7 +489,7 @@ class Session:
                         rec["relative"] = kb.relative_key.name
                 m.order = [kb.name for kb in blocks if kb.name in m.keys]
             if _differs(rest, verts):
-                out.append(f"mesh '{mname}': after repairing the Basis, " +
+                out.append(f"mesh '{mname}': after repairing the Basis lost at step {since}, " +
                            _describe("vertices", rest, verts))
             m.verts = verts
         if _differs(m.verts, verts):
@@ -517,7 +530,7 @@ class Session:
             out.append(f"mesh '{mname}': non-finite vertex positions")
         return out
 
-    def _check_user_keys(self, mname, m, present, n, skip_verts=False):
+    def _check_user_keys(self, mname, m, present, n):
         out = []
         for name in m.order:
             rec = m.keys[name]
@@ -548,7 +561,7 @@ class Session:
                 "counts": dict(sorted(self.counts.items())), "refused": self.refused,
                 "times": {k: round(v, 3) for k, v in sorted(self.times.items(),
                                                             key=lambda kv: -kv[1])},
-                "disabled": sorted(self.disabled)}
+                "disabled": sorted(self.disabled), "known": sorted(self.known)}
 
     def fail(self, problems, what):
         recent = "\n".join(f"  {i:5d}. {text}" for i, text in self.log[-HISTORY:])
@@ -1008,6 +1021,9 @@ class Session:
         """One of ``choices`` for a user key; a MorphBake.* name a stack of the mesh lists
         (a bake key by definition) becomes a plain new name."""
         name = self.rng.choice(choices)
+        if "live_key_name_taken" in self.known and any(
+                o.morph.live_key == name for o in mesh_users(obj.data)):
+            name = self.new_name()        # steer clear of the open bug
         if name.startswith("MorphBake."):
             listed = set()
             for o in mesh_users(obj.data):
@@ -1042,14 +1058,25 @@ class Session:
         if was_ref and keys is not None and keys.reference_key.name in morph_claimed(obj.data):
             # Blender made Morph's key the reference (and copied it into the mesh):
             # Morph must repair it with the rest shape of before.
-            self.model.meshes[mname].pending_rescue = (old_ref, was_morph_basis)
+            self.model.meshes[mname].pending_rescue = (old_ref, was_morph_basis, self.step_no)
         return name, was_ref
+
+    def bake_key_steered(self, obj, name):
+        """True when ``name`` is a bake key that must not become the reference key while
+        the bug 'bake_key_reference' is open."""
+        if "bake_key_reference" not in self.known:
+            return False
+        return any(name in live().bake_key_names(o.morph) for o in mesh_users(obj.data))
 
     def s_key_remove(self, obj):
         users = self.user_keys(obj)
         if not users:
             return None
         kb = users[0] if self.rng.random() < 0.25 else self.rng.choice(users)
+        blocks = obj.data.shape_keys.key_blocks
+        if (kb == obj.data.shape_keys.reference_key and len(blocks) > 1
+                and self.bake_key_steered(obj, blocks[1].name)):
+            return None
         name, was_ref = self._remove_user_key(obj, kb)
         return f"'{obj.name}': script removes shape key '{name}'" + \
             (" (the reference key)" if was_ref else "")
@@ -1112,13 +1139,17 @@ class Session:
         moved = keys.key_blocks[index].name
         obj.active_shape_key_index = index
         how = self.rng.choice(('UP', 'DOWN', 'TOP', 'BOTTOM'))
+        if how in ('TOP', 'UP') and index <= 1 or index == 0 and how in ('DOWN', 'BOTTOM'):
+            top = moved if how in ('TOP', 'UP') else keys.key_blocks[1].name
+            if self.bake_key_steered(obj, top):
+                return None
         bpy.ops.object.shape_key_move(type=how)
         self.reread(obj.data.name)
         keys = obj.data.shape_keys
         if (keys.reference_key.name != old_ref and old_ref_co is not None
                 and keys.reference_key.name in morph_claimed(obj.data)):
             m = self.model.meshes[obj.data.name]
-            m.pending_rescue = (old_ref_co, old_ref == m.morph_basis)
+            m.pending_rescue = (old_ref_co, old_ref == m.morph_basis, self.step_no)
         return f"'{obj.name}': shape_key_move('{moved}', {how})"
 
     def s_key_value(self, obj, nan=False):
@@ -1373,21 +1404,54 @@ def _nan_weights(session, obj):
     return "script sets NaN weights in 'mask', the Twist masked by it"
 
 
+def _move_key(name, how):
+    def edit(session, obj):
+        keys = obj.data.shape_keys
+        m = session.model.meshes[obj.data.name]
+        old_ref = keys.reference_key.name
+        obj.active_shape_key_index = keys.key_blocks.find(name)
+        bpy.ops.object.shape_key_move(type=how)
+        session.reread(obj.data.name)
+        if obj.data.shape_keys.reference_key.name != old_ref:
+            m = session.model.meshes[obj.data.name]
+            m.pending_rescue = (session.history[-1].meshes[obj.data.name].keys[old_ref]["co"],
+                                False, session.step_no)
+        return f"shape_key_move('{name}', {how})"
+    return edit
+
+
+def _bake(session, obj):
+    return session.op("bake_stack", frame_start=1, frame_end=2)
+
+
+def _remove_basis(session, obj):
+    name, _was_ref = session._remove_user_key(obj, obj.data.shape_keys.reference_key)
+    return f"script removes the reference key '{name}'"
+
+
 #: bug name -> the steps (kind, object, fn(session, obj)) that show it on a fresh scene
 REPROS = {
     "live_key_name_taken": [("op", "A", _add_twist), ("user", "A", _replace_live)],
     "live_key_name_taken_by_rename": [("op", "A", _add_twist), ("user", "A", _rename_to_live)],
     "crafted_live_key": [("op", "A", _add_twist), ("craft", "A", _craft_live("Wide"))],
     "crafted_live_key_reference": [("op", "A", _add_twist), ("craft", "A", _craft_live("Basis"))],
+    "bake_key_reference": [("op", "A", _add_twist), ("op", "A", _bake),
+                           ("user", "A", _move_key("MorphBake.0001", 'TOP')),
+                           ("user", "A", _remove_basis)],
+    "live_key_reference": [("op", "A", _add_twist), ("user", "A", _move_key("Morph", 'TOP')),
+                           ("user", "A", _remove_basis)],
+    "live_key_moved_to_reference": [("op", "A", _add_twist),
+                                    ("user", "A", _move_key("Morph", 'TOP')),
+                                    ("user", "A", _move_key("Basis", 'DOWN'))],
     "nan_key_value": [("op", "A", _add_twist), ("user", "A", _set_key("Wide", value=math.nan))],
     "nan_group_weight": [("op", "A", _add_twist), ("user", "A", _nan_weights)],
 }
 
 
-def run(seed=None, steps=None, disabled=None, echo=None):
+def run(seed=None, steps=None, known=None, echo=None):
     """A seeded run (seed and steps from the environment by default); prints the seed."""
     seed = env_seed() if seed is None else seed
     steps = env_steps() if steps is None else steps
     print(f"trust fuzzer seed {seed}, replay with {SEED_ENV}={seed}", flush=True)
-    session = Session(seed, disabled_steps() if disabled is None else disabled, echo=echo)
+    session = Session(seed, KNOWN_BUGS if known is None else known, echo=echo)
     return session.run(steps)

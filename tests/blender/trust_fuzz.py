@@ -54,6 +54,8 @@ LONG_STEPS = 3000
 HISTORY = 20          # steps shown with a violation
 UNDO_DEPTH = 40       # undo steps the fuzzer may go back
 MAX_DEFORMERS = 5     # per object: longer stacks only cost time
+MAX_KEYS = 10         # user shape keys per mesh
+MAX_GROUPS = 8        # vertex groups per object
 
 #: Bugs the fuzzer found that are not fixed yet: name -> (what goes wrong, the step kinds
 #: that provoke it). While a name is listed, the seeded runs leave those step kinds out and
@@ -592,6 +594,7 @@ class Session:
             ("key_coords", 2), ("mesh_coords", 2), ("mesh_topology", 0.7), ("key_clear", 0.3),
             ("group_add", 1.5), ("group_nan", 0.7), ("group_remove", 1), ("group_rename", 1),
             ("group_weights", 1.5), ("delete_control", 1), ("linked_duplicate", 0.3),
+            ("edit_mode", 1), ("warp_seeds", 1),
             # undo, files
             ("undo", 2), ("redo", 0.7), ("save_reopen", 0.6),
         ]
@@ -1009,7 +1012,11 @@ class Session:
         return co
 
     def add_key(self, obj, name):
+        """A new user key; None when the mesh has MAX_KEYS already (longer lists only cost
+        time)."""
         mesh = obj.data
+        if len(self.model.meshes[mesh.name].keys) >= MAX_KEYS:
+            return None
         first = mesh.shape_keys is None
         kb = obj.shape_key_add(name=name, from_mix=False)
         if not first and self.rng.random() < 0.8:
@@ -1034,6 +1041,8 @@ class Session:
 
     def s_key_add(self, obj):
         kb = self.add_key(obj, self.new_name())
+        if kb is None:
+            return None
         self.reread(obj.data.name, added=[kb.name])
         return f"'{obj.name}': script adds shape key '{kb.name}' (value {kb.value})"
 
@@ -1041,6 +1050,8 @@ class Session:
         name = self.key_name(obj, ("Morph", "Basis", obj.morph.live_key or "Morph",
                                    "MorphBake.0001", "MorphBake.0002", "Morph.001"))
         kb = self.add_key(obj, name)
+        if kb is None:
+            return None
         self.reread(obj.data.name, added=[kb.name])
         return f"'{obj.name}': script adds shape key named {name!r} -> '{kb.name}'"
 
@@ -1097,6 +1108,8 @@ class Session:
         if kb is None:
             return None
         name = kb.name
+        if len(self.model.meshes[obj.data.name].keys) >= MAX_KEYS:
+            return None
         obj.shape_key_remove(kb)
         new = self.add_key(obj, name)
         self.reread(obj.data.name, added=[new.name])
@@ -1223,6 +1236,77 @@ class Session:
                 self.reread_groups(o)
         return f"'{obj.name}': bmesh {what} (from_mesh/to_mesh)"
 
+    def _select_some(self, obj):
+        bm = bmesh.from_edit_mesh(obj.data)
+        picked = set(self.rng.sample(range(len(bm.verts)), min(len(bm.verts), 3)))
+        for v in bm.verts:
+            v.select = v.index in picked
+        bm.select_flush(False)
+        bmesh.update_edit_mesh(obj.data)
+        return sorted(picked)
+
+    def s_edit_mode(self, obj):
+        """The user enters Edit Mode, maybe changes the topology, leaves it."""
+        if len(obj.data.vertices) < 4:
+            return None
+        bpy.ops.object.mode_set(mode='EDIT')
+        what = "nothing"
+        try:
+            picked = self._select_some(obj)
+            r = self.rng.random()
+            if r < 0.3:
+                bpy.ops.mesh.subdivide(number_cuts=1)
+                what = f"subdivide around {picked}"
+            elif r < 0.5:
+                bpy.ops.mesh.delete(type='VERT')
+                what = f"delete vertices {picked}"
+            elif r < 0.7:
+                bpy.ops.transform.translate(value=(0.1, 0.0, 0.05))
+                what = f"move vertices {picked}"
+        finally:
+            bpy.ops.object.mode_set(mode='OBJECT')
+        self.reread(obj.data.name)
+        self.reread_groups(obj)
+        return f"'{obj.name}': Edit Mode: {what}"
+
+    def s_warp_seeds(self, obj):
+        """Morph in Edit Mode: Assign Seeds (documented to write the Warp's seed group) or
+        Add Warp with a selection."""
+        if len(obj.data.vertices) < 4:
+            return None
+        m = self.model.meshes[obj.data.name]
+        d = self.deformer(obj, ('WARP',))
+        bpy.ops.object.mode_set(mode='EDIT')
+        try:
+            picked = self._select_some(obj)
+            if d is None or self.rng.random() < 0.3:
+                if len(obj.morph.deformers) >= MAX_DEFORMERS:
+                    return None
+                text = self.op("add_deformer", kind='WARP')
+            else:
+                text = self.op("warp_assign_seeds")
+        finally:
+            bpy.ops.object.mode_set(mode='OBJECT')
+            # Allowed: the seed group written; the mesh synced to its Basis by Blender.
+            d = obj.morph.active
+            seed = d.seed_group if d is not None and d.kind == 'WARP' else None
+            current = group_weights(obj)
+            for name, o in self.model.objects.items():
+                other = bpy.data.objects.get(name)
+                if other is None or other.data != obj.data:
+                    continue
+                old = o["groups"]
+                o["groups"] = {k: (w if k == seed else old[k]) for k, w in current.items()
+                               if k == seed or k in old}
+            keys = obj.data.shape_keys
+            if keys is not None:
+                n = len(obj.data.vertices)
+                ref = _co(keys.reference_key.points, n)
+                verts = _co(obj.data.vertices, n)
+                if not _differs(ref, verts):
+                    m.verts = verts
+        return f"'{obj.name}': Edit Mode, select {picked}: {text} (seed group {seed!r})"
+
     def s_key_clear(self, obj):
         if obj.data.shape_keys is None:
             return None
@@ -1231,6 +1315,8 @@ class Session:
         return f"'{obj.name}': script clears all shape keys"
 
     def s_group_add(self, obj, nan=False):
+        if len(obj.vertex_groups) >= MAX_GROUPS:
+            return None
         n = len(obj.data.vertices)
         g = obj.vertex_groups.new(name=self.rng.choice((self.new_name("G"), "seeds", "mask")))
         idx = sorted(self.rng.sample(range(n), max(1, n // 4)))

@@ -12,40 +12,42 @@ or the mesh positions when the mesh has no shape keys. The live key holds
 ``reference + (stack(rest) - rest)``, so Blender's shape-key evaluation
 (reference + sum of value * offset) yields exactly ``stack(rest)``.
 
-The live key is Morph's own: its value, mute, "relative to" and vertex group are reset
-on every write, a rename is followed, and if it ever becomes the reference key (the
-Basis was deleted) the rest shape is restored from the cache instead of deforming the
-deformed result again.
+The live key is Morph's own, and proven so before every write (``ownership``): its value,
+mute, "relative to" and vertex group are reset on every write, a rename is followed (by
+its fingerprint), a key that does not hold Morph's last write is left untouched (a new live
+key is made), and if the live key becomes the reference key in this session (the Basis
+was deleted) the rest shape is restored instead of deforming the deformed result again.
+Nothing non-finite is ever written.
 
 Evaluation is skipped when nothing it depends on changed (a signature of all
 parameters, frame matrices, time when used, user key values and render/viewport),
 and bindings (hop distances, vertex-group weights, the rest shape itself) are cached
 per object and recomputed only when their inputs change.
 
-What a frame change costs (measured by ``bench/output_probe.py``): Blender evaluates
-the mesh once per frame, after ``frame_change_post`` writes the live key (animating a
-deformer parameter does not make it evaluate the mesh before); a frame where nothing
-changed writes nothing and evaluates nothing. That one evaluation is the price of the
-shape-key route that a modifier would not pay: copying every key block of the object's
-Key, mixing the keys into a copy of the positions, the bounds: at 262k vertices in
-Blender 5.3 about 1.2 ms with two free cores, 2.1 ms with one, plus about 0.35 ms per
-further shape key (re-evaluating the same mesh without shape keys: 0.1-0.15 ms).
+What a frame change costs is measured by ``bench/output_probe.py`` (figures in
+docs/benchmarks.md): Blender evaluates the mesh once per frame, after
+``frame_change_post`` writes the live key; a frame where nothing changed writes nothing
+and evaluates nothing. That one evaluation (copying the Key's blocks, mixing the keys) is
+the price of the shape-key route that a modifier would not pay.
 """
 
 import math
+import traceback
 
 import bpy
 import numpy as np
 
-from . import kinds
-
-LIVE_KEY_NAME = "Morph"
-BAKE_PREFIX = "MorphBake."
+from . import budget, curves, kinds, ownership
+from . import lattice as lattices
+from .common import read_group_weights, read_points, read_positions  # noqa: F401
+from .ownership import BAKE_PREFIX, LIVE_KEY_NAME  # noqa: F401  (public names)
 
 #: object key -> ObjectCache
 _caches = {}
 #: (object key, deformer uid or "") -> message shown in the panel
 _status = {}
+#: object key -> notice (not a problem) shown in the panel when there is no problem
+_notes = {}
 #: set while Morph itself evaluates: nested triggers (RNA updates, depsgraph
 #: notifications caused by our own shape-key write) do not re-enter.
 _busy = False
@@ -76,19 +78,20 @@ class ObjectCache:
         self.group_names = None     # names of the object's vertex groups, by index
         self.group_weights = {}     # vertex group name -> float64 (N,)
         self.rest_version = 0       # bumped when the rest shape changes
-        self.warp_distance = {}     # (uid, group, metric, rest version) -> float64 (N,)
-        self.warp_weights = {}      # uid -> ((distance key, n, k), float64 (N,))
-        self.live_pointer = None    # the live key's address, to follow a rename
+        self.live_pointer = None    # address of the key last written (this session only)
+        self.live_count = None      # its vertex count then
         self.bindings = {}          # uid -> (key, input points, binding) of FFD/grid/polyline
-        self.ffd_last_good = {}     # uid -> last finite world control points
-        self.shape_keys = {}        # key name -> (rest it was read with, revision, float32
-        #                             (N, 3)): blend-space targets, re-read with the rest
+        # What kinds derive and keep, under keys of their own ((name, uid) ...):
+        self.derived = {}           # from vertex groups and the rest shape (dropped with them)
+        self.bound = {}             # from the mesh (dropped with the bindings)
+        self.kept = {}              # kept while the object lives (e.g. last good controls)
         self.applied_notice = None  # why the stack was switched off (result in the mesh)
+        self.key_notice = None      # what Morph found about its live key (ownership)
 
     def drop_bindings(self):
         self.edges = None
         self.bindings.clear()
-        self.shape_keys.clear()
+        self.bound.clear()
         self.drop_weights()
         self.signature = None
 
@@ -99,16 +102,39 @@ class ObjectCache:
         entry = self.bindings.get(uid)
         if entry is not None and entry[0] == key and (
                 entry[1] is co or (entry[1].shape == co.shape and np.array_equal(entry[1], co))):
+            if isinstance(entry[2], _FailedBinding):
+                raise kinds.DeformerError(entry[2].message)     # not retried until inputs change
             return entry[2]
-        binding = bind()
+        self.bindings.pop(uid, None)            # the old binding's memory first
+        try:
+            binding = bind()
+        except MemoryError:
+            message = ("not enough memory to bind it to the mesh (it is tried again when the "
+                       "mesh or its control object changes)")
+            self.bindings[uid] = (key, co, _FailedBinding(message))
+            raise kinds.DeformerError(message) from None
+        except (kinds.DeformerError, budget.OverBudget) as exc:
+            self.bindings[uid] = (key, co, _FailedBinding(str(exc)))
+            raise kinds.DeformerError(str(exc)) from None
         self.bindings[uid] = (key, co, binding)
         return binding
+
+    def bound_once(self, uid, co, key, bind):
+        """``(binding, points it was made with)`` of deformer ``uid``: made by ``bind()``
+        from ``co`` the first time (after Bind, a load or a topology change) and kept while
+        ``key`` and the vertex count stay, whatever ``co`` holds later."""
+        entry = self.bindings.get(uid)
+        if entry is not None and entry[0] == key and entry[1].shape == co.shape:
+            if isinstance(entry[2], _FailedBinding):
+                raise kinds.DeformerError(entry[2].message)
+            return entry[2], entry[1]
+        binding = self.binding(uid, np.array(co), key, bind)
+        return binding, self.bindings[uid][1]
 
     def drop_weights(self):
         """Vertex-group weights (masks, seeds) and what was derived from them."""
         self.group_weights.clear()
-        self.warp_distance.clear()
-        self.warp_weights.clear()
+        self.derived.clear()
         self.signature = None
 
     # -- bindings, computed on first use ---------------------------------------
@@ -126,22 +152,12 @@ class ObjectCache:
             self.group_weights[name] = weights
         return weights
 
-    def warp_factor(self, ctx, d):
-        # Hop counts depend on topology only; the other metrics on the rest positions.
-        dkey = (d.uid, d.seed_group, d.metric,
-                None if d.metric == 'HOPS' else self.rest_version)
-        distance = self.warp_distance.get(dkey)
-        if distance is None:
-            seeds = kinds.seed_indices_from_weights(self.group(ctx.obj, d.seed_group))
-            distance = kinds.warp_distance(self.rest, self.mesh_edges(ctx.obj.data), seeds, d)
-            self.warp_distance[dkey] = distance
-        wkey = (dkey, d.reach, d.shape)
-        cached = self.warp_weights.get(d.uid)
-        if cached is None or cached[0] != wkey:
-            factor = kinds.warp_weights(distance, d)
-            cached = (wkey, factor, np.flatnonzero(factor))
-            self.warp_weights[d.uid] = cached
-        return cached[1], cached[2]
+
+class _FailedBinding:
+    """A binding that could not be made, remembered so it is not retried every frame."""
+
+    def __init__(self, message):
+        self.message = message
 
 
 class EvalContext:
@@ -169,46 +185,15 @@ class EvalContext:
         self.warnings[d.uid] = message
 
 
-# -- reading ---------------------------------------------------------------------
-def read_points(collection, count, attr="co"):
-    buf = np.empty(count * 3, dtype=np.float32)
-    collection.foreach_get(attr, buf)
-    return buf.reshape(-1, 3)
-
-
-def read_positions(mesh):
-    n = len(mesh.vertices)
-    attr = mesh.attributes.get("position")
-    if attr is not None and attr.domain == 'POINT' and attr.data_type == 'FLOAT_VECTOR':
-        return read_points(attr.data, n, "vector")
-    return read_points(mesh.vertices, n)
-
-
-def read_group_weights(obj, name):
-    """Weights of vertex group ``name`` per vertex (0 outside the group)."""
-    group = obj.vertex_groups.get(name)
-    if group is None:
-        raise kinds.DeformerError(f"Vertex group '{name}' not found on '{obj.name}'")
-    index = group.index
-    weights = np.zeros(len(obj.data.vertices), dtype=np.float64)
-    for v in obj.data.vertices:
-        for g in v.groups:
-            if g.group == index:
-                weights[v.index] = g.weight
-                break
-    return weights
-
-
+# -- reading (helpers in common) -------------------------------------------------
 def bake_key_names(stack):
     """The baked keys the stack lists; only names Bake makes count, so a stale or crafted
-    list can never claim (or let Free Bake remove) a key of the user's."""
-    return [n for n in stack.bake_keys.split("\n") if n.startswith(BAKE_PREFIX)]
+    list can never claim a key of the user's (Free Bake also checks each key's
+    fingerprint before removing it: ``ownership.owned_bake_key``)."""
+    return [name for name, _fp in ownership.bake_entries(stack.bake_keys)]
 
 
-def morph_key_names(stack):
-    names = {stack.live_key} if stack.live_key else set()
-    names.update(bake_key_names(stack))
-    return names
+morph_key_names = ownership.morph_key_names
 
 
 def evaluated(id_data, depsgraph):
@@ -242,10 +227,12 @@ def read_rest(obj, depsgraph=None, group=None):
     keys = mesh.shape_keys
     if keys is None or keys.reference_key is None:
         ref = read_positions(mesh)
+        _check_finite_points(ref, f"the mesh of '{obj.name}'")
         return ref.astype(np.float64), ref
     n = len(mesh.vertices)
     reference = keys.reference_key
     ref = read_points(reference.points, n)
+    _check_finite_points(ref, f"the reference shape key '{reference.name}' of '{obj.name}'")
     rest = ref.astype(np.float64)
     if not keys.use_relative:
         return rest, ref
@@ -255,18 +242,41 @@ def read_rest(obj, depsgraph=None, group=None):
         value = values.get(kb.name, kb.value)
         if kb == reference or kb.name in ours or kb.mute or value == 0.0:
             continue
+        if not math.isfinite(value):
+            raise RestProblem(f"shape key '{kb.name}' of '{obj.name}' has a value that is not "
+                              f"a number ({value}): set it to a number")
         basis = kb.relative_key
-        offset = read_points(kb.points, n).astype(np.float64)
-        offset -= read_points(basis.points, n) if basis != reference else ref
+        points = read_points(kb.points, n)
+        _check_finite_points(points, f"shape key '{kb.name}' of '{obj.name}'")
+        offset = points.astype(np.float64)
+        if basis != reference:
+            base = read_points(basis.points, n)
+            _check_finite_points(base, f"shape key '{basis.name}' of '{obj.name}'")
+            offset -= base
+        else:
+            offset -= ref
         weight = value
         if kb.vertex_group:
             try:
                 weights = (group or (lambda name: read_group_weights(obj, name)))(kb.vertex_group)
                 weight = weight * weights[:, None]
-            except kinds.DeformerError:
-                pass  # Blender ignores a missing group, so do we
+            except kinds.DeformerError as exc:
+                if kb.vertex_group in obj.vertex_groups:
+                    raise RestProblem(str(exc)) from None
+                # Blender ignores a missing group, so do we
         rest += weight * offset
     return rest, ref
+
+
+class RestProblem(kinds.DeformerError):
+    """The rest shape (mesh, shape keys, their values and groups) cannot be read as
+    finite numbers: nothing is deformed, the last good result stays."""
+
+
+def _check_finite_points(points, what):
+    if not all_finite(points):
+        bad = int((~np.isfinite(points)).any(axis=1).sum())
+        raise RestProblem(f"{what} has {bad} vertices with coordinates that are not numbers")
 
 
 def frame_matrix(obj, d):
@@ -275,8 +285,16 @@ def frame_matrix(obj, d):
     if frame is None:
         return None
     if not kinds.in_scene(frame):
-        raise kinds.DeformerError(f"{d.name}: frame object '{frame.name}' is in no scene "
+        raise kinds.DeformerError(f"frame object '{frame.name}' is in no scene "
                                   "(deleted?): pick another frame or clear it")
+    matrix = np.array(frame.matrix_world, dtype=np.float64)
+    if not np.isfinite(matrix).all():
+        raise kinds.DeformerError(f"frame object '{frame.name}' has a location, rotation or "
+                                  "scale that is not a number")
+    world = np.array(obj.matrix_world, dtype=np.float64)
+    if not np.isfinite(world).all():
+        raise kinds.DeformerError(f"'{obj.name}' has a location, rotation or scale that is not "
+                                  "a number")
     return np.array(frame.matrix_world.inverted_safe() @ obj.matrix_world, dtype=np.float64)
 
 
@@ -296,11 +314,41 @@ def active_deformers(stack, render):
 # -- status ------------------------------------------------------------------------
 def status(obj, d=None):
     """The message the panel shows for an object (d=None) or one of its deformers."""
-    return _status.get((object_key(obj), d.uid if d is not None else ""))
+    okey = object_key(obj)
+    if d is not None:
+        return _status.get((okey, d.uid))
+    return _status.get((okey, "")) or _notes.get(okey)
 
 
-def _set_status(okey, uid, message):
+def _set_note(okey, message):
+    """An object-level notice (what Morph found and did; not a problem: Apply and Bake
+    still run), shown when there is no problem."""
+    if _notes.get(okey) != message:
+        if message is None:
+            _notes.pop(okey, None)
+        else:
+            _notes[okey] = message
+        _redraw()
+
+
+#: status codes (control flow never depends on a message's wording)
+ERROR, WARNING, NEEDS_BIND = 'ERROR', 'WARNING', 'NEEDS_BIND'
+#: (object key, deformer uid or "") -> code of the message in _status
+_codes = {}
+
+
+def status_code(obj, d=None):
+    """``None`` (fine), ``WARNING`` (applies, with a warning), ``NEEDS_BIND`` (press Bind)
+    or ``ERROR`` (does not apply) for an object's stack (d=None) or one deformer."""
+    return _codes.get((object_key(obj), d.uid if d is not None else ""))
+
+
+def _set_status(okey, uid, message, code=ERROR):
     k = (okey, uid)
+    if message is None:
+        _codes.pop(k, None)
+    else:
+        _codes[k] = code
     if _status.get(k) != message:
         if message is None:
             _status.pop(k, None)
@@ -319,8 +367,9 @@ def _redraw():
                 area.tag_redraw()
 
 
-# -- writing -----------------------------------------------------------------------
-def live_key(obj):
+# -- the live key: Morph's own, proven by its fingerprint (ownership.py) -------------
+def claimed_key(obj):
+    """The key the stack's record names as its live key (not proof that it is Morph's)."""
     keys = obj.data.shape_keys
     name = obj.morph.live_key
     if keys is None or not name:
@@ -328,16 +377,96 @@ def live_key(obj):
     return keys.key_blocks.get(name)
 
 
-def _follow_live_key(obj, cache):
-    """Find the live key again after the user renamed it (by its address)."""
+def live_key(obj):
+    """The stack's live key when it is provably Morph's (see ``ownership``), else None."""
     keys = obj.data.shape_keys
-    stack = obj.morph
-    if keys is None or not stack.live_key or stack.live_key in keys.key_blocks:
-        return
+    kb = claimed_key(obj)
+    if kb is None or kb == keys.reference_key:
+        return None
+    return kb if _proven(obj, kb, keys, _caches.get(object_key(obj))) else None
+
+
+def _proven(obj, kb, keys, cache):
+    """Is ``kb`` the key Morph last wrote? Its fingerprint says so; after a topology edit
+    in this session (the key was resized with the mesh) the key Morph wrote last, still at
+    its place, is; a file from before fingerprints: Morph's key name, never the reference."""
+    fp = ownership.live_fingerprint(keys)
+    if fp:
+        if ownership.holds(kb, fp):
+            return True
+        n = len(obj.data.vertices)
+        return (cache is not None and cache.live_pointer == kb.as_pointer()
+                and ownership.fingerprint_count(fp) not in (None, n)
+                and cache.live_count not in (None, n) and kb.name == obj.morph.live_key)
+    return kb != keys.reference_key and ownership.is_legacy_live_name(kb.name)
+
+
+def _find_own_key(obj, keys):
+    """The one key (not the reference) that holds Morph's last write, or None (none, or
+    more than one: then none is provably Morph's)."""
+    fp = ownership.live_fingerprint(keys)
+    found = []
     for kb in keys.key_blocks:
-        if cache.live_pointer is not None and kb.as_pointer() == cache.live_pointer:
-            stack.live_key = kb.name
-            return
+        if kb == keys.reference_key:
+            continue
+        if (ownership.holds(kb, fp) if fp else ownership.is_legacy_live_name(kb.name)):
+            found.append(kb)
+    return found[0] if len(found) == 1 else None
+
+
+def _drop_claim(obj):
+    stack = obj.morph
+    if stack.live_key:
+        stack.live_key = ""
+
+
+def _verify_live_key(obj, cache):
+    """Check the stack's claim on its live key before anything is written: follow a
+    renamed key (found by its fingerprint), restore the rest shape when Morph's key became
+    the reference key in this session, and drop a claim on a key that is not provably
+    Morph's (it is left untouched; a fresh live key is made). Returns a notice or None;
+    the notice also stays on the stack's status for the session (``ObjectCache.key_notice``)."""
+    notice = _settle_live_key(obj, cache)
+    if notice and cache is not None:
+        cache.key_notice = notice
+    return notice
+
+
+def _settle_live_key(obj, cache):
+    stack = obj.morph
+    keys = obj.data.shape_keys
+    if keys is None or not stack.live_key:
+        return None
+    kb = keys.key_blocks.get(stack.live_key)
+    if kb is not None and kb == keys.reference_key:
+        if (cache is not None and cache.live_pointer == kb.as_pointer()
+                and ownership.holds(kb, ownership.live_fingerprint(keys))):
+            return _rescue_reference(obj, cache, kb)
+        named = kb.name
+        _drop_claim(obj)
+        found = _find_own_key(obj, keys)
+        if found is not None:
+            stack.live_key = found.name
+        return (f"The stack's record named '{named}', the reference key, as its live key: "
+                "that key was left untouched"
+                + (f"; Morph's result is in '{found.name}'" if found is not None else
+                   "; the result is shown in a new key"))
+    if kb is not None and _proven(obj, kb, keys, cache):
+        return None
+    named = stack.live_key
+    _drop_claim(obj)
+    found = _find_own_key(obj, keys)
+    if found is not None:
+        stack.live_key = found.name         # renamed by the user: follow it
+        if kb is None:
+            return None
+        return (f"The stack's record named '{named}' as its live key, but that shape key is "
+                f"not Morph's: it was left untouched; Morph's result is in '{found.name}'")
+    if kb is None:
+        return None                         # deleted: a new live key is made
+    return (f"Shape key '{named}' does not hold what Morph last wrote (edited by hand or by "
+            "a script, or named by a file from elsewhere): Morph left it untouched and shows "
+            "its result in a new key; delete it if it is not yours")
 
 
 def _live_key_settings_ok(kb, keys):
@@ -357,21 +486,21 @@ def _enforce_live_key_settings(kb, keys):
         kb.relative_key = keys.reference_key
 
 
-def _rescue_reference(obj, cache):
-    """The live key became the reference key (the Basis was deleted, or the live key
-    was moved to the top): make it the Basis again with the rest shape Morph knows."""
-    keys = obj.data.shape_keys
-    kb = live_key(obj)
-    if keys is None or kb is None or keys.reference_key != kb:
-        return
+def _rescue_reference(obj, cache, kb):
+    """Morph's live key became the reference key in this session (the Basis was deleted,
+    or the live key was moved to the top): make it the Basis again with the rest shape
+    Morph knows, and hand it over to the user."""
     n = len(obj.data.vertices)
-    restored = cache.reference is not None and cache.reference.shape[0] == n
+    restored = (cache.reference is not None and cache.reference.shape[0] == n
+                and bool(np.isfinite(cache.reference).all()))
     if restored:
         flat = np.ascontiguousarray(cache.reference, dtype=np.float32).ravel()
         kb.points.foreach_set("co", flat)
         obj.data.vertices.foreach_set("co", flat)
-    kb.name = "Basis"
+    if ownership.is_legacy_live_name(kb.name):
+        kb.name = "Basis"
     obj.morph.live_key = ""
+    ownership.clear_live_fingerprint(obj.data.shape_keys)
     cache.touched = True
     return ("The Morph shape key had become the reference key: "
             + ("the rest shape was restored" if restored else
@@ -403,6 +532,7 @@ def _result_applied(obj, cache):
 
 
 def ensure_live_key(obj):
+    """The stack's live key, checked; a new one when there is none that is Morph's."""
     kb = live_key(obj)
     if kb is not None:
         return kb
@@ -415,6 +545,9 @@ def ensure_live_key(obj):
     kb.slider_max = 1.0
     kb.value = 1.0
     stack.live_key = kb.name
+    # Ours from its first moment: a key just made holds the reference shape.
+    keys = obj.data.shape_keys
+    ownership.set_live_fingerprint(keys, ownership.fingerprint(read_points(kb.points, len(kb.points))))
     # Keep the user's key active: Edit Mode and sculpting edit the active key, and
     # edits on the live key would be overwritten by the next evaluation.
     obj.active_shape_key_index = active
@@ -430,8 +563,7 @@ class redirected:
     shape key (Bake: the result goes straight into its baked key, and the live key is not
     written as well). Note: writing any key's points tags the whole Key datablock, so
     Blender copies every key made so far at the next frame change; a long bake of a big
-    mesh still slows down as it goes (measured: 16 ms a frame at the start, 160 ms after
-    200 frames of a 100k-vertex mesh), the same as baking with plain bpy calls."""
+    mesh slows down as it goes, the same as baking with plain bpy calls."""
 
     def __init__(self, obj, sink):
         self._key, self._sink = object_key(obj), sink
@@ -446,37 +578,76 @@ class redirected:
             cache.signature = None      # the live key was not written meanwhile
 
 
+def all_finite(arr):
+    """True when every value of ``arr`` is finite (a sum first: cheap when they are)."""
+    flat = np.asarray(arr).ravel()
+    if flat.size == 0:
+        return True
+    with np.errstate(over="ignore", invalid="ignore"):
+        total = np.add.reduce(flat)
+    return bool(np.isfinite(total)) or bool(np.isfinite(flat).all())
+
+
+class NotFinite(Exception):
+    """A result that is not finite everywhere: never written."""
+
+
 def _write(obj, coords):
+    """Write ``coords`` (what the live key holds) into Morph's live key, after proving the
+    key is Morph's (``_verify_live_key``; returns its notice, if any). Refuses
+    (``NotFinite``) anything non-finite: no NaN or infinity ever reaches a shape key."""
+    coords = np.ascontiguousarray(coords, dtype=np.float32)
+    if not all_finite(coords):
+        bad = int((~np.isfinite(coords)).any(axis=1).sum())
+        raise NotFinite(f"the result has {bad} vertices with non-finite coordinates")
     sink = _sinks.get(object_key(obj))
     if sink is not None:
         sink(coords)
-        return
+        return None
+    notice = _verify_live_key(obj, _caches.get(object_key(obj)))
     kb = ensure_live_key(obj)
     keys = obj.data.shape_keys
     _enforce_live_key_settings(kb, keys)
-    kb.points.foreach_set("co", np.ascontiguousarray(coords, dtype=np.float32).ravel())
+    kb.points.foreach_set("co", coords.ravel())
     cache = _caches.get(object_key(obj))
+    ownership.set_live_fingerprint(
+        keys, ownership.fingerprint(coords, None if cache is None else cache.reference))
     if cache is not None:
         cache.live_pointer = kb.as_pointer()
+        cache.live_count = len(coords)
     if not _in_frame_change:
         _own_writes.add(object_key(obj))
     # Tagging the Key is enough: it re-evaluates the object's mesh with the new key data
     # (Blender 5.x's foreach_set tags it as well, 4.2's does not). Tagging the Mesh too
-    # only made Blender copy the mesh datablock again every frame (bench/output_probe.py:
-    # 0.058 -> 0.046 ms per frame_set on a 256-vertex grid in 5.3, 0.036 -> 0.031 in 4.2).
+    # only made Blender copy the mesh datablock again every frame (bench/output_probe.py).
     keys.update_tag()
+    return notice
+
+
+def mesh_users(obj):
+    """Other mesh objects of the file that use ``obj``'s mesh (linked duplicates)."""
+    mesh = obj.data
+    if mesh is None or mesh.users <= 1:
+        return []
+    return [o for o in bpy.data.objects if o.data == mesh and o != obj]
 
 
 def remove_live_key(obj):
-    """Remove the live key (and a Basis that Morph added, if nothing else uses it)."""
+    """Remove the live key (and a Basis that Morph added, if nothing else uses it), only
+    when it is provably Morph's and no other object showing this mesh still uses it."""
     stack = obj.morph
+    others = [o for o in mesh_users(obj) if _mesh_has_stack(o) and o.morph.deformers]
     kb = live_key(obj)
-    if kb is not None:
+    keys = obj.data.shape_keys
+    if kb is not None and not others:
         obj.shape_key_remove(kb)
+        ownership.clear_live_fingerprint(obj.data.shape_keys)
     stack.live_key = ""
     keys = obj.data.shape_keys
-    if stack.created_basis and keys is not None and len(keys.key_blocks) == 1:
-        obj.shape_key_clear()
+    if (stack.created_basis and not others and keys is not None and len(keys.key_blocks) == 1
+            and np.array_equal(read_points(keys.key_blocks[0].points, len(obj.data.vertices)),
+                               read_positions(obj.data))):
+        obj.shape_key_clear()       # the Basis Morph added, unchanged: the mesh keeps it
     if obj.data.shape_keys is None:
         stack.created_basis = False
     forget(obj)
@@ -566,8 +737,20 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
             _follow_group_renames(obj, cache.group_names, group_names)
         cache.group_names = group_names
         cache.drop_weights()
-    _follow_live_key(obj, cache)
-    notice = _rescue_reference(obj, cache)
+    keys = mesh.shape_keys
+    notice = None
+    claimed = claimed_key(obj)
+    if stack.live_key and (claimed is None or claimed == keys.reference_key
+                           or cache.live_pointer != claimed.as_pointer()):
+        # Renamed, deleted, promoted to reference, or not seen yet in this session:
+        # settle which key is Morph's before the rest shape is read.
+        notice = _verify_live_key(obj, cache)
+    shared, owner = _shared_mesh(obj)
+    if owner is not None:
+        _set_status(okey, "", f"Shares its mesh '{mesh.name}' with '{owner.name}', whose Morph "
+                              f"stack is shown on both: press Make Single User to give "
+                              f"'{obj.name}' a mesh of its own")
+        return
     applied = _result_applied(obj, cache)
     if applied:
         _set_status(okey, "", applied)
@@ -581,10 +764,15 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
     n = len(mesh.vertices)
     if not deformers:
         if live_key(obj) is not None and cache.signature != ("off", n):
-            _write(obj, read_rest(obj)[1])
+            try:
+                notice = _write(obj, read_rest(obj)[1]) or notice
+            except (RestProblem, NotFinite) as exc:
+                _set_status(okey, "", _sentence(exc))
+                return
             cache.signature = ("off", n)
-        _set_status(okey, "", "Baked: free the bake to edit the stack live" if stack.baked
-                    else None if stack.enabled else cache.applied_notice)
+        _set_status(okey, "", None if stack.baked or stack.enabled else cache.applied_notice)
+        _set_note(okey, "Baked: free the bake to edit the stack live" if stack.baked
+                  else notice or cache.key_notice)
         return
     cache.applied_notice = None
     if n == 0:
@@ -596,7 +784,13 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
         cache.user_keys = user_keys
         cache.touched = True
     if cache.touched or cache.rest is None or cache.rest.shape[0] != n:
-        rest, ref = read_rest(obj, depsgraph, lambda name: cache.group(obj, name))
+        try:
+            rest, ref = read_rest(obj, depsgraph, lambda name: cache.group(obj, name))
+        except RestProblem as exc:
+            # Nothing to deform: the live key keeps the last good result (finite).
+            _set_status(okey, "", _sentence(exc) + ": Morph shows its last good result")
+            cache.signature = None
+            return
         if cache.rest is None or cache.rest.shape != rest.shape:
             cache.drop_bindings()
         elif not np.array_equal(cache.rest, rest):
@@ -611,10 +805,10 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
 
     ctx = EvalContext(obj, cache, scene_time(scene), graph, source.matrix_world, deformers)
     sig = _signature(source, deformers, render, ctx, user_keys, n)
-    kb = live_key(obj)
+    kb = claimed_key(obj)
     if (not force and sig == cache.signature and kb is not None
-            and _live_key_settings_ok(kb, keys)):
-        return
+            and kb.as_pointer() == cache.live_pointer and _live_key_settings_ok(kb, keys)):
+        return      # nothing changed (every write proves the key first: see _write)
 
     stale = [d for d in deformers
              if kinds.KINDS.get(d.kind) is not None and kinds.KINDS[d.kind].needs_binding
@@ -624,27 +818,73 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
     if stale:
         for d in stale:
             _set_status(okey, d.uid, f"Needs rebind: bound to {d.bound_vertex_count} vertices, "
-                                     f"the mesh now has {n}")
+                                     f"the mesh now has {n}", NEEDS_BIND)
         _set_status(okey, "", "A deformer needs rebinding: showing the rest shape")
-        _write(obj, cache.reference)
+        notice = _write(obj, cache.reference) or notice
         cache.signature = sig
         return
-    _set_status(okey, "", notice)
 
     co = cache.rest32
     for d in deformers:
         kind = kinds.KINDS.get(d.kind)
         if kind is not None and kind.needs_binding and d.bound_vertex_count == 0:
-            _set_status(okey, d.uid, "Not bound yet: press Bind")
+            _set_status(okey, d.uid, "Not bound yet: press Bind", NEEDS_BIND)
             continue
         try:
-            co = _apply(source, d, co, ctx)
+            out = _apply(source, d, co, ctx)
+            if not all_finite(out):
+                raise kinds.DeformerError("its result is not finite (check the parameters): "
+                                          "it is skipped")
+            co = out
         except kinds.DeformerError as exc:
-            _set_status(okey, d.uid, str(exc))
+            _set_status(okey, d.uid, _deformer_message(d, exc))
+        except MemoryError:
+            _set_status(okey, d.uid, "not enough memory to evaluate it: it is skipped (it is "
+                                     "tried again when one of its inputs changes)")
         else:
-            _set_status(okey, d.uid, ctx.warnings.get(d.uid))
-    _write(obj, co if cache.rest_is_reference else cache.reference + (co - cache.rest))
+            _set_status(okey, d.uid, ctx.warnings.get(d.uid), WARNING)
+    result = co if cache.rest_is_reference else cache.reference + (co - cache.rest)
+    problem = None
+    try:
+        notice = _write(obj, result) or notice
+    except NotFinite as exc:
+        problem = _sentence(exc) + ": nothing was written, the last good result stays"
+    _set_status(okey, "", problem)
+    _set_note(okey, notice or cache.key_notice or shared)
     cache.signature = sig
+
+
+def _shared_mesh(obj):
+    """(notice, owner): objects sharing ``obj``'s mesh share its shape keys, so one stack's
+    result is shown on all of them. The stack shown is that of the first object by name
+    whose stack has deformers; ``owner`` is that object when it is not ``obj`` (then ``obj``
+    must not write), and ``notice`` says who else shows ``obj``'s result."""
+    others = mesh_users(obj)
+    if not others:
+        return None, None
+    stacked = sorted((o for o in others + [obj] if o.morph.deformers), key=lambda o: o.name)
+    if stacked and stacked[0] != obj and obj.morph.deformers:
+        return None, stacked[0]
+    names = ", ".join(f"'{o.name}'" for o in sorted(others, key=lambda o: o.name)[:3])
+    more = " ..." if len(others) > 3 else ""
+    return (f"Its mesh '{obj.data.name}' is also used by {names}{more}, which show this "
+            f"stack's result too: press Make Single User to deform only '{obj.name}'"), None
+
+
+def _sentence(exc):
+    text = kinds.user_message(str(exc))
+    return text[:1].upper() + text[1:]
+
+
+def _deformer_message(d, exc):
+    """A deformer's message without a leading copy of its own name (the panel and
+    ``problems`` add the name once)."""
+    text = kinds.user_message(str(exc))
+    for prefix in (f"{d.name}: ", f"{kinds.KINDS[d.kind].label}: " if d.kind in kinds.KINDS
+                   else None):
+        if prefix and text.startswith(prefix):
+            text = text[len(prefix):]
+    return text
 
 
 def _context_depsgraph():
@@ -667,12 +907,19 @@ def read_only_reason(obj):
 
 
 def problems(obj):
-    """Messages of the object and its deformers after the last evaluation."""
+    """Messages of the object and its deformers after the last evaluation, each naming
+    the object (and the deformer)."""
     okey = object_key(obj)
-    found = [_status[(okey, "")]] if (okey, "") in _status else []
-    found += [f"{d.name}: {_status[(okey, d.uid)]}" for d in obj.morph.deformers
+    found = [f"'{obj.name}': {_status[(okey, '')]}"] if (okey, "") in _status else []
+    found += [f"'{obj.name}', {d.name}: {_status[(okey, d.uid)]}" for d in obj.morph.deformers
               if (okey, d.uid) in _status]
     return found
+
+
+def notes(obj):
+    """The object's notice (what Morph found and did, not a problem), naming the object."""
+    note = _notes.get(object_key(obj))
+    return [f"'{obj.name}': {note}"] if note else []
 
 
 def _follow_group_renames(obj, old, new):
@@ -700,10 +947,15 @@ def _evaluate_guarded(obj, render, force, scene, depsgraph=None):
     rest of the scene still evaluates (a handler must never stop on one object)."""
     try:
         _evaluate(obj, render, force, scene, depsgraph)
+    except MemoryError:
+        _set_status(object_key(obj), "", "Not enough memory to evaluate the Morph stack: it is "
+                                         "tried again when one of its inputs changes")
+    except (kinds.DeformerError, NotFinite) as exc:
+        _set_status(object_key(obj), "", _sentence(exc))
     except (ValueError, ArithmeticError, np.linalg.LinAlgError, RuntimeError,
-            kinds.lattices.LatticeError, kinds.curves.CurveError) as exc:
-        _set_status(object_key(obj), "", f"Morph could not evaluate this object: {exc}")
-        import traceback
+            lattices.LatticeError, curves.CurveError) as exc:
+        _set_status(object_key(obj), "", f"Morph could not evaluate this object: "
+                                         f"{kinds.user_message(str(exc))}")
         traceback.print_exc()
 
 
@@ -760,8 +1012,7 @@ def _mesh_has_stack(obj):
 def meshes_and_lattices(objects):
     """``(mesh objects, lattice objects)`` of ``objects``, each object's type read once:
     the handlers look at no other object, and they run every frame in scenes that may
-    hold thousands of objects (bench/output_probe.py: the frame handler with 2000 empties
-    next to an idle stack, 0.72 -> 0.38 ms in 5.3, when both steps scanned the scene)."""
+    hold thousands of objects (bench/output_probe.py measures it)."""
     meshes, lattices = [], []
     for obj in objects:
         kind = obj.type
@@ -819,13 +1070,17 @@ def invalidate(obj):
 def forget(obj):
     okey = object_key(obj)
     _caches.pop(okey, None)
+    _notes.pop(okey, None)
     for k in [k for k in _status if k[0] == okey]:
         del _status[k]
+        _codes.pop(k, None)
 
 
 def clear_all():
     _caches.clear()
     _status.clear()
+    _codes.clear()
+    _notes.clear()
     _own_writes.clear()
 
 
@@ -845,9 +1100,14 @@ def stack_offset(obj):
     return read_points(kb.points, n).astype(np.float64) - cache.reference
 
 
-def warp_falloff(obj, d):
-    """``(S per vertex, indices of the vertices it moves)`` of a warp deformer as its last
-    evaluation computed them (SPEC 1), or None when it has not run (for the overlay)."""
-    cache = _caches.get(object_key(obj))
-    cached = None if cache is None else cache.warp_weights.get(d.uid)
-    return None if cached is None else (cached[1], cached[2])
+def cache_of(obj):
+    """The object's live cache (bindings, rest shape, what kinds keep), or None."""
+    return _caches.get(object_key(obj))
+
+
+def is_busy():
+    """True while Morph itself evaluates (handlers must not re-enter)."""
+    return _busy
+
+
+kinds.connect(evaluate_object, invalidate)

@@ -44,7 +44,7 @@ import bmesh
 import bpy
 import numpy as np
 
-from tests.blender.support import ADDON_MODULE, addon_module, captured_stderr, tracebacks
+from tests.blender.support import ADDON_MODULE, addon_module, captured_stderr
 
 SEED_ENV = "MORPH_TRUST_SEED"
 STEPS_ENV = "MORPH_TRUST_STEPS"
@@ -62,29 +62,16 @@ MAX_GROUPS = 8        # vertex groups per object
 #: its minimal repro in test_trust_fuzz is an expected failure. Remove the entry when the bug
 #: is fixed: the steps come back into the random runs and the repro must pass.
 KNOWN_BUGS = {
-    "live_key_name_taken": (
-        "a user key that takes the live key's name before Morph runs (the live key removed "
-        "and a key of the same name added) is overwritten with the stack's result",
-        ("key_replace_live",)),
-    "live_key_name_taken_by_rename": (
-        "the live key renamed away and a user key renamed to its name before Morph runs: the "
-        "user key is overwritten, Morph's old key is orphaned",
-        ("key_rename_to_live",)),
-    "crafted_live_key": (
-        "obj.morph.live_key naming a user key (crafted or stale file): the user key is "
-        "overwritten with the stack's result",
-        ("craft_live_key",)),
     "bake_key_reference": (
         "a baked key that becomes the reference key (moved to the top, or the Basis above it "
         "deleted) is not repaired as the live key is: the mesh and every user key then build "
         "on a baked frame",
         ()),
-    "nan_key_value": (
-        "a user shape key with value NaN: Morph writes NaN into its live key",
-        ("key_value_nan",)),
-    "nan_group_weight": (
-        "a vertex group with NaN weights used as a mask: Morph writes NaN into its live key",
-        ("group_nan",)),
+    "basis_copy_adopted": (
+        "the live key removed while the stack is off (its last write was the Basis): a user "
+        "key that is a copy of the Basis matches the fingerprint and is taken as the live "
+        "key (value set to 1, vertex group cleared, then written)",
+        ()),
 }
 
 
@@ -184,6 +171,7 @@ class MeshModel:
         self.order = []         # user key names in key-block order
         self.morph_basis = None  # a Basis Morph added itself (it may go with the last key)
         self.orphans = set()    # Morph's keys a script made unclaimed (crafted lists): junk
+        self.script_nan_values = set()  # Morph's keys a script gave a NaN value (until reset)
         self.pending_rescue = None  # (float32 (N, 3) the rest shape a repair must restore,
         #                             whether the lost reference was Morph's own Basis)
 
@@ -194,6 +182,7 @@ class MeshModel:
         m.order = list(self.order)
         m.morph_basis = self.morph_basis
         m.orphans = set(self.orphans)
+        m.script_nan_values = set(self.script_nan_values)
         m.pending_rescue = self.pending_rescue
         return m
 
@@ -284,6 +273,19 @@ MATRIX_EXPRESSIONS = ("1", "0", "a*z", "1 + 0.2*sin(3*t)", "x*1e30", "1/0", "z**
                       "b", "sqrt(-1)", "nan", "1e308*1e308", "x/y", "log(0)")
 KEYFRAMABLE = ("strength", "twist_factor", "end_scale", "bend_rate", "param_a")
 MESH_KINDS = ('TAPER', 'TWIST', 'BEND', 'MATRIX_FIELD', 'WARP')
+
+
+def tracebacks(text):
+    """Each traceback printed in ``text``, whole (up to its exception line)."""
+    lines = text.splitlines()
+    out = []
+    for i, line in enumerate(lines):
+        if "Traceback (most recent call last)" in line:
+            end = i + 1
+            while end < len(lines) and (lines[end].startswith(" ") or not lines[end].strip()):
+                end += 1
+            out.append("\n".join(lines[i:end + 1][-40:]))
+    return out
 
 
 def _is_traceback_error(text):
@@ -511,8 +513,10 @@ class Session:
                 if not np.all(np.isfinite(co)):
                     out.append(f"mesh '{mname}': Morph's key '{kb.name}' holds non-finite "
                                f"coordinates ({int(np.sum(~np.isfinite(co)))} values)")
-                if not math.isfinite(kb.value):
+                if not math.isfinite(kb.value) and kb.name not in m.script_nan_values:
                     out.append(f"mesh '{mname}': Morph's key '{kb.name}' value {kb.value}")
+                elif math.isfinite(kb.value):
+                    m.script_nan_values.discard(kb.name)
                 continue
             if (not m.keys and kb == keys.reference_key
                     and any(o.morph.created_basis for o in mesh_users(mesh))
@@ -988,6 +992,8 @@ class Session:
         what = self.rng.choice(("value", "mute", "relative", "vgroup", "slider"))
         if what == "value":
             kb.value = self.rng.choice((0.0, 0.5, float("nan")))
+            if not math.isfinite(kb.value):
+                self.model.meshes[obj.data.name].script_nan_values.add(kb.name)
         elif what == "mute":
             kb.mute = True
         elif what == "relative":
@@ -1019,7 +1025,7 @@ class Session:
             return None
         first = mesh.shape_keys is None
         kb = obj.shape_key_add(name=name, from_mix=False)
-        if not first and self.rng.random() < 0.8:
+        if not first and (self.rng.random() < 0.8 or "basis_copy_adopted" in self.known):
             kb.points.foreach_set("co", self._offset_coords(obj).ravel())
         kb.value = self.rng.choice((0.0, 0.25, 1.0))
         return kb
@@ -1515,6 +1521,26 @@ def _remove_basis(session, obj):
     return f"script removes the reference key '{name}'"
 
 
+def _toggle_stack(session, obj):
+    obj.morph.enabled = not obj.morph.enabled
+    return f"script sets morph.enabled = {obj.morph.enabled}"
+
+
+def _add_basis_copy(session, obj):
+    kb = obj.shape_key_add(name="Mine", from_mix=False)
+    kb.value = 0.25
+    session.reread(obj.data.name, added=[kb.name])
+    return "script adds shape key 'Mine' (a copy of the Basis), value 0.25"
+
+
+def _remove_live(session, obj):
+    kb = live().claimed_key(obj) if hasattr(live(), "claimed_key") else live().live_key(obj)
+    name = kb.name
+    obj.shape_key_remove(kb)
+    session.reread(obj.data.name)
+    return f"script removes Morph's live key '{name}'"
+
+
 #: bug name -> the steps (kind, object, fn(session, obj)) that show it on a fresh scene
 REPROS = {
     "live_key_name_taken": [("op", "A", _add_twist), ("user", "A", _replace_live)],
@@ -1529,6 +1555,9 @@ REPROS = {
     "live_key_moved_to_reference": [("op", "A", _add_twist),
                                     ("user", "A", _move_key("Morph", 'TOP')),
                                     ("user", "A", _move_key("Basis", 'DOWN'))],
+    "basis_copy_adopted": [("op", "A", _add_twist), ("op", "A", _toggle_stack),
+                           ("user", "A", _add_basis_copy), ("user", "A", _remove_live),
+                           ("op", "A", _toggle_stack)],
     "nan_key_value": [("op", "A", _add_twist), ("user", "A", _set_key("Wide", value=math.nan))],
     "nan_group_weight": [("op", "A", _add_twist), ("user", "A", _nan_weights)],
 }

@@ -22,12 +22,13 @@ class TestTrustFuzz(MorphTestCase):
     def test_seeded_random_session_changes_no_user_data(self):
         seed, steps = trust_fuzz.env_seed(), trust_fuzz.env_steps()
         print(f"\ntrust fuzzer seed {seed}, replay with {trust_fuzz.SEED_ENV}={seed}")
-        session = trust_fuzz.Session(seed, trust_fuzz.disabled_steps(),
+        session = trust_fuzz.Session(seed, trust_fuzz.KNOWN_BUGS,
                                      tmpdir=tempfile.mkdtemp(prefix="morph-trust-"))
         summary = session.run(steps)
         print(f"trust fuzzer: {summary['steps']} steps in {summary['seconds']:.1f} s, "
-              f"{summary['refused']} refused by Morph (reports); left out for known bugs: "
-              f"{summary['disabled'] or 'none'}")
+              f"{summary['refused']} refused by Morph (reports); open bugs steered clear of: "
+              f"{', '.join(summary['known']) or 'none'} (step kinds left out: "
+              f"{', '.join(summary['disabled']) or 'none'})")
         self.assertEqual(summary["steps"], steps)
         # The run exercised every kind of step it may take (a few hundred steps do).
         if steps >= 200:
@@ -36,6 +37,8 @@ class TestTrustFuzz(MorphTestCase):
 
     def test_known_bugs_have_repros(self):
         self.assertEqual(sorted(set(trust_fuzz.KNOWN_BUGS) - set(trust_fuzz.REPROS)), [])
+        self.assertEqual(sorted(set(trust_fuzz.REPROS) - set(trust_fuzz.KNOWN_BUGS)
+                                - set(trust_fuzz.FIXED_BUGS)), [], "a repro without a doc")
         kinds = {k for k, _ in trust_fuzz.Session(0).kinds()}
         for name, (_what, steps) in trust_fuzz.KNOWN_BUGS.items():
             self.assertTrue(set(steps) <= kinds, name)
@@ -46,7 +49,8 @@ def _repro_test(name):
         session = trust_fuzz.Session(0, tmpdir=tempfile.mkdtemp(prefix="morph-trust-"))
         session.replay(trust_fuzz.REPROS[name])
     test.__name__ = f"test_repro_{name}"
-    test.__doc__ = trust_fuzz.KNOWN_BUGS.get(name, (name,))[0]
+    test.__doc__ = (trust_fuzz.KNOWN_BUGS[name][0] if name in trust_fuzz.KNOWN_BUGS
+                    else trust_fuzz.FIXED_BUGS.get(name, name))
     return unittest.expectedFailure(test) if name in trust_fuzz.KNOWN_BUGS else test
 
 

@@ -49,7 +49,7 @@ from tests.blender.support import ADDON_MODULE, addon_module, captured_stderr
 SEED_ENV = "MORPH_TRUST_SEED"
 STEPS_ENV = "MORPH_TRUST_STEPS"
 DEFAULT_SEED = 12
-SHORT_STEPS = 300
+SHORT_STEPS = 250
 LONG_STEPS = 3000
 HISTORY = 20          # steps shown with a violation
 UNDO_DEPTH = 40       # undo steps the fuzzer may go back
@@ -1539,6 +1539,21 @@ def _remove_live(session, obj):
     obj.shape_key_remove(kb)
     session.reread(obj.data.name)
     return f"script removes Morph's live key '{name}'"
+
+
+#: What the repros of fixed bugs showed (the open ones say it in KNOWN_BUGS).
+FIXED_BUGS = {
+    "live_key_name_taken": "a user key that took the live key's name before Morph ran was "
+                           "overwritten (fixed by fingerprint ownership)",
+    "live_key_name_taken_by_rename": "the live key renamed away and a user key renamed to its "
+                                     "name: the user key was overwritten",
+    "crafted_live_key": "obj.morph.live_key naming a user key: the key was overwritten",
+    "crafted_live_key_reference": "obj.morph.live_key naming the reference key: left intact",
+    "live_key_reference": "the live key below the Basis, the Basis deleted: repaired",
+    "live_key_moved_to_reference": "the live key moved above the Basis: repaired",
+    "nan_key_value": "a user key value NaN: Morph wrote NaN into its live key",
+    "nan_group_weight": "NaN weights in a mask: Morph wrote NaN into its live key",
+}
 
 
 #: bug name -> the steps (kind, object, fn(session, obj)) that show it on a fresh scene

@@ -351,6 +351,10 @@ class Session:
         g.add([0, 7], 1.0, 'REPLACE')
         bpy.ops.object.empty_add(location=(0, 0, 1))
         bpy.context.object.name = "Frame"
+        bpy.ops.object.camera_add(location=(2, -12, 1), rotation=(1.5, 0, 0))
+        scene.camera = bpy.context.object
+        scene.render.engine = 'BLENDER_WORKBENCH'
+        scene.render.resolution_x = scene.render.resolution_y = 4
         self.model = Model()
         for obj in (a, b):
             self.adopt_object(obj)
@@ -600,7 +604,7 @@ class Session:
             ("group_weights", 1.5), ("delete_control", 1), ("linked_duplicate", 0.3),
             ("edit_mode", 1), ("warp_seeds", 1),
             # undo, files
-            ("undo", 2), ("redo", 0.7), ("save_reopen", 0.6),
+            ("undo", 2), ("redo", 0.7), ("save_reopen", 0.6), ("render", 0.3),
         ]
         return [(k, w) for k, w in table if k not in self.disabled]
 
@@ -1398,6 +1402,12 @@ class Session:
         self.adopt_object(dup)
         return f"linked duplicate '{dup.name}' of '{obj.name}' (shared mesh '{obj.data.name}')"
 
+    def s_render(self, obj):
+        """A still render (render_init / render_complete: stacks switch to "show in
+        render" and back)."""
+        bpy.ops.render.render(write_still=False)
+        return f"render.render() at frame {bpy.context.scene.frame_current}"
+
     # ---- undo and files --------------------------------------------------------------
     def s_undo(self, obj):
         if len(self.history) < 2:
@@ -1541,6 +1551,24 @@ def _remove_live(session, obj):
     return f"script removes Morph's live key '{name}'"
 
 
+def _write_basis(session, obj):
+    kb = obj.data.shape_keys.reference_key
+    n = len(obj.data.vertices)
+    kb.points.foreach_set("co", (_co(kb.points, n) * np.float32(1.25)).ravel())
+    session.reread(obj.data.name)
+    return f"script scales the reference key '{kb.name}' by 1.25"
+
+
+def _linked_dup_with_stack(session, obj):
+    dup = bpy.data.objects.new("A.shared", obj.data)
+    bpy.context.scene.collection.objects.link(dup)
+    session.adopt_object(dup)
+    session.activate(dup)
+    bpy.ops.morph.add_deformer(kind='TAPER')
+    session.activate(obj)
+    return "linked duplicate 'A.shared' (same mesh) with a Taper of its own"
+
+
 #: What the repros of fixed bugs showed (the open ones say it in KNOWN_BUGS).
 FIXED_BUGS = {
     "live_key_name_taken": "a user key that took the live key's name before Morph ran was "
@@ -1553,6 +1581,11 @@ FIXED_BUGS = {
     "live_key_moved_to_reference": "the live key moved above the Basis: repaired",
     "nan_key_value": "a user key value NaN: Morph wrote NaN into its live key",
     "nan_group_weight": "NaN weights in a mask: Morph wrote NaN into its live key",
+    # Guards written while chasing seed 202 (step 1026: a repair restored an older rest
+    # shape on a mesh shared by three objects); they pass, the seed's run is not minimised.
+    "stale_rest_repair": "the Basis scaled by a script, then deleted below the live key: "
+                         "the repair restores the scaled Basis",
+    "stale_rest_repair_shared": "the same on a mesh shared with a second stack",
 }
 
 
@@ -1573,6 +1606,12 @@ REPROS = {
     "basis_copy_adopted": [("op", "A", _add_twist), ("op", "A", _toggle_stack),
                            ("user", "A", _add_basis_copy), ("user", "A", _remove_live),
                            ("op", "A", _toggle_stack)],
+    "stale_rest_repair": [("op", "A", _add_twist), ("user", "A", _write_basis),
+                          ("user", "A", _move_key("Morph", 'TOP')), ("user", "A", _remove_basis)],
+    "stale_rest_repair_shared": [("op", "A", _add_twist), ("user", "A", _linked_dup_with_stack),
+                                 ("user", "A", _write_basis),
+                                 ("user", "A", _move_key("Morph", 'TOP')),
+                                 ("user", "A", _remove_basis)],
     "nan_key_value": [("op", "A", _add_twist), ("user", "A", _set_key("Wide", value=math.nan))],
     "nan_group_weight": [("op", "A", _add_twist), ("user", "A", _nan_weights)],
 }

@@ -1569,6 +1569,15 @@ def _linked_dup_with_stack(session, obj):
     return "linked duplicate 'A.shared' (same mesh) with a Taper of its own"
 
 
+def _rename_key(old, new):
+    def edit(session, obj):
+        kb = obj.data.shape_keys.key_blocks[old]
+        kb.name = new
+        session.reread(obj.data.name, renamed={old: kb.name})
+        return f"script renames shape key '{old}' -> '{kb.name}'"
+    return edit
+
+
 #: What the repros of fixed bugs showed (the open ones say it in KNOWN_BUGS).
 FIXED_BUGS = {
     "live_key_name_taken": "a user key that took the live key's name before Morph ran was "
@@ -1586,6 +1595,8 @@ FIXED_BUGS = {
     "stale_rest_repair": "the Basis scaled by a script, then deleted below the live key: "
                          "the repair restores the scaled Basis",
     "stale_rest_repair_shared": "the same on a mesh shared with a second stack",
+    "legacy_name_basis_repair": "the same with the Basis renamed to a legacy live-key name "
+                                "('Morph.001') before it is deleted",
 }
 
 
@@ -1610,6 +1621,10 @@ REPROS = {
                           ("user", "A", _move_key("Morph", 'TOP')), ("user", "A", _remove_basis)],
     "stale_rest_repair_shared": [("op", "A", _add_twist), ("user", "A", _linked_dup_with_stack),
                                  ("user", "A", _write_basis),
+                                 ("user", "A", _move_key("Morph", 'TOP')),
+                                 ("user", "A", _remove_basis)],
+    "legacy_name_basis_repair": [("op", "A", _add_twist), ("user", "A", _write_basis),
+                                 ("user", "A", _rename_key("Basis", "Morph.001")),
                                  ("user", "A", _move_key("Morph", 'TOP')),
                                  ("user", "A", _remove_basis)],
     "nan_key_value": [("op", "A", _add_twist), ("user", "A", _set_key("Wide", value=math.nan))],

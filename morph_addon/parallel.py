@@ -16,7 +16,7 @@ import os
 import threading
 from concurrent.futures import ThreadPoolExecutor
 
-__all__ = ["run_chunks", "thread_count"]
+__all__ = ["run_chunks", "thread_count", "WORKERS"]
 
 MAX_THREADS = 4
 
@@ -37,6 +37,10 @@ def thread_count():
             pass
     cpus = os.cpu_count() or 1
     return 1 if cpus < 2 else min(cpus, MAX_THREADS)
+
+
+#: the thread count at import (``thread_count()`` reads MORPH_THREADS at every call)
+WORKERS = thread_count()
 
 
 def _executor(size):
@@ -60,10 +64,11 @@ def slices(n, parts, min_chunk=1):
     return [slice(bounds[i], bounds[i + 1]) for i in range(parts)]
 
 
-def run_chunks(fn, n, min_chunk=65536):
+def run_chunks(fn, n, min_chunk=65536, workers=None):
     """``[fn(s) for s in slices]`` with the slices of ``range(n)`` run on the pool's threads
-    (the calling thread takes the first). See the module docstring."""
-    threads = thread_count()
+    (the calling thread takes the first). ``workers``: at most that many threads (default:
+    ``thread_count()``). See the module docstring."""
+    threads = thread_count() if workers is None else max(1, int(workers))
     # A call from inside a worker (nested use) runs plainly: the pool may be busy with it.
     if threads <= 1 or n < 2 * max(1, min_chunk) or getattr(_local, "worker", False):
         return [fn(slice(0, n))]

@@ -1,0 +1,129 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""The per-frame FFD evaluation from per-axis Bernstein tables (SPEC.md section 5).
+
+For bound points with per-axis tables ``A = B^l(s)``, ``B = B^m(t)``, ``C = B^n(u)`` and the
+displacement of the control points from the undeformed lattice ``D_ijk = P_ijk - P_rest_ijk``,
+adds ``w sum_i A_i sum_j B_j sum_k C_k D_ijk`` to each point (``w = 1`` inside the box, the
+falloff weight outside). The three contractions are factored, one axis at a time:
+
+1. the two largest axes ``(a, b)`` are contracted together by one matrix product per block of
+   points: ``Y = (A_a (x) B_b) @ D'`` with the per-point outer products ``(c, |a| |b|)`` built
+   in the block and ``D'`` the displacement as an ``(|a| |b|, 3 |f|)`` matrix (``f`` the third
+   axis);
+2. the third axis ``f`` per point: ``sum_f C_f Y_f``.
+
+Multiply-adds per point: ``|a||b|`` (outer product) ``+ 3 |a||b||f|`` (matrix product)
+``+ 3 |f|`` (last axis), with ``|x|`` the degree plus one. Blocks of points keep the
+temporaries in the core's cache; large inputs are split between threads
+(:func:`morph_addon.parallel.run_chunks`).
+"""
+
+import numpy as np
+
+from .. import parallel
+
+# Largest multiply-adds of one matrix product: OpenBLAS runs products of fewer than
+# 2 * 65536 * 4 multiply-adds in the calling thread (larger ones wake its own threads, whose
+# hand-off costs milliseconds on a busy machine); the threads here are ours.
+_GEMM_MACS = 2 * 65536 * 4 - 1
+# Bytes of the per-block outer-product buffer (the block size follows from it).
+_BLOCK_BYTES = 1 << 20
+_MIN_BLOCK, _MAX_BLOCK = 256, 8192
+
+# Points per thread below which a deform runs in the calling thread only.
+MIN_PARALLEL = 32768
+# Multiply-adds per point below which one thread is used: the small lattices' work is
+# memory-bound and a second thread measured no faster (bench/ffd_core.py --threads 1,2).
+MIN_PARALLEL_MACS = 2000
+
+THREADS = None
+"""Threads used by :func:`displace` (None: :data:`morph_addon.parallel.WORKERS`)."""
+
+
+def plan(degrees):
+    """``(a, b, f)``: the axes contracted by the matrix product (the two largest) and the last."""
+    sizes = [d + 1 for d in degrees]
+    f = min(range(3), key=lambda ax: (sizes[ax], ax))
+    a, b = (ax for ax in range(3) if ax != f)
+    return a, b, f
+
+
+def multiply_adds(n_points, degrees):
+    """Multiply-adds of :func:`displace` for ``n_points`` evaluated points."""
+    a, b, f = plan(degrees)
+    sa, sb, sf = (degrees[ax] + 1 for ax in (a, b, f))
+    return int(n_points) * (sa * sb + 3 * sa * sb * sf + 3 * sf)
+
+
+def sizes(degrees, itemsize):
+    """``(block, sub)``: points per block of the element-wise steps and per matrix product."""
+    a, b, f = plan(degrees)
+    k = (degrees[a] + 1) * (degrees[b] + 1)
+    sub = max(16, _GEMM_MACS // (k * 3 * (degrees[f] + 1)))
+    block = min(_MAX_BLOCK, max(_MIN_BLOCK, _BLOCK_BYTES // (k * itemsize)))
+    sub = min(sub, block)
+    return max(sub, (block // sub) * sub), sub
+
+
+def displace(tables, delta, out, rows=None, weight=None, threads=None):
+    """``out[rows] += weight * sum_ijk A_i B_j C_k delta_ijk`` in place (see the module).
+
+    ``tables``: three ``(deg+1, M)`` C-contiguous arrays of one float dtype (row ``i`` holds
+    ``B_i`` of every point; the products run in that dtype); ``delta``:
+    ``(l+1, m+1, n+1, 3)`` float64; ``out``: ``(N, 3)`` float64; ``rows``: None (``M == N``,
+    column ``r`` of the tables is point ``r``) or ``(M,)`` distinct indices into ``out``;
+    ``weight``: None or ``(M,)`` float64.
+    """
+    n_eval = tables[0].shape[1]
+    if n_eval == 0:
+        return out
+    dtype = tables[0].dtype
+    degrees = tuple(t.shape[0] - 1 for t in tables)
+    a, b, f = plan(degrees)
+    ta, tb, tf = tables[a], tables[b], tables[f]
+    sa, sb, sf = ta.shape[0], tb.shape[0], tf.shape[0]
+    # D'^T: rows (i_f, xyz), columns (i_a, i_b)
+    dmat = np.ascontiguousarray(
+        np.transpose(delta, (f, 3, a, b)).reshape(sf * 3, sa * sb), dtype=dtype)
+    block, sub = sizes(degrees, dtype.itemsize)
+
+    def run(lo, hi, wbuf, ybuf, dbuf, tbuf):
+        c = hi - lo
+        w = wbuf[:, :, :c]
+        np.multiply(ta[:, None, lo:hi], tb[None, :, lo:hi], out=w)
+        w2 = w.reshape(sa * sb, -1) if c == wbuf.shape[2] else None
+        y = ybuf[:, :c]
+        for q in range(0, c, sub):
+            r = min(c, q + sub)
+            src = w2[:, q:r] if w2 is not None else w[:, :, q:r].reshape(sa * sb, r - q)
+            np.matmul(dmat, src, out=y[:, q:r])
+        d = dbuf[:, :c]
+        tmp = tbuf[:, :c]
+        cf = tf[:, lo:hi]
+        np.multiply(cf[0], y[0:3], out=d)
+        for k in range(1, sf):
+            np.multiply(cf[k], y[3 * k:3 * k + 3], out=tmp)
+            d += tmp
+        moved = d.T                                          # (c, 3)
+        if weight is not None:
+            moved = moved * weight[lo:hi, None]
+        if rows is None:
+            out[lo:hi] += moved
+        else:
+            out[rows[lo:hi]] += moved
+
+    def work(sl):
+        size = min(block, sl.stop - sl.start)
+        wbuf = np.empty((sa, sb, size), dtype=dtype)
+        ybuf = np.empty((sf * 3, size), dtype=dtype)
+        dbuf = np.empty((3, size), dtype=dtype)
+        tbuf = np.empty((3, size), dtype=dtype)
+        for lo in range(sl.start, sl.stop, block):
+            run(lo, min(sl.stop, lo + block), wbuf, ybuf, dbuf, tbuf)
+
+    if threads is None:
+        threads = THREADS
+    if threads is None and multiply_adds(1, degrees) < MIN_PARALLEL_MACS:
+        threads = 1
+    parallel.run_chunks(work, n_eval, MIN_PARALLEL, workers=threads)
+    return out

@@ -341,6 +341,8 @@ def print_trust(t):
         print(f"Left out for the open bugs {', '.join(t['known'])}: "
               f"{', '.join(t['disabled'])} (--trust-all takes them too)")
     print("Steps taken: " + ", ".join(f"{k} {v}" for k, v in t["counts"].items()))
+    for note in t.get("notes", [])[:20]:
+        print("Note (not a violation): " + note)
     print("Violation: " + (t["violation"] or "none"))
 
 

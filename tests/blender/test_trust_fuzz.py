@@ -29,6 +29,8 @@ class TestTrustFuzz(MorphTestCase):
               f"{summary['refused']} refused by Morph (reports); open bugs steered clear of: "
               f"{', '.join(summary['known']) or 'none'} (step kinds left out: "
               f"{', '.join(summary['disabled']) or 'none'})")
+        for note in summary["notes"][:10]:
+            print("  note:", note)
         self.assertEqual(summary["steps"], steps)
         # The run exercised every kind of step it may take (a few hundred steps do).
         if steps >= 200:

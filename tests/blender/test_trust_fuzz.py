@@ -17,6 +17,11 @@ from tests.blender import trust_fuzz
 from tests.blender.support import MorphTestCase
 
 
+#: step kinds every short run takes (the seed and length of the default run guarantee it)
+CORE_STEPS = {"undo", "save_reopen", "frame", "op_add", "op_apply", "op_bake", "param_nasty",
+              "key_add", "key_remove", "key_rename", "key_move", "group_nan", "key_value_nan"}
+
+
 class TestTrustFuzz(MorphTestCase):
 
     def test_seeded_random_session_changes_no_user_data(self):
@@ -32,10 +37,13 @@ class TestTrustFuzz(MorphTestCase):
         for note in summary["notes"][:10]:
             print("  note:", note)
         self.assertEqual(summary["steps"], steps)
-        # The run exercised every kind of step it may take (a few hundred steps do).
+        # The run exercised most kinds of step, and these always (a few hundred steps do).
         if steps >= 200:
-            missing = {k for k, _ in session.kinds()} - set(summary["counts"])
-            self.assertLessEqual(len(missing), 3, f"step kinds never taken: {sorted(missing)}")
+            kinds = {k for k, _ in session.kinds()}
+            missing = kinds - set(summary["counts"])
+            self.assertLessEqual(len(missing), len(kinds) // 5,
+                                 f"step kinds never taken: {sorted(missing)}")
+            self.assertEqual(sorted(CORE_STEPS - set(summary["counts"])), [])
 
     def test_known_bugs_have_repros(self):
         self.assertEqual(sorted(set(trust_fuzz.KNOWN_BUGS) - set(trust_fuzz.REPROS)), [])

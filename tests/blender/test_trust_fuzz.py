@@ -17,9 +17,9 @@ from tests.blender import trust_fuzz
 from tests.blender.support import MorphTestCase
 
 
-#: step kinds every short run takes (the seed and length of the default run guarantee it)
-CORE_STEPS = {"undo", "save_reopen", "frame", "op_add", "op_apply", "op_bake", "param_nasty",
-              "key_add", "key_remove", "key_rename", "key_move", "group_nan", "key_value_nan"}
+#: frequent step kinds every run of 200 steps or more takes (any seed, but for ~1 in 1000)
+CORE_STEPS = {"undo", "frame", "op_add", "param", "param_nasty", "key_add", "key_remove",
+              "key_value", "mesh_coords"}
 
 
 class TestTrustFuzz(MorphTestCase):

@@ -568,10 +568,19 @@ class StepResult:
 
 @dataclass
 class VersionResult:
-    target: Target
+    target: Target | None  # None: the packaged-core step (no Blender)
     steps: list[StepResult] = field(default_factory=list)
     skipped_reason: str | None = None
     error: str | None = None  # set when the version could not be set up
+    title: str = ""
+
+    @property
+    def label(self) -> str:
+        return self.title or (self.target.label if self.target else "?")
+
+    @property
+    def what(self) -> str:
+        return f"Blender {self.target.blender}" if self.target else self.label
 
 
 def has_tests(directory: Path) -> bool:
@@ -593,6 +602,126 @@ def run_core_tests(venv: Venv, patterns: list[str] | None, verbose: bool) -> Ste
     step.seconds = time.monotonic() - t0
     _fill_step(step, rc, lines, "CORE")
     return step
+
+
+# The packaged core: ``pip install .`` (pyproject.toml) into a plain venv, then tests/core
+# run from outside the checkout, so that the installed package is what they import.
+CORE_VENV = VENV_ROOT / "core-package"
+CORE_PYTHONS = ("3.13", "3.12", "3.11", "3.10", "3.9")  # any 3.9+ will do; newest first
+PIP_FLAGS = ["--disable-pip-version-check", "--no-input"]
+
+
+def _digest(paths: list[Path]) -> str:
+    import hashlib
+
+    h = hashlib.sha256()
+    for path in paths:
+        h.update(path.relative_to(REPO).as_posix().encode() + b"\0")
+        h.update(path.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def core_sources() -> list[Path]:
+    return sorted(p for p in (REPO / "morph_addon").rglob("*.py") if "__pycache__" not in p.parts)
+
+
+def find_plain_python(overrides: dict[str, str] | None = None) -> str:
+    """A working Python 3.9+ (the newest found of CORE_PYTHONS), else this one."""
+    for want in CORE_PYTHONS:
+        try:
+            return find_python(want, (overrides or {}).get(want))
+        except MissingInterpreter:
+            continue
+    if sys.version_info >= (3, 9):
+        return sys.executable
+    raise MissingInterpreter("no Python 3.9+ found for the packaged core")
+
+
+def ensure_core_venv(overrides: dict[str, str] | None = None) -> str:
+    """``.venv/core-package/`` with ``pip install .`` done (numpy from PyPI); reused while
+    pyproject.toml and the interpreter are the same, the package itself reinstalled
+    (``--no-deps --force-reinstall``, cheap) on every call. Returns its Python."""
+    py = venv_python(CORE_VENV)
+    marker = CORE_VENV / "morph-dev.json"
+    pyproject = REPO / "pyproject.toml"
+    if not pyproject.is_file():
+        raise DevError("pyproject.toml is missing")
+    want = _digest([pyproject])
+    try:
+        info = json.loads(marker.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        info = {}
+    pip = [str(py), "-m", "pip"] + PIP_FLAGS
+    if (info.get("pyproject") == want and py.exists()
+            and probe([py], "import numpy, flit_core", timeout=60) is not None):
+        say(f"[dev] reusing {CORE_VENV.relative_to(REPO)}; reinstalling the package")
+        sources = _digest(core_sources())
+        # No build isolation: flit_core is in the venv already, so no download either.
+        rc, lines = run_streamed(pip + ["install", "--quiet", "--no-deps", "--force-reinstall",
+                                        "--no-build-isolation", str(REPO)], cwd=CORE_VENV)
+        if rc != 0:
+            raise DevError("pip could not reinstall the package (see above)")
+        info["sources"] = sources
+        marker.write_text(json.dumps(info, indent=2) + "\n", encoding="utf-8")
+        return str(py)
+    base = find_plain_python(overrides)
+    say(f"[dev] creating {CORE_VENV.relative_to(REPO)} with {base}")
+    t0 = time.monotonic()
+    if CORE_VENV.exists():
+        shutil.rmtree(CORE_VENV)
+    CORE_VENV.parent.mkdir(parents=True, exist_ok=True)
+    rc, _ = run_streamed([base, "-m", "venv", str(CORE_VENV)])
+    if rc != 0 or not py.exists():
+        raise DevError(f"'{base} -m venv' failed (on Debian/Ubuntu the venv module may need "
+                       "the python3-venv package)")
+    # What a user does: `pip install .` (numpy from PyPI). flit_core, the build backend,
+    # is added so that later reinstalls need no download.
+    rc, _ = run_streamed(pip + ["install", "--progress-bar", "off", str(REPO)], cwd=CORE_VENV)
+    if rc == 0:
+        rc, _ = run_streamed(pip + ["install", "--quiet", "flit_core>=3.4,<4"], cwd=CORE_VENV)
+    if rc != 0:
+        raise DevError("pip install . failed (see above)")
+    marker.write_text(json.dumps({
+        "pyproject": want, "sources": _digest(core_sources()), "base_python": base,
+        "created": time.strftime("%Y-%m-%dT%H:%M:%S"),
+    }, indent=2) + "\n", encoding="utf-8")
+    say(f"[dev] {CORE_VENV.relative_to(REPO)} ready in {time.monotonic() - t0:.0f} s")
+    return str(py)
+
+
+def run_packaged_core_tests(overrides: dict[str, str] | None, patterns: list[str] | None,
+                            verbose: bool) -> VersionResult:
+    """``pip install .`` into a plain venv and tests/core run against that installed
+    package, from a folder outside the checkout (a copy of tests/core and dev.py)."""
+    res = VersionResult(None, title="Packaged core (pip install ., no Blender)")
+    banner(res.title)
+    step = StepResult("core")
+    t0 = time.monotonic()
+    try:
+        python = ensure_core_venv(overrides)
+    except DevError as ex:
+        if isinstance(ex, MissingInterpreter) and not in_ci():
+            res.skipped_reason = str(ex)
+            warn_loudly(f"the packaged core was SKIPPED -- NOT TESTED\n{ex}")
+        else:
+            res.error = str(ex)
+            say(f"error: {ex}")
+        return res
+    outside = Path(tempfile.mkdtemp(prefix="morph-packaged-core-"))
+    try:
+        shutil.copy2(REPO / "dev.py", outside / "dev.py")
+        shutil.copytree(REPO / "tests" / "core", outside / "tests" / "core",
+                        ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+        cmd = [python, str(outside / "dev.py"), "_core-tests", "--installed"]
+        cmd += [a for p in (patterns or []) for a in ("-k", p)]
+        cmd += ["-v"] if verbose else []
+        rc, lines = run_streamed(cmd, cwd=outside)
+    finally:
+        shutil.rmtree(outside, ignore_errors=True)
+    step.seconds = time.monotonic() - t0
+    _fill_step(step, rc, lines, "CORE")
+    res.steps.append(step)
+    return res
 
 
 def blender_env(user_dir: str) -> dict[str, str]:
@@ -639,13 +768,13 @@ def print_summary(results: list[VersionResult]) -> int:
     problems = 0
     for res in results:
         if res.skipped_reason:
-            say(f"{res.target.label}: NOT TESTED -- {res.skipped_reason}")
+            say(f"{res.label}: NOT TESTED -- {res.skipped_reason}")
             continue
         if res.error:
-            say(f"{res.target.label}: FAILED -- {res.error}")
+            say(f"{res.label}: FAILED -- {res.error}")
             problems += 1
             continue
-        say(f"{res.target.label}:")
+        say(f"{res.label}:")
         for step in res.steps:
             line = f"  {step.name:8} {step.counts}"
             if step.seconds:
@@ -660,7 +789,7 @@ def print_summary(results: list[VersionResult]) -> int:
     ran = total.passed + total.failed
     for res in results:
         if res.skipped_reason:
-            say(f"WARNING: Blender {res.target.blender} was skipped, not tested.")
+            say(f"WARNING: {res.what} was skipped, not tested.")
     if problems:
         say(f"{problems} step(s) could not run or misreported; each counts as 1 failure.")
         total.failed += problems
@@ -730,6 +859,9 @@ def _args_test(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("-k", dest="patterns", action="append", metavar="PATTERN",
                         help="only tests matching PATTERN (unittest -k semantics; repeatable)")
     parser.add_argument("-v", "--verbose", action="store_true", help="verbose unittest output")
+    parser.add_argument("--no-package", action="store_true",
+                        help="skip the packaged-core step (pip install . into .venv/core-package/, "
+                             "tests/core run against the installed package)")
     _add_python_overrides(parser)
 
 
@@ -762,6 +894,8 @@ def cmd_test(args: argparse.Namespace) -> int:
             continue
         res.steps.append(run_core_tests(venv, args.patterns, args.verbose))
         res.steps.append(run_blender_tests(venv, zip_path, args.patterns, args.verbose))
+    if not args.no_package:
+        results.append(run_packaged_core_tests(overrides, args.patterns, args.verbose))
     code = print_summary(results)
     say(f"[dev] test took {time.monotonic() - t_start:.1f} s")
     return code
@@ -770,6 +904,9 @@ def cmd_test(args: argparse.Namespace) -> int:
 def _args_core_tests(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("-k", dest="patterns", action="append", metavar="PATTERN")
     parser.add_argument("-v", "--verbose", action="store_true")
+    parser.add_argument("--installed", action="store_true",
+                        help="morph_addon must come from site-packages (pip install .), not "
+                             "from a source tree")
 
 
 @command("(internal) run tests/core with the current Python, bpy unimportable", _args_core_tests)
@@ -779,6 +916,19 @@ def cmd__core_tests(args: argparse.Namespace) -> int:
         sys.modules[name] = None  # type: ignore[assignment]
     if str(REPO) not in sys.path:
         sys.path.insert(0, str(REPO))
+    if args.installed:
+        import sysconfig
+
+        import morph_addon
+
+        where = Path(morph_addon.__file__).resolve()
+        site = Path(sysconfig.get_paths()["purelib"]).resolve()
+        if site not in where.parents:
+            print(f"FAIL: morph_addon was imported from {where}, not from the installed "
+                  f"package in {site}", flush=True)
+            print("CORE-TESTS: 0 passed, 1 failed, 0 skipped", flush=True)
+            return 1
+        print(f"[dev] testing the installed package: {where.parent}", flush=True)
     return run_unittest(str(REPO / "tests" / "core"), "CORE", args.patterns,
                         verbosity=2 if args.verbose else 1)
 

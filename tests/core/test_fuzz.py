@@ -816,9 +816,12 @@ def case_polyline_deform(g):
     except ValueError:
         line = np.array([[0.0, 0], [1, 0], [2, 1]])
         binding = polyline.bind(g.rng.standard_normal((4, 2)) * 3, line)
-    moved = g.pick([np.asarray(line, float) + 0.1 * g.rng.standard_normal(np.shape(line)),
-                    _polyline(g), np.asarray(line, float)[::-1].copy(), g.garbage(),
-                    np.asarray(line, float) * 1e100])
+    # The candidates are made before one is picked; scaling a line that is huge already
+    # overflows to inf on purpose (an input to fuzz), so that warning is the setup's own.
+    with np.errstate(over="ignore", invalid="ignore"):
+        moved = g.pick([np.asarray(line, float) + 0.1 * g.rng.standard_normal(np.shape(line)),
+                        _polyline(g), np.asarray(line, float)[::-1].copy(), g.garbage(),
+                        np.asarray(line, float) * 1e100])
     if g.p(0.1):
         binding = g.garbage()
     return (binding, moved), {}, None

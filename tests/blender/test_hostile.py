@@ -19,6 +19,8 @@ from a file and is evaluated by the load handler of a process that never saw it 
 import json
 import math
 import os
+import re
+import sys
 import tempfile
 import textwrap
 import unittest
@@ -94,12 +96,51 @@ def add_camera():
     scene.render.resolution_x = scene.render.resolution_y = 4
 
 
+class expected_stderr(captured_stderr):
+    """``captured_stderr`` that also takes standard output (Blender 5's log, where these
+    warnings go, writes to it) and keeps the lines matching ``expected`` (regular
+    expressions) out of the console: they are expected, kept in ``cap.expected`` and
+    checked by a test instead of being printed. Every other line is echoed as before."""
+
+    def __init__(self, expected=()):
+        self.patterns = [re.compile(p) for p in expected]
+        self.expected = []
+
+    def __enter__(self):
+        sys.stdout.flush()
+        self._saved_out = os.dup(1)
+        super().__enter__()
+        os.dup2(self._file.fileno(), 1)
+        return self
+
+    def __exit__(self, *_exc):
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os.dup2(self._saved_out, 1)
+        os.close(self._saved_out)
+        os.dup2(self._saved, 2)
+        os.close(self._saved)
+        self._file.seek(0)
+        self.text = self._file.read().decode("utf-8", "replace")
+        self._file.close()
+        shown = []
+        for line in self.text.splitlines(keepends=True):
+            (self.expected if any(p.search(line) for p in self.patterns) else shown).append(line)
+        if shown:
+            sys.stderr.write("".join(shown))
+            sys.stderr.flush()
+        return False
+
+
 class HostileFileCase:
     """Mix-in of a TestCase: builds a file once (``build``, then ``poison`` right before
     saving, with evaluation suspended so that nothing repairs it), opens it in one fresh
     process and keeps that process's report."""
 
     extra = ""        # more child code; may fill the dict ``extra``
+    #: console lines the build is expected to print (regular expressions): captured and
+    #: checked by test_the_build_prints_only_the_expected_warnings, not shown
+    expected_warnings = ()
 
     @classmethod
     def build(cls, tmp):
@@ -113,7 +154,7 @@ class HostileFileCase:
     def setUpClass(cls):
         reset_scene()
         cls.tmp = tempfile.mkdtemp()
-        with captured_stderr() as cap:
+        with expected_stderr(cls.expected_warnings) as cap:
             cls.build(cls.tmp)
             settle()
             add_camera()
@@ -123,6 +164,7 @@ class HostileFileCase:
                 cls.poison()
                 bpy.ops.wm.save_as_mainfile(filepath=cls.filepath)
         cls.build_console = cap.text
+        cls.build_expected = cap.expected
         out = os.path.join(cls.tmp, "report.json")
         script = CHILD.format(addon=ADDON_MODULE, filepath=cls.filepath, out=out,
                               extra=textwrap.dedent(cls.extra))
@@ -149,6 +191,17 @@ class HostileFileCase:
                     f"{name}: the reference shape key")
             evaluated = np.array(got["evaluated"])
             self.assertTrue(np.all(np.isfinite(evaluated)), f"{name}: non-finite positions")
+
+    def test_the_build_prints_only_the_expected_warnings(self):
+        if self.expected_warnings:
+            self.assertTrue(self.build_expected, "the expected warnings were not printed: "
+                            f"{self.expected_warnings}")
+        else:
+            self.assertEqual(self.build_expected, [])
+        # What was shown is everything else; among it, no warning of the same kind.
+        rest = [line for line in self.build_console.splitlines(keepends=True)
+                if line not in self.build_expected]
+        self.assertEqual([line for line in rest if "matches no enum" in line], [])
 
     def messages(self, name):
         return " | ".join(self.report["objects"][name]["problems"])
@@ -427,6 +480,11 @@ def inconsistent_objects():
 
 
 class TestInconsistentData(HostileFileCase, unittest.TestCase):
+
+    # The deformer whose stored kind is 99 (a kind this version does not know): Blender
+    # warns each time its enum is read while the file is made.
+    expected_warnings = (
+        r"current value '99' matches no enum in 'MorphDeformer', '[^']*', 'kind'",)
 
     extra = """
     # A user presses Free Bake on the object whose bake list names their own key.

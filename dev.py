@@ -3,8 +3,8 @@
 """Developer tasks for Morph: build the extension zip, run the tests, make the demo.
 
     python dev.py build [--blender 5.3]
-    python dev.py test  [--blender 5.3 --blender 4.2 ...] [-k PATTERN] [-v]
-    python dev.py demo  [-- ARGS FOR demo/make_demo.py]
+    python dev.py test  [--blender 5.3 --blender 4.2 ...] [-k PATTERN] [-v] [--no-package]
+    python dev.py demo  [-- ARGS FOR demo/make_demo.py, e.g. --update-gallery]
     python dev.py load  [-- ARGS FOR bench/load.py]
 
 Blender itself comes from PyPI as a Python module (the ``bpy`` wheel). Every Blender
@@ -19,6 +19,12 @@ checked against Blender's list, and lands in ``dist/``.
   * the Blender tests: ``<venv python> tests/run.py --zip dist/morph-<version>.zip``,
     which installs the zip into a throw-away Blender user folder
     (``BLENDER_USER_RESOURCES``) and runs ``tests/blender/test_*.py``.
+with Blender 5.3 the demo check (``tests/demo``: ``demo/make_demo.py --quick`` in a pristine
+copy of the checkout leaves ``git status`` empty; ``--no-demo`` skips it, with ``-k`` it runs
+only when a pattern names it, e.g. ``-k demo``), and once, without Blender, the packaged core: ``pip install .`` (pyproject.toml, numpy from
+PyPI) into ``.venv/core-package/`` made with a plain Python 3.9+ (kept while pyproject.toml is
+unchanged, the package reinstalled every run), then ``tests/core`` run from a folder outside
+the checkout so that the installed package is what they import (``--no-package`` skips it).
 It ends with a line ``TOTAL: <P> passed, <F> failed[, <S> skipped]``.
 
 Only the standard library is used; any Python 3.9+ runs this file, on Windows,
@@ -750,6 +756,28 @@ def run_blender_tests(venv: Venv, zip_path: Path, patterns: list[str] | None,
     return step
 
 
+def run_demo_check(venv: Venv, zip_path: Path, verbose: bool) -> StepResult:
+    """tests/demo: ``demo/make_demo.py --quick`` in a pristine copy of the checkout leaves
+    ``git status`` empty there (a minute or two: run once, with DEFAULT_BLENDER)."""
+    step = StepResult("demo")
+    cmd = [venv.python, str(REPO / "tests" / "run.py"), "--zip", str(zip_path), "--suite", "demo"]
+    user_dir = tempfile.mkdtemp(prefix="morph-blender-user-")
+    t0 = time.monotonic()
+    try:
+        rc, lines = run_streamed(cmd, env=blender_env(user_dir))
+    finally:
+        shutil.rmtree(user_dir, ignore_errors=True)
+    step.seconds = time.monotonic() - t0
+    _fill_step(step, rc, lines, "DEMO")
+    return step
+
+
+def wants_demo_check(patterns: list[str] | None) -> bool:
+    """With -k, the demo check runs only when a pattern names it (e.g. -k demo)."""
+    return not patterns or any(p.strip("*").lower() in "tests.demo.test_clean"
+                               for p in patterns)
+
+
 def _fill_step(step: StepResult, rc: int, lines: list[str], label: str) -> None:
     counts = parse_counts(lines, label)
     if counts is None:
@@ -862,6 +890,9 @@ def _args_test(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-package", action="store_true",
                         help="skip the packaged-core step (pip install . into .venv/core-package/, "
                              "tests/core run against the installed package)")
+    parser.add_argument("--no-demo", action="store_true",
+                        help="skip the demo check (tests/demo: the demo at its smallest leaves "
+                             f"the checkout clean; run with Blender {DEFAULT_BLENDER} only)")
     _add_python_overrides(parser)
 
 
@@ -894,6 +925,8 @@ def cmd_test(args: argparse.Namespace) -> int:
             continue
         res.steps.append(run_core_tests(venv, args.patterns, args.verbose))
         res.steps.append(run_blender_tests(venv, zip_path, args.patterns, args.verbose))
+        if key == DEFAULT_BLENDER and not args.no_demo and wants_demo_check(args.patterns):
+            res.steps.append(run_demo_check(venv, zip_path, args.verbose))
     if not args.no_package:
         results.append(run_packaged_core_tests(overrides, args.patterns, args.verbose))
     code = print_summary(results)
@@ -1006,11 +1039,17 @@ def main(argv: list[str] | None = None) -> int:
         formatter_class=argparse.RawDescriptionHelpFormatter)
     public = [n for n in COMMANDS if not n.startswith("_")]
     sub = parser.add_subparsers(dest="command", metavar="{" + ",".join(public) + "}")
+    usages = []
     for name, (_, help_text, add_arguments) in COMMANDS.items():
         kwargs = {} if name.startswith("_") else {"help": help_text}
         p = sub.add_parser(name, description=help_text, **kwargs)
         if add_arguments:
             add_arguments(p)
+        if not name.startswith("_"):
+            usages.append(" ".join(p.format_usage().split()).replace("usage: ", "  ", 1))
+    # The top-level help lists every command's options too (e.g. test --blender 5.3).
+    parser.epilog = ("options of each command (python dev.py COMMAND --help explains them):\n"
+                     + "\n".join(usages))
     args = parser.parse_args(argv)
     if not args.command:
         parser.print_help()

@@ -48,9 +48,12 @@ class Exhibit:
 class Context:
     """What a build function gets: the origin, the picture's view and label helpers."""
 
-    def __init__(self, origin, view):
+    def __init__(self, origin, view, cameras=None):
         self.origin = Vector(origin)
         self.view = view
+        self.cameras = cameras
+        self.still_camera = None     # set by an exhibit whose still needs its own camera
+        self.still_view = None
 
     def p(self, x, y=0.0, z=0.0):
         return self.origin + Vector((x, y, z))
@@ -61,11 +64,12 @@ class Context:
 
 
 class Built:
-    def __init__(self, exhibit, collection, camera, view):
+    def __init__(self, exhibit, collection, camera, view, still_camera=None):
         self.exhibit = exhibit
         self.collection = collection
         self.camera = camera
         self.view = view
+        self.still_camera = still_camera     # the still's camera when not ``camera``
 
     @property
     def camera_collection(self):
@@ -85,7 +89,7 @@ def build(exhibit, origin=(0.0, 0.0, 0.0), cameras=None):
     coll = kit.new_collection(exhibit.title)
     offset, width, elevation = exhibit.view
     view = kit.View(Vector(origin) + Vector(offset), width, elevation)
-    ctx = Context(origin, view)
+    ctx = Context(origin, view, cameras)
     scene.frame_set(FRAMES[0])
     try:
         exhibit.build(ctx)
@@ -99,7 +103,7 @@ def build(exhibit, origin=(0.0, 0.0, 0.0), cameras=None):
         bpy.ops.object.mode_set(mode='OBJECT')
     kit.label(exhibit.title, view.top(), size=0.075 * view.height, elevation=elevation)
     cam = kit.camera(f"Camera {exhibit.title}", view, cameras or coll)
-    return Built(exhibit, coll, cam, view)
+    return Built(exhibit, coll, cam, view, ctx.still_camera)
 
 
 def _remove_collection(coll):
@@ -331,13 +335,14 @@ def _ffd_column(c, x, name, colour, depth=2.6):
 
 def build_ffd_sequence(c):
     _ffd_column(c, -3.3, "FFD original", "original")
-    c.caption("original", -3.3, -0.2, -0.35)
+    # Captions below the lattices' lowest line (no cage line across a label).
+    c.caption("original", -3.3, -0.2, -0.75)
     # Bulging.
     obj = _ffd_column(c, -1.4, "FFD bulge", "deformed")
     _d, bulge = _ffd(obj, (3, 3, 3))
     kit.key_lattice(bulge, _bulge_moves(bulge, 1), amounts=(0, 1, 1, 1, 0))
     kit.lattice_standin(bulge)
-    c.caption("1: bulging", -1.4, -0.2, -0.35)
+    c.caption("1: bulging", -1.4, -0.2, -0.75)
     # Bulging, then bending: a second FFD on the first one's result.
     obj = _ffd_column(c, 0.5, "FFD bulge then bend", "deformed")
     _d, bulge = _ffd(obj, (3, 3, 3))
@@ -348,12 +353,12 @@ def build_ffd_sequence(c):
     kit.key_lattice(bend, _bend_moves(bend, math.radians(75.0)), amounts=(0, 0, 1, 0, 0))
     kit.lattice_standin(bulge, radius=0.009)
     kit.lattice_standin(bend, "control_2")
-    c.caption("2: then bending", 0.7, -0.2, -0.35)
+    c.caption("2: then bending", 0.7, -0.2, -0.75)
 
 
 def build_ffd_hierarchy(c):
     _ffd_column(c, -2.8, "Hierarchy original", "original", depth=2.8)
-    c.caption("original", -2.8, -0.2, -0.35)
+    c.caption("original", -2.8, -0.2, -0.75)
     for x, name, coarse_too in ((-0.6, "Hierarchy fine", False),
                                 (1.7, "Hierarchy fine in coarse", True)):
         obj = _ffd_column(c, x, name, "deformed", depth=2.8)
@@ -365,7 +370,7 @@ def build_ffd_hierarchy(c):
                                 (2, 2, 1): (0.2, 0.0, 0.0)})
         if not coarse_too:
             kit.lattice_standin(fine, "control_2")
-            c.caption("fine lattice: a bump", x, -0.2, -0.35)
+            c.caption("fine lattice: a bump", x, -0.2, -0.75)
             continue
         _d, coarse = _ffd(obj, (2, 2, 2), margin=0.3)
         d_fine.ffd_parent = coarse                     # the fine FFD lives in the coarse one
@@ -374,7 +379,7 @@ def build_ffd_hierarchy(c):
         kit.key_lattice(coarse, moves, amounts=(0, 1, 0, -1, 0))
         kit.lattice_standin(coarse)
         kit.lattice_standin(fine, "control_2", carried_by=(coarse,))
-        c.caption("coarse moves it along", x + 0.3, -0.2, -0.35)
+        c.caption("coarse moves it along", x + 0.3, -0.2, -0.75)
 
 
 def build_ffd_tool(c):
@@ -454,8 +459,72 @@ def build_ffd_jiggle(c):
     kit.activate(obj)
     result = bpy.ops.morph.ffd_simulate(stiffness=60.0, damping=1.5)
     assert result == {'FINISHED'}, result
-    kit.lattice_standin(lat)
+    shown = kit.lattice_standin(lat)
     c.caption("keyed points jump; simulated springs wobble after them", 0.0, -0.2, -0.35)
+    _jiggle_strip(c, obj, shown, jump=amounts[1][0], settle=amounts[2][0])
+
+
+#: Where the still's strip of frames stands, behind the animated exhibit (out of its
+#: camera's clipping range) and how far apart its snapshots are.
+STRIP_BEHIND = 8.0
+STRIP_SPACING = 1.75
+
+
+def _jiggle_strip(c, obj, standin, jump, settle, count=5):
+    """A still cannot show a wobble: the still picture is a strip of frames instead,
+    snapshots of the evaluated object and its control net (plain meshes, made from what
+    the simulation gives at those frames): the frame before the keyed jump, then the
+    turning points of the top's sway (overshoot, swing back, ...), each labelled with its
+    frame. It has a camera of its own (``c.still_camera``)."""
+    top = kit.vertices(obj)[:, 2].argmax()
+    # Frames are played in a scene holding only this exhibit: a frame change in the main
+    # scene would evaluate every exhibit built so far.
+    own = bpy.data.scenes.new("Jiggle frames (temporary)")
+    own.collection.children.link(obj.users_collection[0])
+    strip = bpy.data.collections.new("Jiggle frames")
+    obj.users_collection[0].children.link(strip)
+    try:
+        with bpy.context.temp_override(scene=own, view_layer=own.view_layers[0]):
+            bpy.context.evaluated_depsgraph_get()        # the active depsgraph: Morph's
+
+            def evaluated(frame):
+                own.frame_set(frame)
+                return bpy.context.evaluated_depsgraph_get()
+
+            def sway(frame):
+                co = np.empty(len(obj.data.vertices) * 3, np.float32)
+                obj.evaluated_get(evaluated(frame)).data.vertices.foreach_get("co", co)
+                return float(co.reshape(-1, 3)[top, 0])
+
+            last = settle
+            xs = {f: sway(f) for f in range(jump, last)}
+            turns = [f for f in range(jump + 1, last - 1)
+                     if (xs[f] - xs[f - 1]) * (xs[f + 1] - xs[f]) < 0.0]
+            frames = [jump - 1] + turns[:count - 1]
+            width = STRIP_SPACING * len(frames)
+            for n, frame in enumerate(frames):
+                dg = evaluated(frame)
+                x = (n - (len(frames) - 1) / 2.0) * STRIP_SPACING
+                for source in (obj, standin):
+                    mesh = bpy.data.meshes.new_from_object(source.evaluated_get(dg))
+                    snap = bpy.data.objects.new(f"{source.name} at frame {frame}", mesh)
+                    snap.matrix_world = source.evaluated_get(dg).matrix_world
+                    snap.location += Vector((x, STRIP_BEHIND, 0.0))
+                    strip.objects.link(snap)
+            own.frame_set(FRAMES[0])
+    finally:
+        bpy.data.scenes.remove(own)
+    for n, frame in enumerate(frames):
+        x = (n - (len(frames) - 1) / 2.0) * STRIP_SPACING
+        c.caption(f"frame {frame}", x, STRIP_BEHIND - 0.2, -0.35)
+    c.caption(f"the keyed points jump at frame {jump}; the springs overshoot, swing back",
+              0.0, STRIP_BEHIND - 0.2, -0.85)
+    view = kit.View(c.origin + Vector((0.0, STRIP_BEHIND, (c.view.target - c.origin).z - 0.3)),
+                    width + 0.8, c.view.elevation, depth=3.0)
+    kit.label("A simulated, jiggling lattice: frames", view.top(), size=0.075 * view.height,
+              elevation=c.view.elevation)
+    c.still_camera = kit.camera("Camera jiggle frames", view, c.cameras or strip)
+    c.still_view = view
 
 
 def fcurves(id_data):
@@ -671,8 +740,15 @@ def build_blend_space(c):
         shape = (co.reshape(-1, 3) - centre) * 0.3
         at = world[:3, :3] @ np.array([*target.point, 0.0]) + world[:3, 3]
         kit.mesh_object(f"Blend target {target.key or 'Base'}", shape + at, faces, "original")
-        kit.label(target.key or "Base", at + np.array([0.0, 0.0, -0.45]), size=0.16,
-                  elevation=c.view.elevation, colour="caption")
+        # Labels at caption size, beside the shapes above and below the circle (clear of
+        # its line), under the others.
+        x, y = target.point[0], target.point[1]
+        if abs(y) > abs(x) + 1e-6:
+            where, align = at + np.array([0.32, 0.0, 0.0]), 'LEFT'
+        else:
+            where, align = at + np.array([0.0, 0.0, -0.5]), 'CENTER'
+        kit.label(target.key or "Base", where, size=0.3, elevation=c.view.elevation,
+                  colour="caption", align=align)
     control = bpy.data.objects.new("Blend position", None)
     control.empty_display_type = 'SPHERE'
     control.empty_display_size = 0.1
@@ -708,7 +784,7 @@ EXHIBITS = [
     Exhibit("stack", "A stack: twist, taper, bend", build_stack, ((0, 0, 1.6), 7.4, 12),
             spec="4"),
     Exhibit("ffd_sequence", "FFD: bulging, then bending", build_ffd_sequence,
-            ((0, 0, 1.25), 8.4, 14), spec="5"),
+            ((0, 0, 1.1), 9.6, 14), spec="5"),     # wide: the bent cage stays below the title
     Exhibit("ffd_hierarchy", "Hierarchical FFD: coarse + fine", build_ffd_hierarchy,
             ((0, 0, 1.35), 8.4, 14), still=25, spec="5"),
     Exhibit("ffd_tool", "An FFD tool travelling over the object", build_ffd_tool,

@@ -8,7 +8,11 @@ Images are numpy arrays (H, W, 3 or 4) of floats in 0..1, top row first; they ar
 and written with ``bpy.data.images`` (PNG)."""
 
 import os
+import re
+import struct
+import sys
 import tempfile
+import zlib
 
 import bpy
 import numpy as np
@@ -73,6 +77,8 @@ def picture_scene(built, main=None):
         scene = bpy.data.scenes.new(name)
         scene.collection.children.link(built.collection)
         scene.collection.objects.link(built.camera)
+        if built.still_camera is not None:
+            scene.collection.objects.link(built.still_camera)
         setup_render(scene, STILL_SIZE)
         scene.world = main.world
         scene.frame_start, scene.frame_end = main.frame_start, main.frame_end
@@ -112,21 +118,92 @@ def set_frame(scene, frame):
         scene.frame_set(frame)
 
 
+#: What Blender prints for every picture and video frame it writes: kept off the console
+#: (the demo prints one line per exhibit instead).
+ROUTINE_OUTPUT = re.compile(r"\bSaved: '|^\s*Saved: |Video append frame|Append frame \d|"
+                            r"^Time: \d|^\s*\(Saving: ")
+
+
+class quiet:
+    """``with quiet(): ...``: what Blender's C code writes to standard output and error
+    meanwhile (file-descriptor level) is captured; afterwards the lines other than
+    ``ROUTINE_OUTPUT`` (and ``also``, a regular expression) are printed, so warnings and
+    errors still show."""
+
+    def __init__(self, also=None):
+        self.also = re.compile(also) if also else None
+
+    def __enter__(self):
+        sys.stdout.flush()
+        sys.stderr.flush()
+        self._file = tempfile.TemporaryFile(mode="w+b")
+        self._saved = (os.dup(1), os.dup(2))
+        os.dup2(self._file.fileno(), 1)
+        os.dup2(self._file.fileno(), 2)
+        return self
+
+    def __exit__(self, *_exc):
+        sys.stdout.flush()
+        sys.stderr.flush()
+        for fd, saved in zip((1, 2), self._saved):
+            os.dup2(saved, fd)
+            os.close(saved)
+        self._file.seek(0)
+        text = self._file.read().decode("utf-8", "replace")
+        self._file.close()
+        shown = [line for line in text.splitlines(keepends=True)
+                 if line.strip() and not ROUTINE_OUTPUT.search(line)
+                 and not (self.also and self.also.search(line))]
+        if shown:
+            sys.stderr.write("".join(shown))
+            sys.stderr.flush()
+        return False
+
+
 def render(scene, path, size=None):
     """Render ``scene`` through its camera to the PNG ``path`` and return the picture."""
     if size is not None:
         scene.render.resolution_x, scene.render.resolution_y = size
     scene.render.filepath = path
-    with acting(scene):
+    with acting(scene), quiet():
         bpy.ops.render.render(write_still=True, scene=scene.name)
     return read_png(path)
+
+
+#: PNG chunks kept by ``tidy_png``: the image and nothing about where or when it was made.
+PNG_KEPT = (b"IHDR", b"PLTE", b"sRGB", b"IDAT", b"IEND")
+
+
+def tidy_png(path):
+    """Rewrite the PNG ``path`` with only the chunks of ``PNG_KEPT`` (no EXIF, colour
+    profile or other metadata): the same pixels give the same bytes."""
+    with open(path, "rb") as f:
+        data = f.read()
+    if data[:8] != b"\x89PNG\r\n\x1a\n":
+        raise ValueError(f"{path}: not a PNG file")
+    out, i = [data[:8]], 8
+    while i < len(data):
+        (n,) = struct.unpack(">I", data[i:i + 4])
+        kind = data[i + 4:i + 8]
+        if kind in PNG_KEPT:
+            out.append(data[i:i + 12 + n])
+        i += 12 + n
+    with open(path, "wb") as f:
+        f.write(b"".join(out))
+    return path
 
 
 def render_exhibit(built, path, size=STILL_SIZE, frame=None):
     """The picture of one exhibit at its still frame (or ``frame``), written to ``path``."""
     scene = picture_scene(built)
     set_frame(scene, built.exhibit.still if frame is None else frame)
-    return render(scene, path, size)
+    if built.still_camera is None or frame is not None:
+        return render(scene, path, size)
+    scene.camera = built.still_camera           # e.g. a strip of frames for the still
+    try:
+        return render(scene, path, size)
+    finally:
+        scene.camera = built.camera
 
 
 # ---------------------------------------------------------------------------- images
@@ -211,28 +288,34 @@ def stats(pixels):
 
 # ---------------------------------------------------------------------------- animation
 
-def animation_frames(built_list, frames, tile=TILE_SIZE, columns=4, gap=4, aa='5',
+def animation_frames(built_list, frames, tile=TILE_SIZE, columns=4, gap=4, aa='FXAA',
                      progress=None):
     """One tiled picture (uint8) per frame: every exhibit of ``built_list`` through its
-    camera, anti-aliased with ``aa`` samples (fewer than the stills': small tiles)."""
-    scenes = [picture_scene(b) for b in built_list]
-    out = []
+    camera, anti-aliased with ``aa`` samples (fewer than the stills': small tiles).
+    Exhibit by exhibit (``progress(built, seconds)`` after each), all its frames."""
+    import time
+
+    tiles = []                                   # per exhibit, per frame: uint8 pictures
     with tempfile.TemporaryDirectory(prefix="morph-demo-") as tmp:
         path = os.path.join(tmp, "tile.png")
-        for scene in scenes:
+        for built in built_list:
+            t0 = time.monotonic()
+            scene = picture_scene(built)
             scene.display.render_aa = aa
-        try:
-            for n, frame in enumerate(frames):
-                tiles = []
-                for scene in scenes:
+            try:
+                mine = []
+                for frame in frames:
                     set_frame(scene, frame)
-                    tiles.append(render(scene, path, tile)[..., :3])
-                out.append(to_bytes(compose(tiles, columns, gap)))
-                if progress:
-                    progress(n + 1, len(frames))
-        finally:
-            for scene in scenes:
+                    mine.append(to_bytes(render(scene, path, tile)))
+                tiles.append(mine)
+            finally:
                 scene.display.render_aa = STILL_AA
+            if progress:
+                progress(built, time.monotonic() - t0)
+    out = []
+    for n in range(len(frames)):
+        pictures = [t[n].astype(np.float32) / 255.0 for t in tiles]
+        out.append(to_bytes(compose(pictures, columns, gap)))
     return out
 
 
@@ -275,7 +358,8 @@ def write_mp4(frames, path, fps):
             scene.render.filepath = path
             if os.path.exists(path):
                 os.remove(path)
-            bpy.ops.render.render(animation=True, scene=scene.name)
+            with quiet():
+                bpy.ops.render.render(animation=True, scene=scene.name)
     finally:
         bpy.data.scenes.remove(scene)
     return os.path.isfile(path)

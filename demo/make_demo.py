@@ -6,21 +6,25 @@ Run it with ``python dev.py demo`` (which builds the extension zip, passes it in
 MORPH_ZIP, isolates the Blender user folder and prints where the zip is). It installs the
 zip as a user would, builds one scene with one exhibit per technique of SPEC.md laid out
 on a grid (``exhibits.py``; each in its own collection, with its labels and camera), saves
-it, then renders with Workbench:
+it as ``demo/morph_demo.blend``, then renders with Workbench into ``demo/gallery/`` (not
+tracked by git: the checkout stays clean):
 
-* ``docs/gallery/<nn>_<exhibit>.png``: one picture per technique (640 x 400),
-* ``docs/gallery/contact_sheet.png``: all of them on one sheet,
-* ``docs/gallery/overview.png``: the whole scene,
-* ``docs/gallery/animation.gif`` (and ``animation.mp4`` when Blender has FFmpeg): the
-  animated exhibits over the frame range, tiled.
+* ``<nn>_<exhibit>.png``: one picture per technique (640 x 400),
+* ``contact_sheet.png``: all of them on one sheet,
+* ``animation.gif`` (and ``animation.mp4`` when Blender has FFmpeg): twelve animated
+  exhibits over the frame range (every 4th frame), tiled.
+
+``--update-gallery`` writes them to ``docs/gallery/`` instead (the committed gallery the
+README shows). The PNG files keep no metadata, so the same input gives the same bytes.
 
 Open the .blend in Blender with Morph installed and press Play: the sidebar's Morph tab
 shows each object's stack; every parameter that moves is keyframed. Each exhibit has a
 camera ("Camera <title>") to look through.
 
 Options (after ``--`` with dev.py): ``--only KEY,KEY`` build just those exhibits (their
-.blend and pictures go to demo/gallery/, not committed), ``--no-gallery``, ``--no-animation``,
-``--out DIR``. The same run gives the same files, byte for byte.
+.blend goes to demo/gallery/ too), ``--no-gallery``, ``--no-animation``, ``--out DIR``,
+``--update-gallery``, ``--quick`` (the smallest run: small stills and a two-frame
+animation; used by the test that the demo leaves the checkout clean).
 """
 
 import argparse
@@ -43,8 +47,14 @@ from demo import exhibits, gallery, gif, kit  # noqa: E402
 ADDON = exhibits.ADDON
 COLUMNS = 5
 CELL = (13.0, 13.0)          # spacing of the exhibits on the grid (x, y)
-ANIMATION_STEP = 2           # every 2nd frame: 48 frames at 12 fps
+ANIMATION_STEP = 4           # every 4th frame: 24 frames at 6 fps
 ANIMATION_COLUMNS = 4
+#: Exhibits left out of the animation (it stays at 12 tiles, 3 rows of 4, and within the
+#: demo's time): the four global deformers are in the stack's tile together, the 2D grid
+#: moves like the polyline, the axial morph like the other morphs. Their stills stay.
+ANIMATION_LEAVES_OUT = {"taper", "twist", "bend", "matrix_field", "grid2d", "axial"}
+QUICK_STILL = (320, 200)     # --quick: the stills' size, and two animation frames
+QUICK_TILE = (120, 76)
 
 
 def install_addon():
@@ -65,6 +75,26 @@ def cell(n):
     return ((col - (COLUMNS - 1) / 2.0) * CELL[0], row * CELL[1], 0.0)   # first row at the back
 
 
+def labels_to_meshes():
+    """Every text object becomes a plain mesh of the same look: text is turned into
+    triangles again by every render (most of a small render's time), a mesh is not."""
+    dg = bpy.context.evaluated_depsgraph_get()
+    texts = [o for o in bpy.data.objects if o.type == 'FONT']
+    meshes = [bpy.data.meshes.new_from_object(o.evaluated_get(dg)) for o in texts]
+    for obj, mesh in zip(texts, meshes):
+        name = obj.name
+        flat = bpy.data.objects.new(name, mesh)
+        flat.parent = obj.parent
+        flat.matrix_parent_inverse = obj.matrix_parent_inverse
+        flat.matrix_basis = obj.matrix_basis
+        for coll in obj.users_collection:
+            coll.objects.link(flat)
+        curve = obj.data
+        bpy.data.objects.remove(obj)
+        bpy.data.curves.remove(curve)
+        flat.name = mesh.name = name
+
+
 def build_scene(chosen):
     """The scene with the chosen exhibits; returns (scene, built exhibits)."""
     scene = kit.empty_scene()
@@ -73,10 +103,12 @@ def build_scene(chosen):
     built = []
     for entry in chosen:
         t0 = time.monotonic()
-        made = exhibits.build(entry, cell(len(built)), cameras)
+        with gallery.quiet(also=r"^Info: "):        # the operators' reports
+            made = exhibits.build(entry, cell(len(built)), cameras)
         if made is not None:
             built.append(made)
             print(f"Demo: built '{entry.title}' in {time.monotonic() - t0:.1f} s")
+    labels_to_meshes()
     # The overview camera (orthographic): every exhibit at once; the file opens with it.
     rows = -(-len(built) // COLUMNS)
     elevation = math.radians(55.0)
@@ -101,9 +133,10 @@ def picture_name(built):
     return f"{exhibits.EXHIBITS.index(built.exhibit) + 1:02d}_{built.exhibit.key}.png"
 
 
-def render_gallery(scene, built, out, replace=True):
-    """The pictures, contact sheet and overview in ``out``; ``replace``: remove pictures
-    of an earlier run first (exhibits that were skipped then or now)."""
+def render_gallery(scene, built, out, replace=True, size=gallery.STILL_SIZE, tidy=False):
+    """The pictures and contact sheet in ``out``; ``replace``: remove pictures of an
+    earlier run first (exhibits that were skipped then or now); ``tidy``: strip the PNG
+    files' metadata (gallery.tidy_png)."""
     os.makedirs(out, exist_ok=True)
     if replace:
         for name in os.listdir(out):
@@ -111,37 +144,46 @@ def render_gallery(scene, built, out, replace=True):
                 os.remove(os.path.join(out, name))
     paths = []
     for b in built:
+        t0 = time.monotonic()
         path = os.path.join(out, picture_name(b))
-        gallery.render_exhibit(b, path, gallery.STILL_SIZE)
+        gallery.render_exhibit(b, path, size)
+        if tidy:
+            gallery.tidy_png(path)
         paths.append(path)
-        print(f"Gallery: {path}")
+        print(f"Gallery: {os.path.basename(path)} ({time.monotonic() - t0:.1f} s)", flush=True)
     sheet = gallery.contact_sheet(paths, os.path.join(out, "contact_sheet.png"), columns=4)
+    if tidy:
+        gallery.tidy_png(sheet)
     print(f"Contact sheet: {sheet}")
-    gallery.set_frame(scene, kit.MID)
-    overview = os.path.join(out, "overview.png")
-    gallery.render(scene, overview, (960, 540))
-    print(f"Overview: {overview}")
     return paths
 
 
-def render_animation(scene, built, out):
-    animated = [b for b in built if b.exhibit.animated]
-    frames = list(range(kit.FRAMES[0], kit.FRAMES[1], ANIMATION_STEP))
-    fps = scene.render.fps // ANIMATION_STEP
+def render_animation(scene, built, out, quick=False, mp4=True):
+    animated = [b for b in built
+                if b.exhibit.animated and b.exhibit.key not in ANIMATION_LEAVES_OUT]
+    step = ANIMATION_STEP
+    frames = list(range(kit.FRAMES[0], kit.FRAMES[1], step))
+    if quick:
+        frames = frames[:2]
+    fps = scene.render.fps // step
     t0 = time.monotonic()
 
-    def progress(done, total):
-        if done % 8 == 0 or done == total:
-            print(f"Animation: {done}/{total} frames ({time.monotonic() - t0:.0f} s)")
+    def progress(b, seconds):
+        print(f"Animation: '{b.exhibit.title}', {len(frames)} frames ({seconds:.1f} s)",
+              flush=True)
 
-    pictures = gallery.animation_frames(animated, frames, gallery.TILE_SIZE,
-                                        ANIMATION_COLUMNS, progress=progress)
+    pictures = gallery.animation_frames(animated, frames, QUICK_TILE if quick else
+                                        gallery.TILE_SIZE, ANIMATION_COLUMNS,
+                                        progress=progress)
     path = os.path.join(out, "animation.gif")
     size = gif.write(path, pictures, delay_cs=round(100 / fps))
-    print(f"Animation: {path} ({len(pictures)} frames, {size / 1e6:.2f} MB)")
-    mp4 = os.path.join(out, "animation.mp4")
-    if gallery.write_mp4(pictures, mp4, fps):
-        print(f"Animation: {mp4} ({os.path.getsize(mp4) / 1e6:.2f} MB)")
+    print(f"Animation: {path} ({len(pictures)} frames, {size / 1e6:.2f} MB, "
+          f"{time.monotonic() - t0:.0f} s)")
+    if not mp4:
+        return
+    path = os.path.join(out, "animation.mp4")
+    if gallery.write_mp4(pictures, path, fps):
+        print(f"Animation: {path} ({os.path.getsize(path) / 1e6:.2f} MB)")
     else:
         print("Animation: this Blender has no FFmpeg: no MP4 (the GIF is written)")
 
@@ -152,8 +194,12 @@ def parse_args(argv):
                         ", ".join(exhibits.BY_KEY))
     parser.add_argument("--no-gallery", action="store_true")
     parser.add_argument("--no-animation", action="store_true")
-    parser.add_argument("--out", help="where the pictures go (default docs/gallery, or "
-                        "demo/gallery with --only)")
+    parser.add_argument("--out", help="where the pictures go (default demo/gallery; "
+                        "docs/gallery with --update-gallery)")
+    parser.add_argument("--update-gallery", action="store_true",
+                        help="write the committed gallery, docs/gallery/ (the full demo only)")
+    parser.add_argument("--quick", action="store_true",
+                        help="the smallest run: small stills, a two-frame animation")
     return parser.parse_args(argv)
 
 
@@ -169,22 +215,32 @@ def main(argv=None):
             sys.exit(f"make_demo.py: unknown exhibit(s) {unknown}; known: "
                      f"{', '.join(exhibits.BY_KEY)}")
         chosen = [exhibits.BY_KEY[k] for k in keys]
+    if args.update_gallery and (args.only or args.quick or args.out):
+        sys.exit("make_demo.py: --update-gallery writes the full gallery: not with --only, "
+                 "--quick or --out")
     scene, built = build_scene(chosen)
-    out = args.out or os.path.join(*((HERE, "gallery") if args.only else (REPO, "docs", "gallery")))
+    if args.out:
+        out = os.path.abspath(args.out)
+    elif args.update_gallery:
+        out = os.path.join(REPO, "docs", "gallery")
+    else:
+        out = os.path.join(HERE, "gallery")
     # A partial scene (--only) does not replace the full demo file.
     blend = os.path.join(HERE, "gallery" if args.only else "", "morph_demo.blend")
     os.makedirs(os.path.dirname(blend), exist_ok=True)
-    bpy.ops.wm.save_as_mainfile(filepath=blend, compress=True)
+    with gallery.quiet(also=r"^Info: Saved"):
+        bpy.ops.wm.save_as_mainfile(filepath=blend, compress=True)
     print(f"Demo scene: {blend} ({len(built)} exhibits, built in "
           f"{time.monotonic() - t_start:.0f} s)")
     if not args.no_gallery:
-        render_gallery(scene, built, out, replace=not args.only)
+        render_gallery(scene, built, out, replace=not args.only,
+                       size=QUICK_STILL if args.quick else gallery.STILL_SIZE, tidy=True)
     if not args.no_animation:
         os.makedirs(out, exist_ok=True)
-        render_animation(scene, built, out)
+        render_animation(scene, built, out, quick=args.quick)
     gallery.remove_picture_scenes(built)
     gallery.set_frame(scene, kit.MID)
-    print(f"Demo: done in {time.monotonic() - t_start:.0f} s")
+    print(f"Demo: done in {time.monotonic() - t_start:.0f} s; pictures in {out}")
 
 
 if __name__ == "__main__":

@@ -20,8 +20,8 @@ used instead (the real user's Blender folder is never written to): with the modu
 the variable is set before bpy starts; inside a Blender binary, which has already
 started, the same command is run again in a child process with it set.
 
-Prints ``BLENDER-TESTS: <P> passed, <F> failed, <S> skipped`` and exits non-zero
-on any failure or error.
+Prints ``BLENDER-TESTS: <P> passed, <F> failed, <S> skipped`` (``DEMO-TESTS`` with
+``--suite demo``) and exits non-zero on any failure or error.
 """
 
 import os
@@ -64,6 +64,9 @@ def parse_args():
     parser.add_argument("-k", dest="patterns", action="append", metavar="PATTERN",
                         help="only tests matching PATTERN (unittest -k semantics; repeatable)")
     parser.add_argument("-v", "--verbose", action="store_true", help="(tests are always listed)")
+    parser.add_argument("--suite", choices=("blender", "demo"), default="blender",
+                        help="tests/blender (default), or tests/demo: the demo leaves the "
+                             "checkout clean (minutes; dev.py test runs it once, with 5.3)")
     return parser.parse_args(argv)
 
 
@@ -140,7 +143,8 @@ def main():
             temp_dirs.append(tempfile.mkdtemp(prefix="morph-build-"))
             zip_path = build_zip(temp_dirs[-1])
         install(zip_path)
-        return dev.run_unittest(os.path.join(REPO, "tests", "blender"), "BLENDER",
+        os.environ["MORPH_ZIP"] = zip_path      # for tests that start the demo (as dev.py demo)
+        return dev.run_unittest(os.path.join(REPO, "tests", args.suite), args.suite.upper(),
                                 args.patterns, verbosity=2, pattern="test_*.py")
     finally:
         for path in temp_dirs:

@@ -13,7 +13,7 @@ import bpy
 import numpy as np
 
 from demo import exhibits, gallery, gif, kit
-from tests.blender.support import reset_scene
+from tests.blender.support import captured_stderr, reset_scene
 
 SIZE = (160, 100)
 
@@ -73,6 +73,87 @@ class TestExhibitPicture(unittest.TestCase):
         right = np.abs(start[:, half:, :3] - still[:, half:, :3]).max(axis=2) > 0.05
         self.assertLess(float(left.mean()), 0.01, "the original does not move")
         self.assertGreater(float(right.mean()), 0.05, "the tapered copy does")
+
+
+class TestJiggleStrip(unittest.TestCase):
+    """The jiggle exhibit's still is a strip of frames (a still cannot show a wobble):
+    snapshots of the simulated column at several frames, with a camera of their own."""
+
+    @classmethod
+    def setUpClass(cls):
+        reset_scene()
+        cameras = kit.new_collection("Cameras")
+        cls.built = exhibits.build(exhibits.BY_KEY["ffd_jiggle"], (0.0, 0.0, 0.0), cameras)
+
+    @classmethod
+    def tearDownClass(cls):
+        gallery.remove_picture_scenes([cls.built])
+
+    def snapshots(self):
+        strip = self.built.collection.children["Jiggle frames"]
+        return sorted((o for o in strip.objects if o.name.startswith("Jelly at frame")),
+                      key=lambda o: o.location.x)
+
+    def test_the_strip_shows_different_frames(self):
+        snaps = self.snapshots()
+        self.assertGreaterEqual(len(snaps), 3)
+        # The top of each snapshot, relative to its own bottom: the lean differs per frame
+        # (the wobble), and the first one (before the jump) stands upright.
+        leans = []
+        for snap in snaps:
+            co = kit.vertices(snap)
+            top = co[co[:, 2] > co[:, 2].max() - 1e-3]
+            bottom = co[co[:, 2] < co[:, 2].min() + 1e-3]
+            leans.append(float(top[:, 0].mean() - bottom[:, 0].mean()))
+        self.assertAlmostEqual(leans[0], 0.0, delta=0.02)
+        self.assertGreater(max(leans) - min(leans), 0.2, leans)
+        self.assertGreater(len({round(v, 2) for v in leans}), 2, leans)
+
+    def test_the_still_is_taken_by_the_strip_camera(self):
+        self.assertIsNotNone(self.built.still_camera)
+        self.assertIsNot(self.built.still_camera, self.built.camera)
+        with tempfile.TemporaryDirectory(prefix="morph-gallery-test-") as tmp:
+            still = gallery.render_exhibit(self.built, os.path.join(tmp, "a.png"), SIZE)
+            live = gallery.render_exhibit(self.built, os.path.join(tmp, "b.png"), SIZE,
+                                          frame=self.built.exhibit.still)
+        self.assertEqual(gallery.picture_scene(self.built).camera, self.built.camera)
+        differ = np.abs(still[..., :3] - live[..., :3]).max(axis=2) > 0.05
+        self.assertGreater(float(differ.mean()), 0.05)
+
+
+class TestQuietAndTidy(unittest.TestCase):
+
+    def test_quiet_keeps_routine_lines_off_the_console_and_shows_the_rest(self):
+        with captured_stderr() as cap:
+            with gallery.quiet():
+                os.write(1, b"00:01.234  render           | Saved: '/tmp/x/tile.png'\n")
+                os.write(1, b"Video append frame 7\n")
+                os.write(2, b"WARNING something real\n")
+        self.assertIn("WARNING something real", cap.text)
+        self.assertNotIn("Saved:", cap.text)
+        self.assertNotIn("Video append", cap.text)
+
+    def test_tidy_png_keeps_the_pixels_and_drops_the_metadata(self):
+        rng = np.random.default_rng(3)
+        image = rng.integers(0, 256, (6, 9, 3)).astype(np.float32) / 255.0
+        with tempfile.TemporaryDirectory(prefix="morph-tidy-test-") as tmp:
+            paths = [gallery.write_png(os.path.join(tmp, f"{n}.png"), image) for n in (1, 2)]
+            before = open(paths[0], "rb").read()
+            for path in paths:
+                gallery.tidy_png(path)
+            after = [open(p, "rb").read() for p in paths]
+            back = gallery.read_png(paths[0])
+        self.assertEqual(after[0], after[1])
+        self.assertLessEqual(len(after[0]), len(before))
+        kinds, i = [], 8
+        while i < len(after[0]):
+            n = int.from_bytes(after[0][i:i + 4], "big")
+            kinds.append(after[0][i + 4:i + 8])
+            i += 12 + n
+        self.assertTrue(set(kinds) <= set(gallery.PNG_KEPT), kinds)
+        self.assertEqual(kinds[0], b"IHDR")
+        self.assertEqual(kinds[-1], b"IEND")
+        np.testing.assert_allclose(back[..., :3], image, atol=0.5 / 255)
 
 
 class TestContactSheet(unittest.TestCase):

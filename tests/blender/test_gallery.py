@@ -81,7 +81,9 @@ class TestJiggleStrip(unittest.TestCase):
 
     @classmethod
     def setUpClass(cls):
-        reset_scene()
+        scene = reset_scene()
+        # The demo's frame range (kit.empty_scene): the simulation covers the scene's range.
+        scene.frame_start, scene.frame_end = kit.FRAMES[0], kit.FRAMES[1] - 1
         cameras = kit.new_collection("Cameras")
         cls.built = exhibits.build(exhibits.BY_KEY["ffd_jiggle"], (0.0, 0.0, 0.0), cameras)
 

@@ -467,7 +467,8 @@ def build_ffd_jiggle(c):
 #: Where the still's strip of frames stands, behind the animated exhibit (out of its
 #: camera's clipping range) and how far apart its snapshots are.
 STRIP_BEHIND = 8.0
-STRIP_SPACING = 1.75
+STRIP_SPACING = 2.2
+STRIP_SHIFT = -0.25          # the snapshots lean right: the row a little to the left
 
 
 def _jiggle_strip(c, obj, standin, jump, settle, count=5):
@@ -504,7 +505,7 @@ def _jiggle_strip(c, obj, standin, jump, settle, count=5):
             width = STRIP_SPACING * len(frames)
             for n, frame in enumerate(frames):
                 dg = evaluated(frame)
-                x = (n - (len(frames) - 1) / 2.0) * STRIP_SPACING
+                x = (n - (len(frames) - 1) / 2.0) * STRIP_SPACING + STRIP_SHIFT
                 for source in (obj, standin):
                     mesh = bpy.data.meshes.new_from_object(source.evaluated_get(dg))
                     snap = bpy.data.objects.new(f"{source.name} at frame {frame}", mesh)
@@ -515,7 +516,7 @@ def _jiggle_strip(c, obj, standin, jump, settle, count=5):
     finally:
         bpy.data.scenes.remove(own)
     for n, frame in enumerate(frames):
-        x = (n - (len(frames) - 1) / 2.0) * STRIP_SPACING
+        x = (n - (len(frames) - 1) / 2.0) * STRIP_SPACING + STRIP_SHIFT
         c.caption(f"frame {frame}", x, STRIP_BEHIND - 0.2, -0.35)
     c.caption(f"the keyed points jump at frame {jump}; the springs overshoot, swing back",
               0.0, STRIP_BEHIND - 0.2, -0.85)
@@ -784,7 +785,7 @@ EXHIBITS = [
     Exhibit("stack", "A stack: twist, taper, bend", build_stack, ((0, 0, 1.6), 7.4, 12),
             spec="4"),
     Exhibit("ffd_sequence", "FFD: bulging, then bending", build_ffd_sequence,
-            ((0, 0, 1.1), 9.6, 14), spec="5"),     # wide: the bent cage stays below the title
+            ((0, 0, 1.5), 9.6, 14), spec="5"),     # wide: the bent cage stays below the title
     Exhibit("ffd_hierarchy", "Hierarchical FFD: coarse + fine", build_ffd_hierarchy,
             ((0, 0, 1.35), 8.4, 14), still=25, spec="5"),
     Exhibit("ffd_tool", "An FFD tool travelling over the object", build_ffd_tool,

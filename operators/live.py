@@ -393,12 +393,22 @@ def _proven(obj, kb, keys, cache):
     fp = ownership.live_fingerprint(keys)
     if fp:
         if ownership.holds(kb, fp):
-            return True
+            return _settings_or_distinct(kb, keys, fp)
         n = len(obj.data.vertices)
         return (cache is not None and cache.live_pointer == kb.as_pointer()
                 and ownership.fingerprint_count(fp) not in (None, n)
                 and cache.live_count not in (None, n) and kb.name == obj.morph.live_key)
     return kb != keys.reference_key and ownership.is_legacy_live_name(kb.name)
+
+
+def _settings_or_distinct(kb, keys, fp):
+    """A key holding Morph's last write is Morph's when it also has the live key's settings
+    (value 1, relative to the reference ...), or when that write differs from the reference
+    key (then no copy of the Basis can hold it): a write equal to the Basis (an identity
+    stack) proves nothing by itself."""
+    if _live_key_settings_ok(kb, keys):
+        return True
+    return not ownership.holds(keys.reference_key, fp)
 
 
 def _find_own_key(obj, keys):
@@ -409,7 +419,10 @@ def _find_own_key(obj, keys):
     for kb in keys.key_blocks:
         if kb == keys.reference_key:
             continue
-        if (ownership.holds(kb, fp) if fp else ownership.is_legacy_live_name(kb.name)):
+        if fp:
+            if ownership.holds(kb, fp) and _settings_or_distinct(kb, keys, fp):
+                found.append(kb)
+        elif ownership.is_legacy_live_name(kb.name):
             found.append(kb)
     return found[0] if len(found) == 1 else None
 

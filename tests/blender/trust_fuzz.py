@@ -61,13 +61,7 @@ MAX_GROUPS = 8        # vertex groups per object
 #: that provoke it). While a name is listed, the seeded runs leave those step kinds out and
 #: its minimal repro in test_trust_fuzz is an expected failure. Remove the entry when the bug
 #: is fixed: the steps come back into the random runs and the repro must pass.
-KNOWN_BUGS = {
-    "basis_copy_adopted": (
-        "the live key removed while the stack is off (its last write was the Basis): a user "
-        "key that is a copy of the Basis matches the fingerprint and is taken as the live "
-        "key (value set to 1, vertex group cleared, then written)",
-        ()),
-}
+KNOWN_BUGS = {}
 
 
 class TrustViolation(AssertionError):
@@ -1606,6 +1600,9 @@ FIXED_BUGS = {
     "stale_rest_repair_shared": "the same on a mesh shared with a second stack",
     "legacy_name_basis_repair": "the same with the Basis renamed to a legacy live-key name "
                                 "('Morph.001') before it is deleted",
+    "basis_copy_adopted": "the live key removed while its last write equalled the Basis: a "
+                          "user copy of the Basis was taken as the live key (an identity write "
+                          "now also needs the live key's settings)",
 }
 
 

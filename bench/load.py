@@ -33,6 +33,7 @@ seed and the violation, if any (the script then fails). ``--trust-only`` runs on
 """
 
 import argparse
+import importlib
 import glob
 import os
 import resource
@@ -387,6 +388,16 @@ def main(argv=None):
         print_memory(memory)
         load = run_load(args.objects, args.vertices_per_object, args.frames)
         print_load(load)
+    if not args.trust_only:
+        # Budgets against measurements: bake (above), a 17^3 FFD binding, a big polyline bind.
+        sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+        import trust_load
+        budget = importlib.import_module(ADDON + ".operators.budget")
+        bake = dict(memory, estimate=budget.bake_bytes(memory["vertices"], memory["frames"]))
+        big = 1000 if args.quick else 1_000_000
+        trust_load.print_rows(trust_load.ffd_memory(big, 17),
+                              trust_load.polyline_bind_time(big, 100 if args.quick else 10_000),
+                              bake)
     if args.trust_steps > 0:
         trust = run_trust(args.trust_steps, args.trust_seed, args.trust_all)
         print_trust(trust)

@@ -300,7 +300,7 @@ def _bind_block(p, fr):
 # candidates, give the same segment, d and r bit for bit.  Every bound carries a slack of
 # _SLACK times the magnitudes involved, far above float64 rounding.
 
-_CHUNK = 1 << 16          # points per chunk (progress is reported between chunks)
+_CHUNK = 1 << 15          # points per chunk (progress is reported between chunks)
 _EVAL_BLOCK = 1 << 14     # point-segment pairs per vectorised block (cache sized)
 _LEAF_POINTS = 4          # a cell with this many points or fewer is evaluated exactly
 _LEAF_PAIRS = 32         # ... and one with at most this many point-segment pairs
@@ -309,6 +309,8 @@ _SLACK = 1e-12            # relative slack of every bound (float64 rounding is ~
 _HUGE = 1e100             # beyond this coordinate magnitude the exhaustive search is used
 _EXHAUSTIVE_PAIRS = 1 << 16   # problems this small (points x segments) are searched exhaustively
 _PAIR_BYTES = 360         # temporaries per pair in a block (about 45 float64 values)
+_LEVEL_BYTES = 130        # per pair of a quadtree level (bounds, masks, candidate lists)
+_TESTS_PER_POINT = 40     # bind_cost's estimate of the tests per point of the index
 
 
 _DENSE = 10               # rows of the segment table gathered for every pair
@@ -740,7 +742,7 @@ def bind(points, polyline, progress=None):
 
     **Cost.** The result is exactly (bit for bit) that of testing every segment for every
     point, but only the segments that can win are tested: the points are sorted along a
-    Z-order curve and, in chunks of 65536, put in a quadtree
+    Z-order curve and, in chunks of 32768, put in a quadtree
     whose cells keep only the segments not provably beaten for every point of the cell (by
     bounds of the distances over the cell, and by bands of consecutive regions covering the
     cell); a point whose result the bounds do not certify is searched exhaustively. The
@@ -778,14 +780,18 @@ def bind(points, polyline, progress=None):
 
 def bind_cost(n_points, n_polyline):
     """Estimated cost of :func:`bind` for ``n_points`` points and an ``n_polyline``-point
-    polyline: ``(work, peak_bytes)``.
+    polyline: ``(work, peak_bytes)``, two ints.
 
-    ``work`` counts point-segment tests (each about 20 to 40 float operations; machine
-    independent), for a curve that is not pathological (the search tests a handful of
-    segments per point, plus every segment once per chunk of 65536 points and a few
-    quadtree levels); ``peak_bytes`` is the memory bind needs besides its input: the sorted
-    copy, the codes and the result arrays (about 80 bytes per point) plus the temporaries of
-    one block of tests. Both are estimates, meant to warn before a long bind.
+    ``work`` counts point-segment tests (each some 40 numpy element operations; machine
+    independent: measured about 0.1 to 0.25 microseconds of CPU each here). The exhaustive
+    search of tiny problems makes ``n_points x (n_polyline - 1)`` of them; the indexed one
+    about ``_TESTS_PER_POINT`` per point (measured 14 to 110 with 10,000-point curves over
+    grids of 262k and 1M points: more where the segments are much shorter than the spacing
+    of the points) plus every segment a few times per chunk of 32768 points.
+    ``peak_bytes`` is the memory bind allocates besides its input: about 90 bytes per point
+    (the Morton codes, the sorted copy, the result) plus the temporaries of one quadtree
+    level of one chunk (measured 60 to 100 MB at most). Estimates, meant to warn before a
+    long bind, not limits.
     """
     func = "bind_cost"
     n = _validate.count(n_points, func, "n_points")
@@ -794,14 +800,11 @@ def bind_cost(n_points, n_polyline):
         _validate.fail(func, f"n_polyline must be >= 2, got {m}")
     k = m - 1
     if n * k <= _EXHAUSTIVE_PAIRS or k == 1:
-        work = n * k
-        block = min(n * k, max(_PAIR_BLOCK, k))
-    else:
-        chunks = -(-n // _CHUNK)
-        work = n * min(k, 24) + chunks * k * 24
-        block = max(_EVAL_BLOCK, k)
-    peak = 80 * n + _PAIR_BYTES * block + 32 * min(k * 4, n * 4)
-    return int(work), int(peak)
+        return int(n * k), int(80 * n + _PAIR_BYTES * min(n * k, max(_PAIR_BLOCK, k)))
+    chunks = -(-n // _CHUNK)
+    work = n * min(k, _TESTS_PER_POINT) + chunks * k * 8
+    level = _LEVEL_BYTES * min(n, _CHUNK) * min(k, _TESTS_PER_POINT // 2)
+    return int(work), int(90 * n + level + _PAIR_BYTES * max(_EVAL_BLOCK, k))
 
 
 def deform(binding, polyline):

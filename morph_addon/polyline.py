@@ -841,7 +841,7 @@ def deform(binding, polyline):
     with np.errstate(over="ignore", invalid="ignore"):
         for a in range(0, k.shape[0], _DEFORM_BLOCK):
             b = min(k.shape[0], a + _DEFORM_BLOCK)
-            ax, ay, tx, ty, length, ca, cb = table[:, k[a:b]]
+            ax, ay, tx, ty, length, ca, cb = np.take(table, k[a:b], axis=1)
             dd, rr = d[a:b], r[a:b]
             s_a = ca * dd
             s_b = length + cb * dd

@@ -293,11 +293,15 @@ def _bind_block(p, fr):
 # distance is at most the distance to the crossing of the two boundary lines (and equals
 # the Euclidean distance where no point of the cell lies beyond both lines).  A segment is
 # dropped from a cell when, for every point of the cell, (1) its region distance exceeds the
-# tie tolerance of the smallest region distance, or (2) another candidate's region contains
-# the whole cell and has a smaller |d|.  Neither can hold for the segment the rule picks,
-# and a dropped segment changes neither the smallest distance nor the tie set of the winner,
-# so the leaves, evaluated exactly with the operations of _bind_block on the remaining
-# candidates, give the same segment, d and r bit for bit.  Every bound carries a slack of
+# tie tolerance of an upper bound of the smallest region distance (then it is neither the
+# nearest region nor tied with it), or (2) its |d| exceeds the largest |d| of a band of
+# consecutive candidate regions covering the cell (see _band_bound).  The leaves are
+# evaluated exactly, with the operations of _bind_block, on the remaining candidates, so
+# the winner's segment, d and r are the same bits.  Rule (2) assumes that the region
+# covering a point is tied in floating point; each leaf point checks that its winner is
+# tied (distance <= _TIE * extent) with |d| within the bound, which makes the dropped
+# segments provably worse, and a point failing the check (possible only through rounding
+# on a band's inner bisectors) is searched exhaustively.  Every bound carries a slack of
 # _SLACK times the magnitudes involved, far above float64 rounding.
 
 _CHUNK = 1 << 15          # points per chunk (progress is reported between chunks)
@@ -355,7 +359,7 @@ def _pair_terms(px, py, g):
     dist = np.where(only_a, -dA, 0.0)
     dist = np.where(only_b, -dB, dist)
     need = (only_a & ~proj_a) | (only_b & ~proj_b) | both
-    return d, gA, gB, dA, dB, dist, need, both, proj_a, proj_b, s
+    return d, gA, gB, dA, dB, dist, need, s
 
 
 def _apex(mask, s, d, dA, dB, tab, seg):
@@ -517,8 +521,8 @@ def _evaluate(xs, ys, pts, cstart, ccount, limit, cand, tab, extent, seg_out, d_
         seg = cand[_expand(cstart[a:b], counts)]
         p = pts[a:b]
         g = np.take(tab[:_DENSE], seg, axis=1)
-        d, gA, gB, dA, dB, dist, need, _, _, _, s = _pair_terms(np.repeat(xs[p], counts),
-                                                                np.repeat(ys[p], counts), g)
+        d, gA, gB, dA, dB, dist, need, s = _pair_terms(np.repeat(xs[p], counts),
+                                                       np.repeat(ys[p], counts), g)
         if need.any():
             dist[need] = _apex(need, s, d, dA, dB, tab, seg)
         starts = _segment_starts(counts)

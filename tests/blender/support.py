@@ -13,7 +13,7 @@ import unittest
 import bpy
 import numpy as np
 
-ADDON_MODULE = "bl_ext.user_default.morph"
+from tests.blender import ADDON as ADDON_MODULE  # noqa: E402  (from the manifest)
 
 
 def addon():

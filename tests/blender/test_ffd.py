@@ -15,7 +15,7 @@ import numpy as np
 from mathutils import Matrix
 
 from tests.blender.support import (
-    MorphTestCase, activate, add_cylinder, add_deformer, addon_module, core,
+    ADDON_MODULE, MorphTestCase, activate, add_cylinder, add_deformer, addon_module, core,
     evaluated_positions, live, rest_positions, select_only, settle,
 )
 
@@ -564,7 +564,7 @@ class TestRenderAndEditMode(FFDTestCase):
         out = os.path.join(tmp, "seen.json")
         script = textwrap.dedent(f"""
             import bpy, json, os, numpy as np
-            bpy.ops.preferences.addon_enable(module="bl_ext.user_default.morph")
+            bpy.ops.preferences.addon_enable(module={ADDON_MODULE!r})
             bpy.ops.wm.open_mainfile(filepath={blend!r})
             seen = {{}}
             def grab(scene, depsgraph=None):

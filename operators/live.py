@@ -184,6 +184,13 @@ class EvalContext:
         """A non-fatal message for deformer ``d`` (it still applies)."""
         self.warnings[d.uid] = message
 
+    @property
+    def defer_binds(self):
+        """A callable ``(uid, key, points, bind) -> None`` when long bindings should be
+        handed to it (the Bind operator runs them with progress and Esc) instead of made
+        here; None: bind here (frame changes, renders, scripts)."""
+        return _bind_deferrals.get(object_key(self.obj))
+
 
 # -- reading (helpers in common) -------------------------------------------------
 def bake_key_names(stack):
@@ -596,6 +603,34 @@ def ensure_live_key(obj):
 
 
 _sinks = {}     # object key -> callable receiving the result instead of the live key
+_bind_deferrals = {}   # object key -> callable taking long bindings (see EvalContext)
+
+
+class deferring_binds:
+    """``with live.deferring_binds(obj, take):`` long bindings met while evaluating ``obj``
+    are handed to ``take(uid, key, points, bind)`` instead of made (the deformer reports
+    that it is binding); ``store_binding`` puts the finished one in place."""
+
+    def __init__(self, obj, take):
+        self._key, self._take = object_key(obj), take
+
+    def __enter__(self):
+        _bind_deferrals[self._key] = self._take
+
+    def __exit__(self, *_exc):
+        _bind_deferrals.pop(self._key, None)
+
+
+def failed_binding(message):
+    """A binding that is not there, with the message the deformer shows instead."""
+    return _FailedBinding(message)
+
+
+def store_binding(obj, uid, key, points, binding):
+    """A binding made outside the evaluation (the Bind operator's worker thread)."""
+    cache = _caches.setdefault(object_key(obj), ObjectCache())
+    cache.bindings[uid] = (key, points, binding)
+    cache.signature = None
 
 
 class redirected:

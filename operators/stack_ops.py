@@ -2,10 +2,12 @@
 """Operators that edit a Morph stack: add, remove, move, duplicate, bind, refresh."""
 
 import re
+import threading
 
 import bpy
 from bpy.props import BoolProperty, EnumProperty
 
+from ..morph_addon import polyline as polyline_core
 from . import animpaths, kinds, live
 
 
@@ -283,6 +285,100 @@ class MORPH_OT_bind_deformer(bpy.types.Operator):
         obj = context.object
         bind(obj, obj.morph.active)
         live.evaluate_object(obj, force=True)
+        return {'FINISHED'}
+
+    # -- the UI: long bindings in a worker thread, progress, Esc restores ----------------
+    def invoke(self, context, _event):
+        obj = context.object
+        if context.window is None:
+            return self.execute(context)
+        self._obj, self._jobs = obj, []
+        d = obj.morph.active
+        self._saved = {name: getattr(d, name) for name in ("bound_vertex_count",
+                                                             "polyline_curve")}
+        self._saved_rest = [tuple(p.co) for p in d.polyline_rest]
+        self._saved_frame = tuple(d.polyline_frame)
+        cache = live.cache_of(obj)
+        self._saved_binding = None if cache is None else cache.bindings.get(d.uid)
+        bind(obj, d)
+        with live.deferring_binds(obj, lambda *job: self._jobs.append(job)):
+            live.evaluate_object(obj, force=True)
+        if not self._jobs:
+            return {'FINISHED'}
+        return self._start_worker(context)
+
+    def _start_worker(self, context):
+        uid, key, points, rest = self._jobs[0]
+        self._state = {"fraction": 0.0, "cancel": False, "result": None, "error": None}
+        state = self._state
+
+        def progress(fraction):
+            state["fraction"] = fraction
+            if state["cancel"]:
+                raise KeyboardInterrupt("cancelled")
+
+        def work():
+            try:
+                state["result"] = polyline_core.bind(points, rest, progress=progress)
+            except KeyboardInterrupt:
+                state["error"] = "cancelled"
+            except (ValueError, MemoryError) as exc:
+                state["error"] = str(exc) or "not enough memory"
+
+        self._thread = threading.Thread(target=work, daemon=True)
+        self._thread.start()
+        wm = context.window_manager
+        wm.progress_begin(0, 100)
+        self._timer = wm.event_timer_add(0.1, window=context.window)
+        wm.modal_handler_add(self)
+        context.workspace.status_text_set("Binding the polyline... Esc: cancel")
+        return {'RUNNING_MODAL'}
+
+    def modal(self, context, event):
+        if event.type == 'ESC':
+            self._state["cancel"] = True
+        if event.type not in {'TIMER', 'ESC'}:
+            return {'RUNNING_MODAL'}
+        context.window_manager.progress_update(int(100 * self._state["fraction"]))
+        if self._thread.is_alive():
+            return {'RUNNING_MODAL'}
+        return self.finish_worker(context)
+
+    def finish_worker(self, context):
+        """The worker ended: store its binding, or put things back as they were."""
+        wm = context.window_manager
+        if getattr(self, "_timer", None) is not None:
+            wm.event_timer_remove(self._timer)
+        wm.progress_end()
+        context.workspace.status_text_set(None)
+        obj, state = self._obj, self._state
+        uid, key, points, _rest = self._jobs[0]
+        if state["result"] is None:
+            # Put back what Bind changed: the recorded polyline and the old binding (or,
+            # when there was none, a note that it still needs binding: not bound here).
+            d = next((x for x in obj.morph.deformers if x.uid == uid), None)
+            if d is not None:
+                with live.suspended():
+                    for name, value in self._saved.items():
+                        setattr(d, name, value)
+                    d.polyline_rest.clear()
+                    for co in self._saved_rest:
+                        d.polyline_rest.add().co = co
+                    d.polyline_frame = self._saved_frame
+            if self._saved_binding is not None:
+                live.store_binding(obj, uid, *self._saved_binding)
+            else:
+                live.store_binding(obj, uid, key, points, live.failed_binding(
+                    "not bound: the binding was cancelled (press Bind)"))
+            live.evaluate_object(obj, force=True)
+            message = state["error"] or "cancelled"
+            self.report({'WARNING'} if message == "cancelled" else {'ERROR'},
+                        "Bind cancelled: nothing changed" if message == "cancelled"
+                        else f"Bind failed: {message}")
+            return {'CANCELLED'}
+        live.store_binding(obj, uid, key, points, state["result"])
+        live.evaluate_object(obj, force=True)
+        self.report({'INFO'}, f"Bound {len(points):,} vertices")
         return {'FINISHED'}
 
 

@@ -17,6 +17,9 @@ from .base import (DeformerError, Kind, bind_and_reevaluate, check_invertible, c
                    selected_meshes)
 
 BOUNDARY_COLOR = (0.85, 0.3, 1.0, 0.8)
+#: binding work (``polyline.bind_cost``) above which the Bind operator binds in a worker
+#: thread with progress and Esc (about a second here)
+LONG_BIND_WORK = 2_000_000
 
 
 class MorphPoint(bpy.types.PropertyGroup):
@@ -139,8 +142,15 @@ class Polyline(Kind):
             # Bound once (like Blender's Surface Deform): later changes of the shape this
             # deformer receives (animated shape keys, earlier deformers) move by the
             # polyline's displacement at the bound positions, without binding again.
-            binding, bound_xy = ctx.cache.bound_once(
-                d.uid, xy, key, lambda: core(polyline.bind, xy, rest[:, :2]))
+            def make():
+                take = ctx.defer_binds
+                if take is not None and (polyline.bind_cost(len(xy), len(rest))[0]
+                                         > LONG_BIND_WORK):
+                    take(d.uid, key, np.array(xy), rest[:, :2].copy())
+                    raise DeformerError("binding (see the progress bar; Esc cancels)")
+                return core(polyline.bind, xy, rest[:, :2])
+
+            binding, bound_xy = ctx.cache.bound_once(d.uid, xy, key, make)
             out = core(polyline.deform, binding, now[:, :2])
             if bound_xy is not xy:
                 out = out + (xy - bound_xy)

@@ -13,8 +13,9 @@ product with the displacement of the control points, the third axis per point), 
 multiply-adds per second of ONE numpy float32 matrix product of the same size (all the points'
 outer products times the displacement matrix, ``(N, K) @ (K, 3 r)`` with ``K = r^2``), their
 ratio, and the binding's bytes per vertex. Each figure is the best of several runs, deform
-and reference alternating (the machine may be shared). :func:`ffd_rows` returns the rows as
-dicts for other scripts.
+and reference alternating (the machine may be shared: the load average is printed, and on
+a busy machine wall-clock times of long runs include the time other processes ran).
+:func:`ffd_rows` returns the rows as dicts for other scripts.
 """
 
 import argparse
@@ -100,7 +101,8 @@ def main(argv=None):
     args = parser.parse_args(argv)
     sizes = [(n, r) for n in _ints(args.vertices) for r in _ints(args.lattices)]
     threads = _ints(args.threads) or [None]
-    print(f"numpy {np.__version__}, {os.cpu_count()} cores")
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"numpy {np.__version__}, {os.cpu_count()} cores, load average {load:.1f}")
     print(f"{'vertices':>9} {'lattice':>8} {'threads':>7} {'deform ms':>10} {'GMAC/s':>7} "
           f"{'GEMM GMAC/s':>11} {'ratio':>6} {'bind ms':>8} {'B/vertex':>8} {'estimate':>8}")
     for row in ffd_rows(sizes, threads, args.repeat):

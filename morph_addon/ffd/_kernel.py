@@ -26,6 +26,9 @@ from .. import parallel
 # 2 * 65536 * 4 multiply-adds in the calling thread (larger ones wake its own threads, whose
 # hand-off costs milliseconds on a busy machine); the threads here are ours.
 _GEMM_MACS = 2 * 65536 * 4 - 1
+# Displacement entries below this fraction of the largest are dropped (far below float32
+# rounding; keeps the products out of the subnormal range).
+_TINY_DELTA = 1e-12
 # Bytes of the per-block outer-product buffer (the block size follows from it).
 _BLOCK_BYTES = 1 << 20
 _MIN_BLOCK, _MAX_BLOCK = 256, 8192
@@ -34,7 +37,7 @@ _MIN_BLOCK, _MAX_BLOCK = 256, 8192
 MIN_PARALLEL = 32768
 # Multiply-adds per point below which one thread is used: the small lattices' work is
 # memory-bound and a second thread measured no faster (bench/ffd_core.py --threads 1,2).
-MIN_PARALLEL_MACS = 2000
+MIN_PARALLEL_MACS = 1000
 
 THREADS = None
 """Threads used by :func:`displace` (None: :data:`morph_addon.parallel.WORKERS`)."""
@@ -82,9 +85,15 @@ def displace(tables, delta, out, rows=None, weight=None, threads=None):
     a, b, f = plan(degrees)
     ta, tb, tf = tables[a], tables[b], tables[f]
     sa, sb, sf = ta.shape[0], tb.shape[0], tf.shape[0]
-    # D'^T: rows (i_f, xyz), columns (i_a, i_b)
-    dmat = np.ascontiguousarray(
-        np.transpose(delta, (f, 3, a, b)).reshape(sf * 3, sa * sb), dtype=dtype)
+    # D'^T: rows (i_f, xyz), columns (i_a, i_b), scaled to at most 1 with entries below
+    # _TINY_DELTA of the largest set to 0: no subnormal products with the tables' entries
+    # (which are 0 or above 1e-10 in float32)
+    scale = float(np.abs(delta).max())
+    if scale == 0.0:
+        return out
+    dmat = np.transpose(delta, (f, 3, a, b)).reshape(sf * 3, sa * sb) / scale
+    dmat[np.abs(dmat) < _TINY_DELTA] = 0.0
+    dmat = np.ascontiguousarray(dmat, dtype=dtype)
     block, sub = sizes(degrees, dtype.itemsize)
 
     def run(lo, hi, wbuf, ybuf, dbuf, tbuf):
@@ -104,9 +113,10 @@ def displace(tables, delta, out, rows=None, weight=None, threads=None):
         for k in range(1, sf):
             np.multiply(cf[k], y[3 * k:3 * k + 3], out=tmp)
             d += tmp
-        moved = d.T                                          # (c, 3)
-        if weight is not None:
-            moved = moved * weight[lo:hi, None]
+        if weight is None:
+            moved = d.T * scale                              # (c, 3) float64
+        else:
+            moved = d.T * (scale * weight[lo:hi, None])
         if rows is None:
             out[lo:hi] += moved
         else:

@@ -19,6 +19,11 @@ from .volume import _bernstein, _local, _rest
 # Points per block while binding (bounds the temporary memory of a bind).
 _BIND_BLOCK = 16384
 
+# Table entries below these (by table item size) are stored as 0: their weight is far below
+# the tables' rounding, and products of such values would be subnormal numbers, which
+# processors multiply on a slow path (degree-16 tables near the box faces are full of them).
+_TINY = {4: 1e-10, 8: 1e-60}
+
 
 def _smooth_weight(d, falloff):
     """``w = (1 - x)^2 (1 + 2x)``, ``x = d / falloff`` (C1 smoothstep from 1 to 0), 0 past 1."""
@@ -97,7 +102,9 @@ class FFD:
     Accuracy: an undeformed lattice (control points equal to :attr:`rest_control_points`)
     returns every point exactly (bitwise, as float64), at any distance from the origin and any
     degree. For deformed lattices the rounding is relative to the DISPLACEMENT, not to the
-    coordinates: with ``dtype=float32`` (default; the products run in float32) the error is
+    coordinates (table entries below ``1e-10``, float32, or ``1e-60``, float64, are stored
+    as 0; their weight is far below the rounding): with ``dtype=float32`` (default; the
+    products run in float32) the error is
     at most about ``2e-7 * max |P - P_rest|`` (measured up to ``1.3e-7`` of it at degrees 1
     to 16, ``1.1e-7`` at degree 12), so within ``1e-7`` of the coordinates' magnitude for any
     displacement up to half of it (tests/core/test_ffd_accuracy.py); with
@@ -309,6 +316,7 @@ def _bind(p, o, s, t, u, degrees, outside, falloff, dtype, func):
         pos = fall_idx if rows is None else np.searchsorted(rows, fall_idx)
         weight[pos] = np.concatenate(fall_w)
     tables = tuple(np.empty((d + 1, n_eval), dtype=dtype) for d in degrees)
+    tiny = _TINY[dtype.itemsize]
     for lo in range(0, n_eval, _BIND_BLOCK):
         hi = min(n_eval, lo + _BIND_BLOCK)
         sel = slice(lo, hi) if rows is None else rows[lo:hi]
@@ -317,7 +325,9 @@ def _bind(p, o, s, t, u, degrees, outside, falloff, dtype, func):
             out = ~inside[sel]
             stu[out] = np.clip(stu[out], 0.0, 1.0)
         for ax in range(3):
-            tables[ax][:, lo:hi] = _bernstein(degrees[ax], stu[:, ax]).T
+            values = _bernstein(degrees[ax], stu[:, ax]).T
+            values[values < tiny] = 0.0
+            tables[ax][:, lo:hi] = values
     for table in tables:
         _frozen(table)
     return {

@@ -87,6 +87,25 @@ class TestKernel(unittest.TestCase):
             macs = sub * (degrees[a] + 1) * (degrees[b] + 1) * 3 * (degrees[f] + 1)
             self.assertTrue(sub == 16 or macs <= _kernel._GEMM_MACS)
 
+    def test_no_subnormal_numbers_in_the_products(self):
+        # degree 16 near the faces: B_16(t) = t^16 underflows; entries are 0 or >= 1e-10
+        # (float32), so outer products stay >= 1e-20 and the scaled displacement >= 1e-12
+        pts = _points(4000, seed=6, spread=(0.0, 0.08))
+        b = ffd.FFD(pts, *BOX, (16, 16, 16))
+        tiny = np.finfo(np.float32).tiny
+        for table in b._tables:
+            nonzero = table[table != 0]
+            self.assertGreaterEqual(nonzero.min(), 1e-10)
+            self.assertTrue((table == 0).any())
+            self.assertFalse(((table > 0) & (table < tiny)).any())
+        # the dropped weights are far below float32 rounding
+        b64 = ffd.FFD(pts, *BOX, (16, 16, 16), dtype=np.float64)
+        r = np.random.default_rng(2)
+        disp = r.normal(0, 0.3, (17, 17, 17, 3))
+        cp = b64.rest_control_points + disp
+        err = np.abs(b.deform(cp) - _brute(b64.stu, cp)).max()
+        self.assertLess(err, 2e-7 * np.abs(disp).max())
+
     def test_unmoved_lattice_skips_the_work_exactly(self):
         pts = _points(100, seed=5)
         b = ffd.FFD(pts, *BOX, (5, 5, 5))

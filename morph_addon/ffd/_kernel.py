@@ -26,9 +26,9 @@ from .. import parallel
 # 2 * 65536 * 4 multiply-adds in the calling thread (larger ones wake its own threads, whose
 # hand-off costs milliseconds on a busy machine); the threads here are ours.
 _GEMM_MACS = 2 * 65536 * 4 - 1
-# Displacement entries below this fraction of the largest are dropped (far below float32
-# rounding; keeps the products out of the subnormal range).
-_TINY_DELTA = 1e-12
+# Displacement entries below this fraction of the largest are dropped, by item size (far
+# below the rounding; keeps the products out of the subnormal range).
+_TINY_DELTA = {4: 1e-12, 8: 1e-150}
 # Bytes of the per-block outer-product buffer (the block size follows from it).
 _BLOCK_BYTES = 1 << 20
 _MIN_BLOCK, _MAX_BLOCK = 256, 8192
@@ -87,12 +87,12 @@ def displace(tables, delta, out, rows=None, weight=None, threads=None):
     sa, sb, sf = ta.shape[0], tb.shape[0], tf.shape[0]
     # D'^T: rows (i_f, xyz), columns (i_a, i_b), scaled to at most 1 with entries below
     # _TINY_DELTA of the largest set to 0: no subnormal products with the tables' entries
-    # (which are 0 or above 1e-10 in float32)
+    # (which are 0 or above 1e-10 in float32, see binding._TINY)
     scale = float(np.abs(delta).max())
     if scale == 0.0:
         return out
     dmat = np.transpose(delta, (f, 3, a, b)).reshape(sf * 3, sa * sb) / scale
-    dmat[np.abs(dmat) < _TINY_DELTA] = 0.0
+    dmat[np.abs(dmat) < _TINY_DELTA[dtype.itemsize]] = 0.0
     dmat = np.ascontiguousarray(dmat, dtype=dtype)
     block, sub = sizes(degrees, dtype.itemsize)
 

@@ -6,16 +6,18 @@ displacement of the control points from the undeformed lattice ``D_ijk = P_ijk -
 adds ``w sum_i A_i sum_j B_j sum_k C_k D_ijk`` to each point (``w = 1`` inside the box, the
 falloff weight outside). The three contractions are factored, one axis at a time:
 
-1. the two largest axes ``(a, b)`` are contracted together by one matrix product per block of
-   points: ``Y = (A_a (x) B_b) @ D'`` with the per-point outer products ``(c, |a| |b|)`` built
-   in the block and ``D'`` the displacement as an ``(|a| |b|, 3 |f|)`` matrix (``f`` the third
-   axis);
+1. the two largest axes ``(a, b)`` are contracted together by matrix products: per block of
+   points the outer products ``W = A_a (x) B_b`` are built as an ``(|a| |b|, c)`` array (one
+   column per point) and ``Y = D'^T @ W`` with ``D'^T`` the displacement as a
+   ``(3 |f|, |a| |b|)`` matrix (``f`` the third axis), in column blocks small enough that
+   the BLAS runs each product in the calling thread;
 2. the third axis ``f`` per point: ``sum_f C_f Y_f``.
 
 Multiply-adds per point: ``|a||b|`` (outer product) ``+ 3 |a||b||f|`` (matrix product)
 ``+ 3 |f|`` (last axis), with ``|x|`` the degree plus one. Blocks of points keep the
 temporaries in the core's cache; large inputs are split between threads
-(:func:`morph_addon.parallel.run_chunks`).
+(:func:`morph_addon.parallel.run_chunks`). The displacement is scaled to at most 1 and the
+result scaled back in float64.
 """
 
 import numpy as np
@@ -62,7 +64,8 @@ def sizes(degrees, itemsize):
     """``(block, sub)``: points per block of the element-wise steps and per matrix product."""
     a, b, f = plan(degrees)
     k = (degrees[a] + 1) * (degrees[b] + 1)
-    sub = max(16, _GEMM_MACS // (k * 3 * (degrees[f] + 1)))
+    # a multiple of 16 columns (the float32 kernels' register blocking; measured faster)
+    sub = max(16, _GEMM_MACS // (k * 3 * (degrees[f] + 1)) // 16 * 16)
     block = min(_MAX_BLOCK, max(_MIN_BLOCK, _BLOCK_BYTES // (k * itemsize)))
     sub = min(sub, block)
     return max(sub, (block // sub) * sub), sub

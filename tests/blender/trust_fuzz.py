@@ -37,6 +37,7 @@ import contextlib
 import math
 import os
 import random
+import re
 import tempfile
 import time
 
@@ -55,6 +56,8 @@ HISTORY = 20          # steps shown with a violation
 UNDO_DEPTH = 40       # undo steps the fuzzer may go back
 MAX_DEFORMERS = 5     # per object: longer stacks only cost time
 MAX_KEYS = 10         # user shape keys per mesh
+#: names Morph gives its keys (a key so named that is not the user's is Morph's)
+MORPH_MADE = re.compile(r"^(Morph(\.\d{3})*|MorphBake\.\d{4}(\.\d{3})*)$")
 MAX_GROUPS = 8        # vertex groups per object
 
 #: Bugs the fuzzer found that are not fixed yet: name -> (what goes wrong, the step kinds
@@ -470,7 +473,7 @@ class Session:
         claimed = morph_claimed(mesh)
         # A repair of a live key that became the reference key.
         if m.pending_rescue is not None:
-            ref = keys.reference_key if keys is not None else None
+            ref = blocks[0] if blocks else None   # (4.5 updates reference_key late)
             rest, was_morph_basis, since = m.pending_rescue
             if ref is not None and ref.name in claimed:
                 # Morph's handlers ran since (settle): the repair is overdue.
@@ -529,9 +532,10 @@ class Session:
                 continue
             if kb.name in m.orphans:
                 continue
-            if kb.name in m.claimed:
-                # Morph's own key, claimed at the last check, no longer: not user data and
-                # nothing written, but Morph lost track of it (it now counts as the user's).
+            if kb.name in m.claimed or MORPH_MADE.match(kb.name):
+                # Morph's own key (claimed at the last check, or named as Morph names its
+                # keys and not the user's) no longer claimed: nothing of the user's was
+                # written, but Morph lost track of it (it now counts as the user's).
                 m.orphans.add(kb.name)
                 self.notes.append(f"step {self.step_no}: mesh '{mname}': Morph no longer "
                                   f"claims its key '{kb.name}' (left as an unclaimed key)")
@@ -1176,8 +1180,13 @@ class Session:
         bpy.ops.object.shape_key_move(type=how)
         self.reread(obj.data.name)
         keys = obj.data.shape_keys
-        if (keys.reference_key.name != old_ref and old_ref_co is not None
-                and keys.reference_key.name in morph_claimed(obj.data)):
+        # Morph's key became the reference: Morph must repair it. (Blender 4.5 runs the
+        # depsgraph handlers inside the operator: the repair may be done already, the
+        # repaired key then being a new name that is not the user's.)
+        top = keys.key_blocks[0].name
+        if top != old_ref and old_ref_co is not None and (
+                top in morph_claimed(obj.data)
+                or top not in self.model.meshes[obj.data.name].keys):
             m = self.model.meshes[obj.data.name]
             m.pending_rescue = (old_ref_co, old_ref == m.morph_basis, self.step_no)
         return f"'{obj.name}': shape_key_move('{moved}', {how})"
@@ -1521,7 +1530,7 @@ def _move_key(name, how):
         obj.active_shape_key_index = keys.key_blocks.find(name)
         bpy.ops.object.shape_key_move(type=how)
         session.reread(obj.data.name)
-        if obj.data.shape_keys.reference_key.name != old_ref:
+        if obj.data.shape_keys.key_blocks[0].name != old_ref:
             m = session.model.meshes[obj.data.name]
             m.pending_rescue = (session.history[-1].meshes[obj.data.name].keys[old_ref]["co"],
                                 False, session.step_no)

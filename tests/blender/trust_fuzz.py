@@ -172,7 +172,8 @@ class MeshModel:
         self.script_nan_values = set()  # Morph's keys a script gave a NaN value (until reset)
         self.claimed = set()    # keys a stack claimed at the last check
         self.pending_rescue = None  # (float32 (N, 3) the rest shape a repair must restore,
-        #                             whether the lost reference was Morph's own Basis)
+        #                             whether the lost reference was Morph's own Basis, the
+        #                             step, the mesh positions before the edit)
 
     def copy(self):
         m = MeshModel()
@@ -474,7 +475,7 @@ class Session:
         # A repair of a live key that became the reference key.
         if m.pending_rescue is not None:
             ref = blocks[0] if blocks else None   # (4.5 updates reference_key late)
-            rest, was_morph_basis, since = m.pending_rescue
+            rest, was_morph_basis, since, old_verts = m.pending_rescue
             if ref is not None and ref.name in claimed:
                 # Morph's handlers ran since (settle): the repair is overdue.
                 return out + [f"mesh '{mname}': Morph's key '{ref.name}' became the "
@@ -497,7 +498,8 @@ class Session:
                     if kb is not None and rec["relative"] not in m.keys and name != ref.name:
                         rec["relative"] = kb.relative_key.name
                 m.order = [kb.name for kb in blocks if kb.name in m.keys]
-            if _differs(rest, verts):
+            # The mesh gets the rest shape back, or keeps what it held before the edit.
+            if _differs(rest, verts) and _differs(old_verts, verts):
                 out.append(f"mesh '{mname}': after repairing the Basis lost at step {since}, " +
                            _describe("vertices", rest, verts))
             m.verts = verts
@@ -1083,6 +1085,7 @@ class Session:
         was_ref = kb == keys.reference_key
         old_ref = m.keys[kb.name]["co"] if was_ref else None
         was_morph_basis = kb.name == m.morph_basis
+        old_verts = m.verts
         name = kb.name
         obj.shape_key_remove(kb)
         self.reread(mname, removed=[name])
@@ -1090,7 +1093,8 @@ class Session:
         if was_ref and keys is not None and keys.reference_key.name in morph_claimed(obj.data):
             # Blender made Morph's key the reference (and copied it into the mesh):
             # Morph must repair it with the rest shape of before.
-            self.model.meshes[mname].pending_rescue = (old_ref, was_morph_basis, self.step_no)
+            self.model.meshes[mname].pending_rescue = (old_ref, was_morph_basis, self.step_no,
+                                                       old_verts)
         return name, was_ref
 
     def bake_key_steered(self, obj, name):
@@ -1169,6 +1173,7 @@ class Session:
         m = self.model.meshes[obj.data.name]
         old_ref = keys.reference_key.name
         old_ref_co = m.keys[old_ref]["co"] if old_ref in m.keys else None
+        old_verts = m.verts
         index = self.rng.randrange(len(keys.key_blocks))
         moved = keys.key_blocks[index].name
         obj.active_shape_key_index = index
@@ -1188,7 +1193,7 @@ class Session:
                 top in morph_claimed(obj.data)
                 or top not in self.model.meshes[obj.data.name].keys):
             m = self.model.meshes[obj.data.name]
-            m.pending_rescue = (old_ref_co, old_ref == m.morph_basis, self.step_no)
+            m.pending_rescue = (old_ref_co, old_ref == m.morph_basis, self.step_no, old_verts)
         return f"'{obj.name}': shape_key_move('{moved}', {how})"
 
     def s_key_value(self, obj, nan=False):
@@ -1532,8 +1537,8 @@ def _move_key(name, how):
         session.reread(obj.data.name)
         if obj.data.shape_keys.key_blocks[0].name != old_ref:
             m = session.model.meshes[obj.data.name]
-            m.pending_rescue = (session.history[-1].meshes[obj.data.name].keys[old_ref]["co"],
-                                False, session.step_no)
+            before = session.history[-1].meshes[obj.data.name]
+            m.pending_rescue = (before.keys[old_ref]["co"], False, session.step_no, before.verts)
         return f"shape_key_move('{name}', {how})"
     return edit
 

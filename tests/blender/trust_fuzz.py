@@ -23,7 +23,13 @@ except what is documented to change it:
 
 After every step it also checks: no NaN/inf in any shape key, the mesh, or a Morph value the
 fuzzer did not make non-finite itself; no traceback on stderr (handlers); no Python
-exception from an operator (a refusal must be a report).
+exception from an operator (a refusal must be a report); every key that is not the user's is
+claimed by a stack. A key Morph claimed and then no longer claims (nothing of the user's
+written, but Morph lost track of it) is a *note*, printed with the summary, not a violation.
+
+Caveat: Blender 4.2/4.5 run the depsgraph handlers inside some operators the fuzzer uses for
+user edits (``object.shape_key_move``, ``object.mode_set``), so what Morph does during those
+is read into the model as the edit's result; 5.3 does not (every edit is plain RNA there).
 
 The seed is printed (``trust fuzzer seed N, replay with MORPH_TRUST_SEED=N``); the step count
 comes from ``MORPH_TRUST_STEPS``. A violation raises :class:`TrustViolation` naming the seed,

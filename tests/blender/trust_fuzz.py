@@ -866,8 +866,9 @@ class Session:
                 continue
             moved = _co(kb.points, n).astype(np.float64) - co
             if not np.all(np.abs(moved - offset) <= scale):
+                worst = float(np.nanmax(np.abs(moved - offset)))
                 problems.append(f"apply moved user key '{name}' by another offset than the "
-                                f"Basis (max difference {float(np.nanmax(np.abs(moved - offset))):g})")
+                                f"Basis (max difference {worst:g})")
         verts = _co(mesh.vertices, n)
         if ref is not None and _differs(_co(ref.points, n), verts):
             problems.append("after apply the mesh positions are not the Basis")

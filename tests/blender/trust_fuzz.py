@@ -70,7 +70,14 @@ MAX_GROUPS = 8        # vertex groups per object
 #: that provoke it). While a name is listed, the seeded runs leave those step kinds out and
 #: its minimal repro in test_trust_fuzz is an expected failure. Remove the entry when the bug
 #: is fixed: the steps come back into the random runs and the repro must pass.
-KNOWN_BUGS = {}
+KNOWN_BUGS = {
+    "stale_rest_repair_baked": (
+        "while the stack is baked (no live evaluation re-reads the rest shape), the Basis is "
+        "deleted (the next user key becomes the reference), then that one is deleted with the "
+        "live key below it: the repair restores the first Basis, not the reference just lost "
+        "(the mesh and the new Basis get an outdated rest shape)",
+        ()),
+}
 
 
 class TrustViolation(AssertionError):
@@ -1654,6 +1661,10 @@ REPROS = {
                                  ("user", "A", _rename_key("Basis", "Morph.001")),
                                  ("user", "A", _move_key("Morph", 'TOP')),
                                  ("user", "A", _remove_basis)],
+    "stale_rest_repair_baked": [("op", "A", _add_twist), ("op", "A", _bake),
+                                ("user", "A", _remove_basis),
+                                ("user", "A", _move_key("Morph", 'TOP')),
+                                ("user", "A", _remove_basis)],
     "nan_key_value": [("op", "A", _add_twist), ("user", "A", _set_key("Wide", value=math.nan))],
     "nan_group_weight": [("op", "A", _add_twist), ("user", "A", _nan_weights)],
 }

@@ -23,7 +23,13 @@ except what is documented to change it:
 
 After every step it also checks: no NaN/inf in any shape key, the mesh, or a Morph value the
 fuzzer did not make non-finite itself; no traceback on stderr (handlers); no Python
-exception from an operator (a refusal must be a report).
+exception from an operator (a refusal must be a report); every key that is not the user's is
+claimed by a stack. A key Morph claimed and then no longer claims (nothing of the user's
+written, but Morph lost track of it) is a *note*, printed with the summary, not a violation.
+
+Caveat: Blender 4.2/4.5 run the depsgraph handlers inside some operators the fuzzer uses for
+user edits (``object.shape_key_move``, ``object.mode_set``), so what Morph does during those
+is read into the model as the edit's result; 5.3 does not (every edit is plain RNA there).
 
 The seed is printed (``trust fuzzer seed N, replay with MORPH_TRUST_SEED=N``); the step count
 comes from ``MORPH_TRUST_STEPS``. A violation raises :class:`TrustViolation` naming the seed,
@@ -37,6 +43,7 @@ import contextlib
 import math
 import os
 import random
+import re
 import tempfile
 import time
 
@@ -55,13 +62,22 @@ HISTORY = 20          # steps shown with a violation
 UNDO_DEPTH = 40       # undo steps the fuzzer may go back
 MAX_DEFORMERS = 5     # per object: longer stacks only cost time
 MAX_KEYS = 10         # user shape keys per mesh
+#: names Morph gives its keys (a key so named that is not the user's is Morph's)
+MORPH_MADE = re.compile(r"^(Morph(\.\d{3})*|MorphBake\.\d{4}(\.\d{3})*)$")
 MAX_GROUPS = 8        # vertex groups per object
 
 #: Bugs the fuzzer found that are not fixed yet: name -> (what goes wrong, the step kinds
 #: that provoke it). While a name is listed, the seeded runs leave those step kinds out and
 #: its minimal repro in test_trust_fuzz is an expected failure. Remove the entry when the bug
 #: is fixed: the steps come back into the random runs and the repro must pass.
-KNOWN_BUGS = {}
+KNOWN_BUGS = {
+    "stale_rest_repair_baked": (
+        "while the stack is baked (no live evaluation re-reads the rest shape), the Basis is "
+        "deleted (the next user key becomes the reference), then that one is deleted with the "
+        "live key below it: the repair restores the first Basis, not the reference just lost "
+        "(the mesh and the new Basis get an outdated rest shape)",
+        ()),
+}
 
 
 class TrustViolation(AssertionError):
@@ -163,7 +179,8 @@ class MeshModel:
         self.script_nan_values = set()  # Morph's keys a script gave a NaN value (until reset)
         self.claimed = set()    # keys a stack claimed at the last check
         self.pending_rescue = None  # (float32 (N, 3) the rest shape a repair must restore,
-        #                             whether the lost reference was Morph's own Basis)
+        #                             whether the lost reference was Morph's own Basis, the
+        #                             step, the mesh positions before the edit)
 
     def copy(self):
         m = MeshModel()
@@ -464,8 +481,8 @@ class Session:
         claimed = morph_claimed(mesh)
         # A repair of a live key that became the reference key.
         if m.pending_rescue is not None:
-            ref = keys.reference_key if keys is not None else None
-            rest, was_morph_basis, since = m.pending_rescue
+            ref = blocks[0] if blocks else None   # (4.5 updates reference_key late)
+            rest, was_morph_basis, since, old_verts = m.pending_rescue
             if ref is not None and ref.name in claimed:
                 # Morph's handlers ran since (settle): the repair is overdue.
                 return out + [f"mesh '{mname}': Morph's key '{ref.name}' became the "
@@ -488,7 +505,8 @@ class Session:
                     if kb is not None and rec["relative"] not in m.keys and name != ref.name:
                         rec["relative"] = kb.relative_key.name
                 m.order = [kb.name for kb in blocks if kb.name in m.keys]
-            if _differs(rest, verts):
+            # The mesh gets the rest shape back, or keeps what it held before the edit.
+            if _differs(rest, verts) and _differs(old_verts, verts):
                 out.append(f"mesh '{mname}': after repairing the Basis lost at step {since}, " +
                            _describe("vertices", rest, verts))
             m.verts = verts
@@ -523,9 +541,10 @@ class Session:
                 continue
             if kb.name in m.orphans:
                 continue
-            if kb.name in m.claimed:
-                # Morph's own key, claimed at the last check, no longer: not user data and
-                # nothing written, but Morph lost track of it (it now counts as the user's).
+            if kb.name in m.claimed or MORPH_MADE.match(kb.name):
+                # Morph's own key (claimed at the last check, or named as Morph names its
+                # keys and not the user's) no longer claimed: nothing of the user's was
+                # written, but Morph lost track of it (it now counts as the user's).
                 m.orphans.add(kb.name)
                 self.notes.append(f"step {self.step_no}: mesh '{mname}': Morph no longer "
                                   f"claims its key '{kb.name}' (left as an unclaimed key)")
@@ -848,8 +867,9 @@ class Session:
                 continue
             moved = _co(kb.points, n).astype(np.float64) - co
             if not np.all(np.abs(moved - offset) <= scale):
+                worst = float(np.nanmax(np.abs(moved - offset)))
                 problems.append(f"apply moved user key '{name}' by another offset than the "
-                                f"Basis (max difference {float(np.nanmax(np.abs(moved - offset))):g})")
+                                f"Basis (max difference {worst:g})")
         verts = _co(mesh.vertices, n)
         if ref is not None and _differs(_co(ref.points, n), verts):
             problems.append("after apply the mesh positions are not the Basis")
@@ -1073,6 +1093,7 @@ class Session:
         was_ref = kb == keys.reference_key
         old_ref = m.keys[kb.name]["co"] if was_ref else None
         was_morph_basis = kb.name == m.morph_basis
+        old_verts = m.verts
         name = kb.name
         obj.shape_key_remove(kb)
         self.reread(mname, removed=[name])
@@ -1080,7 +1101,8 @@ class Session:
         if was_ref and keys is not None and keys.reference_key.name in morph_claimed(obj.data):
             # Blender made Morph's key the reference (and copied it into the mesh):
             # Morph must repair it with the rest shape of before.
-            self.model.meshes[mname].pending_rescue = (old_ref, was_morph_basis, self.step_no)
+            self.model.meshes[mname].pending_rescue = (old_ref, was_morph_basis, self.step_no,
+                                                       old_verts)
         return name, was_ref
 
     def bake_key_steered(self, obj, name):
@@ -1159,6 +1181,7 @@ class Session:
         m = self.model.meshes[obj.data.name]
         old_ref = keys.reference_key.name
         old_ref_co = m.keys[old_ref]["co"] if old_ref in m.keys else None
+        old_verts = m.verts
         index = self.rng.randrange(len(keys.key_blocks))
         moved = keys.key_blocks[index].name
         obj.active_shape_key_index = index
@@ -1170,10 +1193,15 @@ class Session:
         bpy.ops.object.shape_key_move(type=how)
         self.reread(obj.data.name)
         keys = obj.data.shape_keys
-        if (keys.reference_key.name != old_ref and old_ref_co is not None
-                and keys.reference_key.name in morph_claimed(obj.data)):
+        # Morph's key became the reference: Morph must repair it. (Blender 4.5 runs the
+        # depsgraph handlers inside the operator: the repair may be done already, the
+        # repaired key then being a new name that is not the user's.)
+        top = keys.key_blocks[0].name
+        if top != old_ref and old_ref_co is not None and (
+                top in morph_claimed(obj.data)
+                or top not in self.model.meshes[obj.data.name].keys):
             m = self.model.meshes[obj.data.name]
-            m.pending_rescue = (old_ref_co, old_ref == m.morph_basis, self.step_no)
+            m.pending_rescue = (old_ref_co, old_ref == m.morph_basis, self.step_no, old_verts)
         return f"'{obj.name}': shape_key_move('{moved}', {how})"
 
     def s_key_value(self, obj, nan=False):
@@ -1515,10 +1543,10 @@ def _move_key(name, how):
         obj.active_shape_key_index = keys.key_blocks.find(name)
         bpy.ops.object.shape_key_move(type=how)
         session.reread(obj.data.name)
-        if obj.data.shape_keys.reference_key.name != old_ref:
+        if obj.data.shape_keys.key_blocks[0].name != old_ref:
             m = session.model.meshes[obj.data.name]
-            m.pending_rescue = (session.history[-1].meshes[obj.data.name].keys[old_ref]["co"],
-                                False, session.step_no)
+            before = session.history[-1].meshes[obj.data.name]
+            m.pending_rescue = (before.keys[old_ref]["co"], False, session.step_no, before.verts)
         return f"shape_key_move('{name}', {how})"
     return edit
 
@@ -1633,6 +1661,10 @@ REPROS = {
                                  ("user", "A", _rename_key("Basis", "Morph.001")),
                                  ("user", "A", _move_key("Morph", 'TOP')),
                                  ("user", "A", _remove_basis)],
+    "stale_rest_repair_baked": [("op", "A", _add_twist), ("op", "A", _bake),
+                                ("user", "A", _remove_basis),
+                                ("user", "A", _move_key("Morph", 'TOP')),
+                                ("user", "A", _remove_basis)],
     "nan_key_value": [("op", "A", _add_twist), ("user", "A", _set_key("Wide", value=math.nan))],
     "nan_group_weight": [("op", "A", _add_twist), ("user", "A", _nan_weights)],
 }

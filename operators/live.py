@@ -80,6 +80,7 @@ class ObjectCache:
         self.rest_version = 0       # bumped when the rest shape changes
         self.live_pointer = None    # address of the key last written (this session only)
         self.live_count = None      # its vertex count then
+        self.edited_since_write = False   # an Edit Mode round trip since that write
         self.bindings = {}          # uid -> (key, input points, binding) of FFD/grid/polyline
         # What kinds derive and keep, under keys of their own ((name, uid) ...):
         self.derived = {}           # from vertex groups and the rest shape (dropped with them)
@@ -402,9 +403,12 @@ def _proven(obj, kb, keys, cache):
         if ownership.holds(kb, fp):
             return _settings_or_distinct(kb, keys, fp)
         n = len(obj.data.vertices)
-        return (cache is not None and cache.live_pointer == kb.as_pointer()
-                and ownership.fingerprint_count(fp) not in (None, n)
-                and cache.live_count not in (None, n) and kb.name == obj.morph.live_key)
+        if cache is None or cache.live_pointer != kb.as_pointer() or kb.name != obj.morph.live_key:
+            return False
+        if cache.edited_since_write:
+            return True         # rewritten by Blender's Edit Mode round trip, this session
+        return (ownership.fingerprint_count(fp) not in (None, n)
+                and cache.live_count not in (None, n))
     return kb != keys.reference_key and ownership.is_legacy_live_name(kb.name)
 
 
@@ -691,6 +695,7 @@ def _write(obj, coords):
     if cache is not None:
         cache.live_pointer = kb.as_pointer()
         cache.live_count = len(coords)
+        cache.edited_since_write = False
     if not _in_frame_change:
         _own_writes.add(object_key(obj))
     # Tagging the Key is enough: it re-evaluates the object's mesh with the new key data
@@ -804,9 +809,13 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
         _set_status(okey, "", "Paused in Edit Mode: the stack shows again when you leave it")
         return
     if cache.mode != obj.mode:
-        # Leaving Edit/Weight Paint mode may have changed topology, seeds or weights.
+        # Leaving Edit/Weight Paint mode may have changed topology, seeds or weights, and
+        # Blender's edit-mesh round trip rewrites every shape key (e.g. an edited Basis
+        # moves the keys relative to it): Morph's own key, still at its place, stays Morph's.
         cache.drop_bindings()
         cache.touched = True
+        if cache.mode == 'EDIT':
+            cache.edited_since_write = True
         cache.mode = obj.mode
     group_names = tuple(g.name for g in obj.vertex_groups)
     if group_names != cache.group_names:
@@ -841,6 +850,15 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
         return
     deformers = active_deformers(source.morph, render)
     n = len(mesh.vertices)
+    if not deformers and (cache.touched or cache.reference is None
+                          or cache.reference.shape[0] != n):
+        # Not evaluating (baked, off): still know the rest shape a repair would restore.
+        try:
+            cache.rest, cache.reference = read_rest(obj, depsgraph)
+            cache.rest32 = None         # the next live evaluation reads it again
+            cache.touched = False
+        except RestProblem:
+            pass
     if not deformers:
         if live_key(obj) is not None and cache.signature != ("off", n):
             try:
@@ -862,7 +880,7 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
     if user_keys != cache.user_keys:
         cache.user_keys = user_keys
         cache.touched = True
-    if cache.touched or cache.rest is None or cache.rest.shape[0] != n:
+    if cache.touched or cache.rest32 is None or cache.rest.shape[0] != n:
         try:
             rest, ref = read_rest(obj, depsgraph, lambda name: cache.group(obj, name))
         except RestProblem as exc:

@@ -70,14 +70,7 @@ MAX_GROUPS = 8        # vertex groups per object
 #: that provoke it). While a name is listed, the seeded runs leave those step kinds out and
 #: its minimal repro in test_trust_fuzz is an expected failure. Remove the entry when the bug
 #: is fixed: the steps come back into the random runs and the repro must pass.
-KNOWN_BUGS = {
-    "stale_rest_repair_baked": (
-        "while the stack is baked (no live evaluation re-reads the rest shape), the Basis is "
-        "deleted (the next user key becomes the reference), then that one is deleted with the "
-        "live key below it: the repair restores the first Basis, not the reference just lost "
-        "(the mesh and the new Basis get an outdated rest shape)",
-        ()),
-}
+KNOWN_BUGS = {}
 
 
 class TrustViolation(AssertionError):
@@ -1609,6 +1602,9 @@ def _rename_key(old, new):
 
 #: What the repros of fixed bugs showed (the open ones say it in KNOWN_BUGS).
 FIXED_BUGS = {
+    "stale_rest_repair_baked": "while baked, the Basis deleted, then the next reference with "
+                               "the live key below it: the repair restored the first Basis "
+                               "(a stack that does not evaluate now still re-reads its rest)",
     "live_key_name_taken": "a user key that took the live key's name before Morph ran was "
                            "overwritten (fixed by fingerprint ownership)",
     "live_key_name_taken_by_rename": "the live key renamed away and a user key renamed to its "

@@ -40,6 +40,34 @@ object; together these cover most genus-0 surfaces met in practice:
   Moebius-normalised and repaired (the vertices of inverted triangles, and rings around them,
   moved to the mean of their neighbours).
 
+* ``"gnomonic"`` - the method with a guarantee, tried after the cheaper ones: every closed,
+  connected, orientable genus-0 simplicial complex (whatever its geometry: slivers, thin
+  prisms, self-intersections) maps without fold-overs. An induced tree ``T`` of vertices is
+  grown breadth-first from the graph centre, a vertex joining only while the faces touching
+  ``T`` (the disk ``D0``) stay a disk whose interior vertices are exactly ``T``; the other
+  faces form a disk ``D1`` bounded by the cycle ``B`` of ``D0``. ``B`` goes on a circle in the
+  plane ``z = 1`` (equal angles), the rest of ``D1`` by Tutte's barycentric equations (positive
+  weights): by Tutte's theorem in Floater's form (a triangulated disk, its boundary on a
+  strictly convex polygon) a straight-line embedding. The gnomonic (central) projection
+  ``(x, y) -> (x, y, 1) / |(x, y, 1)|`` maps straight lines to great circles and keeps
+  orientation (``det[(p_a, 1), (p_b, 1), (p_c, 1)]`` is twice the signed planar area), so
+  ``D1`` becomes a fold-free geodesic triangulation of a convex spherical polygon. ``T`` goes
+  in the southern hemisphere: the root at the south pole, each child ``c`` of ``t`` a step
+  from ``t`` (in the plane ``z = -1``) along the bisector of the directions away from the
+  antipodes of the two vertices ``l``, ``r`` next to the edge ``t c``, so the great circle
+  through ``t``, ``c`` separates ``l`` from ``r`` and both triangles of the edge keep their
+  orientation; the other triangles of ``D0`` (one tree vertex, an edge of ``B``) keep theirs
+  because every tree point lies within the polygon of the antipodes of ``B``. (A tree of one
+  vertex is the classic case: the vertex at the south pole, its ring on the circle.) Growing
+  ``T`` keeps ``B`` long and every vertex of ``D1`` near it, so the exponential squeeze of
+  Tutte's embedding (a long comb tooth or strip seen from one vertex's ring shrinks by a
+  constant factor per ring and leaves double precision) does not arise. The equations are
+  solved to working precision (dense LU with refinement up to ``_DENSE`` free vertices) and
+  the result is checked with :func:`fold_overs`; in the rare floating-point case that still
+  folds the method says so (ValueError) instead of returning folds. The inverse stereographic
+  projection of the ``"tutte"`` method, by contrast, can turn a sliver with a huge
+  circumcircle into a geodesic triangle on the wrong side.
+
 The weights of the harmonic methods (polar, tutte) are the cotangent weights
 ``(cot alpha + cot beta) / 2`` clamped below to a tenth of their mean (positive). Conformal
 maps squeeze protrusions (fingers) exponentially, so these methods are repeated with weights
@@ -93,10 +121,10 @@ __all__ = [
     "align_features",
 ]
 
-METHODS = ("auto", "central", "polar", "tutte", "flow")
+METHODS = ("auto", "central", "polar", "tutte", "flow", "gnomonic")
 """Method names accepted by :func:`sphere_map`."""
 
-AUTO_ORDER = ("central", "polar", "tutte", "flow")
+AUTO_ORDER = ("central", "polar", "tutte", "gnomonic", "flow")
 """The order in which ``"auto"`` tries the methods (cheapest and best spread first)."""
 
 OPTIONS = {
@@ -104,12 +132,13 @@ OPTIONS = {
     "polar": ("poles", "rounds", "relax"),
     "tutte": ("vertex", "rounds", "relax"),
     "flow": ("steps", "relax"),
+    "gnomonic": ("vertex", "rounds", "relax"),
 }
 """Keyword options of each method (``"auto"`` accepts all and passes each method its own):
 ``relax`` (relaxation sweeps, an int >= 0, default ``RELAX``), ``centre`` (a point of the
 kernel, default :func:`.star.kernel_point`), ``poles`` (two vertex indices, default the ends
-of a longest shortest path), ``vertex`` (the vertex Tutte's method removes, default the graph
-centre), ``rounds`` (reweighting rounds, default ``ROUNDS``) and ``steps`` (flow steps, default
+of a longest shortest path), ``vertex`` (the vertex Tutte's method removes, or the root of the
+gnomonic method's tree; default the graph centre), ``rounds`` (reweighting rounds, default ``ROUNDS``) and ``steps`` (flow steps, default
 ``FLOW_STEPS``)."""
 
 DEGENERATE = 1e-13
@@ -279,9 +308,13 @@ def _aggregates(m, fixed, size=32, most=600):
     count)``, ``-1`` for the fixed vertices."""
     free = ~fixed
     i, j = m.edges[:, 0], m.edges[:, 1]
-    h = math.sqrt(m.face_area.sum() * size / m.n)
+    h = math.sqrt(m.face_area.sum() * max(size, m.n / most) / m.n)
     while True:
-        _, cell = np.unique(np.floor(m.v / h).astype(np.int64), axis=0, return_inverse=True)
+        g = np.floor(m.v / h).astype(np.int64)
+        g -= g.min(axis=0)
+        span = g.max(axis=0) + 1
+        _, cell = np.unique((g[:, 0] * span[1] + g[:, 1]) * span[2] + g[:, 2],
+                            return_inverse=True)
         cell = cell.reshape(-1)
         same = free[i] & free[j] & (cell[i] == cell[j])
         labels = topology._components(m.n, i[same], j[same])
@@ -743,6 +776,231 @@ def _reweighted(m, problem, rounds):
     return s if best is None else best
 
 
+# ------------------------------------------------------- gnomonic Tutte (the guaranteed one)
+
+_DENSE = 2500                # free vertices up to which Tutte's equations are solved densely
+_CAP = 1.0                   # radius of the ring in the plane z = 1 (a cap of 45 degrees)
+
+
+def _tutte_exact(m, w, fixed, values, x0=None):
+    """Tutte's equations ``sum_j w_ij (x_j - x_i) = 0`` at the free vertices with ``x =
+    values`` at the fixed ones, solved to working precision: densely (LU) for up to
+    ``_DENSE`` free vertices, otherwise by conjugate gradients to a relative residual of
+    ``1e-13`` followed by rounds of iterative refinement (the residual's correction solved
+    again). Returns the full ``(N, 2)`` solution."""
+    free = np.flatnonzero(~fixed)
+    i, j = m.edges[:, 0], m.edges[:, 1]
+    if free.size <= _DENSE:
+        pos = np.full(m.n, -1, dtype=np.int64)
+        pos[free] = np.arange(free.size)
+        k = free.size
+        a = np.zeros((k, k))
+        b = np.zeros((k, values.shape[1]))
+        deg = np.bincount(i, weights=w, minlength=m.n) + np.bincount(j, weights=w, minlength=m.n)
+        a[np.arange(k), np.arange(k)] = deg[free]
+        both = ~fixed[i] & ~fixed[j]
+        np.add.at(a, (pos[i[both]], pos[j[both]]), -w[both])
+        np.add.at(a, (pos[j[both]], pos[i[both]]), -w[both])
+        for s, t in ((i, j), (j, i)):
+            sel = ~fixed[s] & fixed[t]
+            np.add.at(b, pos[s[sel]], w[sel][:, None] * values[t[sel]])
+        x = values.copy()
+        if k:
+            x[free] = np.linalg.solve(a, b)
+            for _ in range(2):                 # one or two steps of iterative refinement
+                x[free] += np.linalg.solve(a, b - a @ x[free])
+        return x
+    apply, deg = _laplacian(m, w, fixed)
+    known = np.where(fixed[:, None], values, 0.0)
+    rhs = np.zeros_like(values)
+    wb = w * (fixed[i] != fixed[j])
+    for c in range(values.shape[1]):
+        rhs[:, c] = (np.bincount(i, weights=wb * known[j, c], minlength=m.n)
+                     + np.bincount(j, weights=wb * known[i, c], minlength=m.n))
+    rhs[fixed] = 0.0
+    precond = _two_level(m, w, fixed, deg, _aggregates(m, fixed))
+    x = np.zeros_like(values) if x0 is None else np.where(fixed[:, None], 0.0, x0)
+    x, _ = _cg(apply, rhs, x, precond, tol=1e-13, maxiter=4 * _CG_MAX)
+    for _ in range(3):
+        r = rhs - apply(x)
+        dx, _ = _cg(apply, r, np.zeros_like(x), precond, tol=1e-10, maxiter=_CG_MAX)
+        x += dx
+    return np.where(fixed[:, None], values, x)
+
+
+def _grow_tree(m, root, grow=True):
+    """An induced tree ``T`` of vertices grown breadth-first from ``root`` such that the faces
+    touching it (the disk ``D0``) are a disk whose interior vertices are exactly ``T``: a
+    vertex ``u`` on the boundary joins when its only neighbour in ``T`` is ``p`` and every
+    other vertex of its ring except the two next to ``p`` is outside ``D0`` (and there is at
+    least one). Returns ``(order, parent, boundary)``: the tree in breadth-first order, the
+    parents (``-1`` off the tree) and the boundary cycle of ``D0``, which has ``D0`` on its
+    left (counter-clockwise seen from outside, as a vertex's ring runs around it)."""
+    from collections import deque
+    state = bytearray(m.n)                      # 0 outside D0, 1 on its boundary, 2 in T
+    parent = np.full(m.n, -1, dtype=np.int64)
+    state[root] = 2
+    ring = m.fan(root)
+    for x in ring:
+        state[x] = 1
+    order = [root]
+    queue = deque(ring if grow else ())
+    while queue:
+        u = queue.popleft()
+        if state[u] != 1:
+            continue
+        ring = m.fan(u)
+        tree = [k for k, x in enumerate(ring) if state[x] == 2]
+        if len(tree) != 1:
+            continue
+        k, size = tree[0], len(ring)
+        others = [ring[(k + d) % size] for d in range(2, size - 1)]
+        if not others or any(state[x] for x in others):
+            continue
+        state[u] = 2
+        parent[u] = ring[k]
+        order.append(u)
+        for x in others:
+            state[x] = 1
+            queue.append(x)
+    in_tree = np.frombuffer(bytes(state), dtype=np.uint8) == 2
+    f = m.f
+    d0 = in_tree[f].any(axis=1)
+    a = f[d0].reshape(-1)
+    b = f[d0][:, [1, 2, 0]].reshape(-1)
+    keep = ~in_tree[a] & ~in_tree[b]
+    succ = dict(zip(a[keep].tolist(), b[keep].tolist()))
+    on_boundary = np.frombuffer(bytes(state), dtype=np.uint8) == 1
+    start = next(iter(succ))
+    cycle, x = [start], succ[start]
+    while x != start and len(cycle) <= len(succ):
+        cycle.append(x)
+        x = succ.get(x, start)
+    if len(cycle) != len(succ) or len(cycle) != int(np.count_nonzero(on_boundary)):
+        return None
+    return order, parent, np.array(cycle, dtype=np.int64)
+
+
+def _gnomonic_layout(m, order, parent, cycle):
+    """The fixed part of the gnomonic map: the boundary cycle on the circle of radius
+    ``_CAP`` in the plane ``z = 1`` (equal angles, clockwise, so the faces inside are
+    counter-clockwise) and the tree in the southern hemisphere, as points ``(u, -1)`` of the
+    plane ``z = -1``: the root at the south pole, each child ``c`` of ``t`` a step from ``t``
+    along the bisector of the directions away from the antipodes of the two vertices next to
+    the edge ``t c`` (so the great circle through ``t`` and ``c`` separates those two vertices,
+    whose triangles with ``t`` and ``c`` then keep their orientation), all within the polygon of
+    the boundary's antipodes. Returns ``(B points (K, 2) in z = 1, tree points (N, 3) on the
+    sphere, rows of tree vertices only)`` or None when a step cannot be oriented."""
+    k = cycle.size
+    theta = -2 * math.pi * np.arange(k) / k
+    ring_xy = np.stack((np.cos(theta), np.sin(theta)), axis=1)
+    where = np.full(m.n, -1, dtype=np.int64)
+    where[cycle] = np.arange(k)
+    ring_s = _normalize(np.concatenate((_CAP * ring_xy, np.ones((k, 1))), axis=1))
+    height = np.zeros(m.n, dtype=np.int64)
+    for c in reversed(order[1:]):
+        height[parent[c]] = max(height[parent[c]], height[c] + 1)
+    limit = 0.9 * math.cos(math.pi / k) / _CAP
+    uv = np.zeros((m.n, 2))
+    pts = np.zeros((m.n, 3))
+    pts[order[0]] = (0.0, 0.0, -1.0)
+    faces_of = m.corner_face
+    for c in order[1:]:
+        t = parent[c]
+        fc = faces_of[m.corner_ptr[c]:m.corner_ptr[c + 1]]
+        both = fc[(m.f[fc] == t).any(axis=1)]
+        if both.size != 2:
+            return None
+        apex = [int(x) for row in m.f[both] for x in row if x != c and x != t]
+        if len(apex) != 2 or min(where[apex[0]], where[apex[1]]) < 0:
+            return None
+        p1, p2 = -ring_xy[where[apex[0]]], -ring_xy[where[apex[1]]]
+        d1, d2 = uv[t] - p1, uv[t] - p2
+        d1, d2 = d1 / np.linalg.norm(d1), d2 / np.linalg.norm(d2)
+        d = d1 + d2
+        if not float(np.linalg.norm(d)) > 1e-6:        # opposite: the wedge is a half-plane
+            d = np.array([-d1[1], d1[0]])
+        length = float(np.linalg.norm(d))
+        step = (limit - float(np.linalg.norm(uv[t]))) / (height[c] + 2)
+        for sign in (1.0, -1.0):
+            uc = uv[t] + sign * step * d / length
+            pc = _normalize(np.array([[uc[0], uc[1], -1.0]]))[0]
+            pts[c] = pc
+            ok = True
+            for face in both:
+                tri = np.where(m.f[face, :, None] == c, pc,
+                               np.where(m.f[face, :, None] == t, pts[t],
+                                        ring_s[where[m.f[face]]]))
+                if not float(np.linalg.det(tri)) > 0.0:
+                    ok = False
+            if ok:
+                uv[c] = uc
+                break
+        else:
+            return None
+    return _CAP * ring_xy, pts
+
+
+def _gnomonic(m, vertex, rounds):
+    """Tutte's embedding of the faces that do not touch an induced tree ``T`` (its boundary
+    cycle on a circle at equal angles), put on the sphere by the gnomonic projection; ``T``
+    laid out in the southern hemisphere (:func:`_gnomonic_layout`), the root at the south pole.
+    Tutte's equations are repeated with reweighted edges as :func:`_reweighted` does (every
+    round is an embedding). A tree of one vertex (its ring on the circle) is the fallback.
+    Returns the fold-free round whose worst triangle is least crowded, or the last one."""
+    if vertex is None:
+        a, b, da, db = m.sweep()
+        vertex = int(np.argmin(np.maximum(da, db) * (m.n + 1) + np.minimum(da, db)))
+    share = 4 * math.pi * m.face_area / m.face_area.sum()
+    target = 4 * math.pi * m.mass / m.mass.sum()
+    i, j = m.edges[:, 0], m.edges[:, 1]
+    deg = np.bincount(i, minlength=m.n) + np.bincount(j, minlength=m.n)
+    s = None
+    for grow in (True, False):
+        built = _grow_tree(m, vertex, grow)
+        layout = None if built is None else _gnomonic_layout(m, *built)
+        if layout is None:
+            continue
+        order, parent, cycle = built
+        ring_xy, tree_pts = layout
+        in_tree = np.zeros(m.n, bool)
+        in_tree[order] = True
+        fixed = in_tree.copy()
+        fixed[cycle] = True
+        values = np.zeros((m.n, 2))
+        values[cycle] = ring_xy
+        base = np.where(in_tree[i] | in_tree[j], 0.0, 1.0)
+        log_c = np.zeros(m.n)
+        best, best_score, worse, x = None, -math.inf, 0, None
+        for round_ in range(rounds + 1):
+            x = _tutte_exact(m, base * np.exp(log_c[i] + log_c[j]), fixed, values, x)
+            s = _normalize(np.concatenate((x, np.ones((m.n, 1))), axis=1))
+            s[in_tree] = tree_pts[in_tree]
+            det = _dets(s, m.f)
+            if (det > DEGENERATE).all():
+                score = float((0.5 * det / share).min())
+                if score > best_score:
+                    best, best_score, worse = s, score, 0
+                    if score >= _GOOD:
+                        break
+                else:
+                    worse += 1
+                    if worse >= 2:
+                        break
+            actual = np.bincount(m.f.reshape(-1), weights=np.repeat(
+                np.maximum(det, 1e-300) / 6, 3), minlength=m.n)
+            log_ratio = np.log(target / actual)
+            for _ in range(3):
+                log_ratio = 0.5 * log_ratio + 0.5 * (
+                    np.bincount(i, weights=log_ratio[j], minlength=m.n)
+                    + np.bincount(j, weights=log_ratio[i], minlength=m.n)) / deg
+            log_c = np.clip(log_c - 0.5 * log_ratio, -7.0, 7.0)
+            log_c -= log_c.mean()
+        if best is not None:
+            return best
+    return s
+
+
 def _edge_ids(m, a, b):
     keys = np.minimum(a, b) * m.n + np.maximum(a, b)
     return np.searchsorted(m.edges[:, 0] * m.n + m.edges[:, 1], keys)
@@ -750,9 +1008,39 @@ def _edge_ids(m, a, b):
 
 # ----------------------------------------------------------------------------- public API
 
+def _simplicial(f, func):
+    """Refuse faces that do not form a simplicial complex: a face listed twice, or two faces
+    on the same three vertices (a face repeating a vertex is refused by :func:`._mesh.faces`).
+    """
+    key = np.sort(f, axis=1)
+    n = int(f.max()) + 1
+    key = (key[:, 0] * n + key[:, 1]) * n + key[:, 2]          # n < 2e6: fits in int64
+    _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+    earlier = first[inverse.reshape(-1)]
+    again = np.flatnonzero(earlier != np.arange(f.shape[0]))
+    if again.size == 0:
+        return
+    g = f[earlier[again]]
+    h = f[again]
+    # the same face (the same cyclic order) or the same three vertices the other way round
+    cyclic = (g == h).all(axis=1) | (g == np.roll(h, 1, axis=1)).all(axis=1) | \
+        (g == np.roll(h, 2, axis=1)).all(axis=1)
+    k, j = int(again[0]), int(earlier[again[0]])
+    parts = []
+    if cyclic.any():
+        parts.append(f"{int(np.count_nonzero(cyclic))} face(s) repeat an earlier face")
+    if (~cyclic).any():
+        parts.append(f"{int(np.count_nonzero(~cyclic))} face(s) have the same three vertices "
+                     f"as an earlier face, turned the other way")
+    _validate.fail(func, f"mesh is not a simplicial complex: {' and '.join(parts)} (first: "
+                         f"face {k} {tuple(f[k].tolist())} and face {j} "
+                         f"{tuple(f[j].tolist())}); remove the duplicate faces")
+
+
 def _prepare(vertices, faces, func):
     """A validated closed, connected, manifold, genus-0, outward mesh as a :class:`_Mesh`."""
     v, f = _mesh.mesh(vertices, faces, func)
+    _simplicial(f, func)
     g = topology._genus(v, f, func)
     if g != 0:
         _validate.fail(func, f"genus is {g} (chi = {2 - 2 * g}), not 0: the surface has {g} "
@@ -816,6 +1104,8 @@ def _run(name, m, opts):
             s = _reweighted(m, _polar(m, opts["poles"]), opts["rounds"])
         elif name == "tutte":
             s = _reweighted(m, _tutte(m, opts["vertex"]), opts["rounds"])
+        elif name == "gnomonic":
+            s = _gnomonic(m, opts["vertex"], opts["rounds"])
         else:
             s = _flow(m, opts["steps"])
         if not _bad(s, m.f).any() and opts["relax"]:
@@ -832,14 +1122,17 @@ def sphere_map(vertices, faces, method="auto", **options):
     star-shaped meshes), ``"polar"`` (harmonic latitude and longitude between two poles,
     latitude by area), ``"tutte"`` (Tutte embedding of the mesh minus a vertex, inverse
     stereographic projection, Moebius normalisation), ``"flow"`` (conformalized mean
-    curvature flow) or ``"auto"``: the first of ``AUTO_ORDER`` that gives no fold-over. The
+    curvature flow), ``"gnomonic"`` (Tutte embedding of the faces away from an induced tree,
+    gnomonic projection, the tree in the other hemisphere: fold-free for every genus-0
+    simplicial complex) or ``"auto"``: the first of ``AUTO_ORDER`` that gives no fold-over. The
     harmonic methods are repeated with reweighted edges (``rounds``) to spread protrusions
     out; each result is relaxed on the sphere by a guarded step that never inverts a triangle
     (``relax`` sweeps). ``options``: see ``OPTIONS``; an option no candidate method uses is
     refused.
 
-    The mesh must be closed, manifold, connected, consistently oriented, of genus 0 and
-    without degenerate triangles; an inward-oriented mesh is turned outward (as
+    The mesh must be closed, manifold, connected, consistently oriented, of genus 0, a
+    simplicial complex (no face listed twice, no two faces on the same three vertices, no face
+    repeating a vertex) and without degenerate (zero-area) triangles; an inward-oriented mesh is turned outward (as
     :func:`.star.kernel_point` does: the embedding is fold-free for ``faces[:, ::-1]``).
     Returns a new ``(N, 3)`` float64 array. ValueError names the problem (e.g.
     ``"sphere_map: genus is 1 ..."``, ``"sphere_map: mesh is open: 3 boundary edge(s) ..."``)

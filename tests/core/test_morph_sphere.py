@@ -175,8 +175,10 @@ class TestSphereMap(unittest.TestCase):
                 s = S.sphere_map(v, f, "central", relax=0)
                 self.check_embedding(name, s, v, f)
                 c = star.kernel_point(v, f)
+                # the kernel point is a linear programme's result (computed here for the raw
+                # and there for the normalised mesh): equal to about 1e-9 of the object's size
                 np.testing.assert_allclose(s, (v - c) / np.linalg.norm(v - c, axis=1)[:, None],
-                                           atol=1e-12)
+                                           atol=1e-8)
                 self.assertEqual(S.fold_overs(S.sphere_map(v, f, "central"), f), 0)
         v, f = _mesh("sphere")
         s = S.sphere_map(v, f, "central", centre=[0.1, 0.2, -0.1], relax=0)
@@ -263,9 +265,18 @@ class TestSphereMap(unittest.TestCase):
         self.check_embedding("rounded_cube", s, *_mesh("rounded_cube"))
 
     def test_every_method_fails(self):
+        # The gnomonic method maps every genus-0 simplicial complex: without it in the order
+        # of "auto", the message lists what every other method gave.
         v, f = _mesh("helix")
-        with self.assertRaises(ValueError) as cm:
-            S.sphere_map(v, f, poles=(f[0, 0], f[0, 1]), steps=3)
+        s = S.sphere_map(v, f, poles=(f[0, 0], f[0, 1]), steps=3)
+        self.check_embedding("helix", s, v, f)
+        order = S.AUTO_ORDER
+        S.AUTO_ORDER = tuple(name for name in order if name != "gnomonic")
+        try:
+            with self.assertRaises(ValueError) as cm:
+                S.sphere_map(v, f, poles=(f[0, 0], f[0, 1]), steps=3)
+        finally:
+            S.AUTO_ORDER = order
         text = str(cm.exception)
         self.assertTrue(text.startswith("sphere_map: no method maps the mesh without fold-overs;"
                                         " tried central: not star-shaped: "), text)

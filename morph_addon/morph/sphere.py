@@ -90,7 +90,8 @@ or make it thinner than the thinnest, is shortened and finally not taken, so no 
 invert.
 
 Sparse linear systems are solved in numpy: conjugate gradients with a matrix-free product
-over the edge list (``np.bincount``) and an additive two-level preconditioner (Jacobi plus a
+over the neighbour lists padded to a fixed width (ELLPACK: a gather and ``np.einsum`` per
+column, the few longer rows by ``np.bincount``) and an additive two-level preconditioner (Jacobi plus a
 dense coarse solve on aggregates: the connected pieces of the cells of a cubic grid).
 :func:`align_features` rotates one embedding so that paired feature vertices of two objects
 coincide best (Kabsch) and, given the faces, pulls them together exactly by a flow that never
@@ -184,12 +185,33 @@ class _Mesh:
         order = np.argsort(src, kind="stable")
         self.nbr = dst[order]
         self.ptr = np.concatenate(([0], np.cumsum(np.bincount(src, minlength=n))))
+        self.slot_edge = (order % self.edges.shape[0]).astype(np.int64)   # edge of each slot
+        self._ell = None
         corner_order = np.argsort(a, kind="stable")
         self.corner_face = corner_order // 3         # faces of each vertex, grouped
         self.corner_ptr = np.concatenate(([0], np.cumsum(np.bincount(a, minlength=n))))
         normals = _mesh.face_normals(self.v, f)
         self.face_area = 0.5 * np.linalg.norm(normals, axis=1)
         self.mass = np.bincount(a, weights=np.repeat(self.face_area / 3.0, 3), minlength=n)
+
+    def ell(self):
+        """The neighbour slots padded to ``K`` columns (``ELLPACK``): ``(slots (N, K), the
+        neighbour of each slot (N, K), extra (rows, slots) beyond K)``; the padding slot is
+        ``2 E`` (weight 0, neighbour 0)."""
+        if self._ell is None:
+            count = np.diff(self.ptr)
+            k = int(min(count.max(), max(6, np.percentile(count, 99))))
+            col = np.arange(k)
+            slots = np.where(col[None, :] < count[:, None], self.ptr[:-1, None] + col[None, :],
+                             self.nbr.size)
+            nbr = np.append(self.nbr, 0)[slots]
+            over = np.flatnonzero(count > k)
+            rows = np.repeat(over, count[over] - k)
+            extra = (np.repeat(self.ptr[over] + k - np.cumsum(count[over] - k)
+                               + (count[over] - k), count[over] - k)
+                     + np.arange(rows.size))
+            self._ell = slots, nbr, (rows, extra)
+        return self._ell
 
     def neighbours(self, i):
         return self.nbr[self.ptr[i]:self.ptr[i + 1]]
@@ -261,12 +283,19 @@ def _laplacian(m, w, fixed):
     deg = np.bincount(i, weights=w, minlength=m.n) + np.bincount(j, weights=w, minlength=m.n)
     free = ~fixed
     wf = w * (free[i] & free[j])
+    slots, nbr, (rows, extra) = m.ell()
+    wslot = np.append(wf[m.slot_edge], 0.0)
+    wl = wslot[slots]                        # padded rows: a gather, no scatter, per product
+    we, ne = wslot[extra], m.nbr[extra]
 
     def apply(x):
-        y = deg[:, None] * x
+        y = np.empty_like(x)
         for c in range(x.shape[1]):
-            y[:, c] -= (np.bincount(i, weights=wf * x[j, c], minlength=m.n)
-                        + np.bincount(j, weights=wf * x[i, c], minlength=m.n))
+            xc = np.ascontiguousarray(x[:, c])
+            yc = deg * xc - np.einsum("nk,nk->n", wl, xc[nbr])
+            if rows.size:
+                yc -= np.bincount(rows, weights=we * xc[ne], minlength=m.n)
+            y[:, c] = yc
         y[fixed] = 0.0
         return y
 
@@ -301,11 +330,14 @@ def _cg(apply, b, x, precond, tol=_CG_TOL, maxiter=_CG_MAX):
     return x, maxiter
 
 
-def _aggregates(m, fixed, size=32, most=600):
+def _aggregates(m, fixed, size=32, most=None):
     """Aggregates of the free vertices for the coarse space of :func:`_two_level`: the
     connected pieces of the cells of a cubic grid whose cells hold about ``size`` vertices'
-    worth of surface (grown until there are at most ``most``). Returns ``(labels (N,),
+    worth of surface (grown until there are at most ``most``: 600, up to 1500 for meshes of
+    over 36k vertices, so the dense coarse solve stays cheap). Returns ``(labels (N,),
     count)``, ``-1`` for the fixed vertices."""
+    if most is None:
+        most = int(min(1500, max(600, m.n // 60)))
     free = ~fixed
     i, j = m.edges[:, 0], m.edges[:, 1]
     h = math.sqrt(m.face_area.sum() * max(size, m.n / most) / m.n)

@@ -932,7 +932,7 @@ def _gnomonic_layout(m, order, parent, cycle):
     height = np.zeros(m.n, dtype=np.int64)
     for c in reversed(order[1:]):
         height[parent[c]] = max(height[parent[c]], height[c] + 1)
-    limit = 0.9 * math.cos(math.pi / k) / _CAP
+    limit = 0.9 * math.cos(math.pi / k) * _CAP          # inside the antipodes' polygon
     uv = np.zeros((m.n, 2))
     pts = np.zeros((m.n, 3))
     pts[order[0]] = (0.0, 0.0, -1.0)
@@ -946,7 +946,7 @@ def _gnomonic_layout(m, order, parent, cycle):
         apex = [int(x) for row in m.f[both] for x in row if x != c and x != t]
         if len(apex) != 2 or min(where[apex[0]], where[apex[1]]) < 0:
             return None
-        p1, p2 = -ring_xy[where[apex[0]]], -ring_xy[where[apex[1]]]
+        p1, p2 = -_CAP * ring_xy[where[apex[0]]], -_CAP * ring_xy[where[apex[1]]]
         d1, d2 = uv[t] - p1, uv[t] - p2
         d1, d2 = d1 / np.linalg.norm(d1), d2 / np.linalg.norm(d2)
         d = d1 + d2
@@ -1046,8 +1046,10 @@ def _simplicial(f, func):
     """
     key = np.sort(f, axis=1)
     n = int(f.max()) + 1
-    key = (key[:, 0] * n + key[:, 1]) * n + key[:, 2]          # n < 2e6: fits in int64
-    _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+    if n < 2_000_000:                                   # n^3 fits in int64: one key per face
+        key = (key[:, 0] * n + key[:, 1]) * n + key[:, 2]
+    _, first, inverse = np.unique(key, axis=0 if key.ndim == 2 else None, return_index=True,
+                                  return_inverse=True)
     earlier = first[inverse.reshape(-1)]
     again = np.flatnonzero(earlier != np.arange(f.shape[0]))
     if again.size == 0:
@@ -1192,7 +1194,9 @@ def sphere_map(vertices, faces, method="auto", **options):
         bad = int(np.count_nonzero(_bad(s, m.f)))
         if bad == 0:
             return s
-        reasons.append(f"{name}: {bad} fold-over(s) of {m.f.shape[0]} triangles")
+        why = (" (rounding in double precision: the method is fold-free in exact "
+               "arithmetic)" if name == "gnomonic" else "")
+        reasons.append(f"{name}: {bad} fold-over(s) of {m.f.shape[0]} triangles{why}")
     if len(reasons) == 1:
         _validate.fail(func, reasons[0])
     _validate.fail(func, "no method maps the mesh without fold-overs; tried "

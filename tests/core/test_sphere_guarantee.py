@@ -120,6 +120,53 @@ class TestFamilies(unittest.TestCase, Check):
             S.sphere_map(v, f, "gnomonic", poles=(0, 5))
 
 
+class TestConstruction(unittest.TestCase, Check):
+    def test_raw_construction_is_fold_free(self):
+        # Without reweighting or relaxation: the tree layout and Tutte's embedding alone.
+        for name in G.FAMILIES:
+            with self.subTest(mesh=name):
+                self.check(name, *G.FAMILIES[name](), method="gnomonic", rounds=0, relax=0)
+
+    def test_tree_and_its_disk(self):
+        v, f = G.FAMILIES["spiral"]()
+        m = S._prepare(v, f, "test")
+        order, parent, cycle = S._grow_tree(m, 0)
+        self.assertGreater(len(order), 10)
+        self.assertEqual(len(set(cycle.tolist())), cycle.size)           # a simple cycle
+        tree = np.zeros(m.n, bool)
+        tree[order] = True
+        self.assertFalse(tree[cycle].any())
+        # the tree is induced: its only edges are those to the parents
+        e = m.edges[tree[m.edges[:, 0]] & tree[m.edges[:, 1]]]
+        self.assertEqual(e.shape[0], len(order) - 1)
+        for a, b in e:
+            self.assertTrue(parent[a] == b or parent[b] == a)
+        # every vertex of a face touching the tree is on the tree or on the cycle
+        d0 = np.unique(m.f[tree[m.f].any(axis=1)])
+        on = np.zeros(m.n, bool)
+        on[cycle] = True
+        self.assertTrue((tree[d0] | on[d0]).all())
+        self.assertEqual(int(np.count_nonzero(on)), cycle.size)
+        # one vertex only: its ring
+        order, parent, cycle = S._grow_tree(m, 0, grow=False)
+        self.assertEqual(order, [0])
+        self.assertEqual(sorted(cycle.tolist()), sorted(m.fan(0)))
+
+    def test_honest_failure(self):
+        # A floating-point failure is reported, never returned: here no triangle can pass.
+        v, f = G.FAMILIES["comb16"]()
+        old = S.DEGENERATE
+        S.DEGENERATE = 1.0
+        try:
+            with self.assertRaisesRegex(ValueError, r"^sphere_map: gnomonic: [1-9][0-9]* "
+                                                    r"fold-over\(s\) of 92 triangles \(rounding "
+                                                    r"in double precision: the method is "
+                                                    r"fold-free in exact arithmetic\)$"):
+                S.sphere_map(v, f, "gnomonic")
+        finally:
+            S.DEGENERATE = old
+
+
 class TestInput(unittest.TestCase, Check):
     def test_float32_inward_and_no_mutation(self):
         v, f = G.FAMILIES["comb16"]()

@@ -868,7 +868,6 @@ def _grow_tree(m, root, grow=True):
     least one). Returns ``(order, parent, boundary)``: the tree in breadth-first order, the
     parents (``-1`` off the tree) and the boundary cycle of ``D0``, which has ``D0`` on its
     left (counter-clockwise seen from outside, as a vertex's ring runs around it)."""
-    from collections import deque
     state = bytearray(m.n)                      # 0 outside D0, 1 on its boundary, 2 in T
     parent = np.full(m.n, -1, dtype=np.int64)
     state[root] = 2
@@ -876,9 +875,11 @@ def _grow_tree(m, root, grow=True):
     for x in ring:
         state[x] = 1
     order = [root]
-    queue = deque(ring if grow else ())
-    while queue:
-        u = queue.popleft()
+    queue = list(ring) if grow else []
+    head = 0
+    while head < len(queue):                    # breadth-first: a list and a read position
+        u = queue[head]
+        head += 1
         if state[u] != 1:
             continue
         ring = m.fan(u)

@@ -55,6 +55,14 @@ def _member(rng):
     return f"random_sphere({args})", G.random_sphere(**args)
 
 
+def _keeps_areas(v, f):
+    """Whether no triangle becomes (nearly) degenerate in these coordinates (float32 rounding
+    flattens the worst slivers of a leg; ``sphere_map`` rightly refuses zero-area triangles)."""
+    v = v.astype(np.float64)
+    area = 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
+    return bool(area.min() > 1e-11 * float(np.sum(np.ptp(v, axis=0) ** 2)))
+
+
 def _rotation(rng):
     q, r = np.linalg.qr(rng.standard_normal((3, 3)))
     q = q * np.sign(np.diag(r))
@@ -73,7 +81,7 @@ class TestFuzzSphere(unittest.TestCase):
             outward = f
             if rng.random() < 0.3:
                 f = f[:, ::-1].copy()
-            if rng.random() < 0.3:
+            if rng.random() < 0.3 and _keeps_areas(v.astype(np.float32), f):
                 v, f = v.astype(np.float32), f.astype(np.int32)
             method = "auto" if rng.random() < 0.2 else "gnomonic"
             broken = rng.random() < 0.15

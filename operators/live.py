@@ -825,6 +825,14 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
         cache.drop_weights()
     keys = mesh.shape_keys
     notice = None
+    shared, owner = _shared_mesh(obj)
+    if owner is not None:
+        # Another object's stack shows on this mesh: this one writes, claims and repairs
+        # nothing (only the stack that is shown may).
+        _set_status(okey, "", f"Shares its mesh '{mesh.name}' with '{owner.name}', whose Morph "
+                              f"stack is shown on both: press Make Single User to give "
+                              f"'{obj.name}' a mesh of its own")
+        return
     claimed = claimed_key(obj)
     if stack.live_key and (claimed is None or claimed == keys.reference_key
                            or cache.live_pointer != claimed.as_pointer()):
@@ -833,12 +841,6 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
         notice = _verify_live_key(obj, cache)
     if keys is not None and stack.bake_keys:
         notice = _rescue_bake_reference(obj, cache) or notice
-    shared, owner = _shared_mesh(obj)
-    if owner is not None:
-        _set_status(okey, "", f"Shares its mesh '{mesh.name}' with '{owner.name}', whose Morph "
-                              f"stack is shown on both: press Make Single User to give "
-                              f"'{obj.name}' a mesh of its own")
-        return
     applied = _result_applied(obj, cache)
     if applied:
         _set_status(okey, "", applied)

@@ -762,6 +762,142 @@ def describe(row):
     return result, f"{goal}: {_mark(row['met'])}"
 
 
+def limits_notes(rows, floor):
+    """What limits each row that misses its target, from the row's own measured split of
+    Morph's frame (deformers / rest of the handler / Blender) next to the native time."""
+    notes = []
+    for r in rows:
+        if r.get("met") is not False or "morph_split" not in r:
+            continue
+        sp, native = r["morph_split"], r["native_ms"]
+        kind, limit = TARGETS.get(r["case"], ("ratio", 1.5))
+        line = (f"- {r['case']}, {r['vertices']:,} vertices: Morph's frame "
+                f"{sp['frame_ms']:.2f} ms = deformers {sp['deformers_ms']:.2f} + rest of the "
+                f"handler {sp['handler_rest_ms']:.2f} + Blender {sp['blender_ms']:.2f}; native "
+                f"{native:.2f} ms.")
+        if kind == "ratio":
+            budget = limit * native - sp["blender_ms"] - sp["handler_rest_ms"]
+            line += (f" Blender's part of Morph's frame alone is {sp['blender_ms'] / native:.2f}"
+                     f" x the native frame; under the target {limit:g} x native the deformers "
+                     f"would have {budget:.2f} ms (they take {sp['deformers_ms']:.2f}).")
+            out_floor = floor.get(r["size_k"], floor.get(str(r["size_k"])))
+            if out_floor is not None:
+                line += (f" The output floor (live key written, no maths) at this size: "
+                         f"{out_floor:.2f} ms = {out_floor / native:.2f} x native.")
+        notes.append(line)
+    return notes
+
+
+def render(data, out):
+    """Write benchmarks.md from the data benchmarks.json holds (``--render`` re-renders a
+    saved run without measuring)."""
+    info, load, rows = data["machine"], data["load"], data["rows"]
+    cpus, sizes = load["cpu_count"], data["sizes"]
+    load_start, load_end = load["start"], load["end"]
+    hops = {int(k): v for k, v in data["hop_distance_ms"].items()}
+    floor = {int(k): v for k, v in data["output_path_ms"].items()}
+    ray, once, extras = data["ray_sampling"], data["once"], data["extras"]
+    rounds, frames, ray_runs = data["rounds"], data["frames"], data["ray_runs"]
+    lines = ["# Benchmarks", "",
+             "Made by `python dev.py bench`; absolute times are this machine's, the ratio "
+             "(Morph / Blender native, in one process) is what counts.", "",
+             "Machine: " + "; ".join(f"{k} {v}" for k, v in info.items()), "",
+             f"Load (1, 5, 15 min averages): {', '.join(f'{x:.2f}' for x in load_start)} at "
+             f"the start, {', '.join(f'{x:.2f}' for x in load_end)} at the end, on {cpus} "
+             f"cores: about {load['free_cores_start']:.1f} and {load['free_cores_end']:.1f} "
+             f"free cores (cpu count - 1-minute load; the machine is shared). The run took "
+             f"{load['minutes']:.1f} minutes.", ""]
+    if rows:
+        lines += [f"End to end per frame (`frame_set` until the evaluated mesh is available). "
+                  f"{rounds} rounds alternate Morph and native, each the median of "
+                  f"{frames} frames after a warm-up (fewer for the 17^3 lattice); Morph "
+                  f"and native are the medians of the rounds, the ratio is the median (min - "
+                  f"max) of the rounds' ratios, and targets (at {TARGET_MIN_SIZE_K}k vertices "
+                  f"and more) are checked on the median. The split of Morph's frames (medians "
+                  f"over all its measured frames): the deformers (`live._apply`: the maths and "
+                  f"the Python around each deformer), the rest of Morph's frame handler "
+                  f"(reading, signature, writing the live key with `foreach_set`) and Blender "
+                  f"(the rest of `frame_set`: animation, depsgraph, evaluating the mesh with "
+                  f"the live key). The load column is the 1-minute load average after the "
+                  f"row.", "",
+                  "| case | Blender native | vertices | Morph (ms) | native (ms) | result "
+                  "| target | Morph's frame: deformers / rest of handler / Blender (ms) "
+                  "| load |",
+                  "| --- | --- | ---: | ---: | ---: | --- | --- | --- | ---: |"]
+        for r in rows:
+            result, goal = describe(r)
+            sp = r["morph_split"]
+            lines.append(f"| {r['case']} | {r['native']} | {r['vertices']:,} | "
+                         f"{r['morph_ms']:.2f} | {r['native_ms']:.2f} | {result} | {goal} | "
+                         f"{sp['deformers_ms']:.2f} / {sp['handler_rest_ms']:.2f} / "
+                         f"{sp['blender_ms']:.2f} | {r['load']:.1f} |")
+        lines += ["", "Targets met per size:", ""]
+        for size in sizes:
+            if size < TARGET_MIN_SIZE_K:
+                continue
+            mine = [r for r in rows if r["size_k"] == size and r["met"] is not None]
+            if not mine:
+                continue
+            missed = [r["case"] for r in mine if not r["met"]]
+            lines.append(f"- {mine[0]['vertices']:,} vertices: {len(mine) - len(missed)} of "
+                         f"{len(mine)}" + (f" (not met: {', '.join(missed)})" if missed else ""))
+    notes = limits_notes(rows, floor)
+    if notes:
+        lines += ["", "What limits the rows not met (measured in this run):", ""] + notes
+    if ray or once:
+        lines += ["", "Measured once:", "",
+                  "| measurement | Morph | reference | result | target |",
+                  "| --- | ---: | ---: | --- | --- |"]
+    if ray:
+        lines.append(
+            f"| ray sampling, {ray['rays']:,} rays vs {ray['triangles']:,} triangles "
+            f"(`ray_mesh_hits`) | {ray['morph_ms']:.1f} ms | BVHTree build "
+            f"{ray['bvh_build_ms']:.1f} ms + ray_cast {ray['bvh_cast_ms']:.1f} ms | ratio "
+            f"{ray['ratio_build_cast']:.2f} vs build + cast ({ray['ratio_cast']:.2f} vs cast "
+            f"only); max abs difference {ray['max_abs_diff']:.2g} | <= {RAY_TARGET:g} x "
+            f"build + cast: {_mark(ray['met'])} |")
+    for row in once:
+        if "error" in row:
+            result = f"failed: {row['error']}"
+        elif "fold_overs" in row:
+            result = f"{row['fold_overs']} fold-overs"
+        else:
+            result = f"{row.get('common_vertices', 0):,} common vertices"
+        extra = ", 0 fold-overs" if "fold_overs" in row or "sphere_map" in row["what"] else ""
+        lines.append(f"| {row['what']}, {row['vertices']:,} vertices | "
+                     f"{row.get('seconds', 0):.2f} s | | {result} | <= {row['target_s']:g} s"
+                     f"{extra}: {_mark(row['met'])} |")
+    if ray:
+        lines += ["", f"Ray sampling: {ray['rays']:,} directions (level-6 icosphere, as "
+                  "star-shaped morphing uses) from the centre of a bumpy UV sphere, "
+                  f"star-shaped from it ({'checked' if ray['star_shaped'] else 'NOT'} with "
+                  "`is_star_shaped`); medians of "
+                  f"{ray_runs} runs. Morph's time includes building its bucket grid, so "
+                  "the fair comparison, which the target uses, is against BVHTree's build + "
+                  "ray_cast (the Python loop over the rays is part of using BVHTree from a "
+                  "script; the mesh is handed to it as prepared lists). BVHTree returns the "
+                  "nearest hit and `ray_mesh_hits` the farthest; from the kernel of a "
+                  "star-shaped mesh there is one hit per ray, so they agree, to BVHTree's "
+                  "single precision."]
+    lines += ["", "Other figures:", ""]
+    for key, value in extras.items():
+        lines.append(f"- {key}: {value:.1f}")
+    for size, ms in hops.items():
+        lines.append(f"- Hop-distance rebind (warp seeds), {size}k-vertex grid: {ms:.1f} ms")
+    for size, ms in floor.items():
+        lines.append(f"- Output floor, {size}k-vertex grid: {ms:.2f} ms per frame")
+    lines.append(f"- Peak resident memory of the benchmark process: {info['peak RSS']}")
+    if floor:
+        lines += ["", "The output floor is the time to write the live shape key and have Blender "
+                  "re-evaluate the mesh, with no deformation maths at all (measured above, per "
+                  "size, in the same process). Python add-ons cannot register modifiers, so "
+                  "every Morph deformer pays it; next to the cheapest native modifiers (Simple "
+                  "Deform, Warp) it is a large part of their whole time. See "
+                  "`bench/output_probe.py` for the split of a frame."]
+    with open(os.path.join(out, "benchmarks.md"), "w") as fh:
+        fh.write("\n".join(lines) + "\n")
+
+
 def frames_for(build, frames):
     """(measured frames, warm-up frames) per round: fewer for the lattices with many points
     (up to seconds per frame)."""
@@ -788,11 +924,18 @@ def main():
     parser.add_argument("--big-lattice-sizes", default=None,
                         help="sizes for the 17x17x17 lattice row (default: --sizes); at 1M "
                              "vertices it takes seconds per frame")
+    parser.add_argument("--render", default=None,
+                        help="re-write benchmarks.md in --out from this benchmarks.json "
+                             "(no measuring)")
     parser.add_argument("--baseline", default=None,
                         help="benchmarks.json to compare the 2D grid and polyline rows with "
                              "(default: the one in --out, read before it is overwritten)")
     argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:]
     args = parser.parse_args(argv)
+    if args.render:
+        with open(args.render, encoding="utf-8") as fh:
+            render(json.load(fh), args.out)
+        return
     sizes = [int(s) for s in args.sizes.split(",")]
     only = [w.strip().lower() for w in args.only.split(",") if w.strip()]
     baseline = read_baseline(args.baseline or os.path.join(args.out, "benchmarks.json"))
@@ -851,106 +994,14 @@ def main():
             "minutes": (time.time() - started) / 60.0}
     os.makedirs(args.out, exist_ok=True)
     with open(os.path.join(args.out, "benchmarks.json"), "w") as fh:
-        json.dump({"machine": info, "load": load, "rounds": args.rounds, "frames": args.frames,
-                   "targets": {"per_case": TARGETS, "min_size_k": TARGET_MIN_SIZE_K,
-                               "ray": RAY_TARGET, "once_s": ONCE_TARGETS_S},
-                   "rows": rows, "hop_distance_ms": hops, "output_path_ms": floor,
-                   "ray_sampling": ray, "once": once, "extras": extras}, fh, indent=2)
-    lines = ["# Benchmarks", "",
-             "Made by `python dev.py bench`; absolute times are this machine's, the ratio "
-             "(Morph / Blender native, in one process) is what counts.", "",
-             "Machine: " + "; ".join(f"{k} {v}" for k, v in info.items()), "",
-             f"Load (1, 5, 15 min averages): {', '.join(f'{x:.2f}' for x in load_start)} at "
-             f"the start, {', '.join(f'{x:.2f}' for x in load_end)} at the end, on {cpus} "
-             f"cores: about {load['free_cores_start']:.1f} and {load['free_cores_end']:.1f} "
-             f"free cores (cpu count - 1-minute load; the machine is shared). The run took "
-             f"{load['minutes']:.1f} minutes.", ""]
-    if rows:
-        lines += [f"End to end per frame (`frame_set` until the evaluated mesh is available). "
-                  f"{args.rounds} rounds alternate Morph and native, each the median of "
-                  f"{args.frames} frames after a warm-up (fewer for the 17^3 lattice); Morph "
-                  f"and native are the medians of the rounds, the ratio is the median (min - "
-                  f"max) of the rounds' ratios, and targets (at {TARGET_MIN_SIZE_K}k vertices "
-                  f"and more) are checked on the median. The split of Morph's frames (medians "
-                  f"over all its measured frames): the deformers (`live._apply`: the maths and "
-                  f"the Python around each deformer), the rest of Morph's frame handler "
-                  f"(reading, signature, writing the live key with `foreach_set`) and Blender "
-                  f"(the rest of `frame_set`: animation, depsgraph, evaluating the mesh with "
-                  f"the live key). The load column is the 1-minute load average after the "
-                  f"row.", "",
-                  "| case | Blender native | vertices | Morph (ms) | native (ms) | result "
-                  "| target | Morph's frame: deformers / rest of handler / Blender (ms) "
-                  "| load |",
-                  "| --- | --- | ---: | ---: | ---: | --- | --- | --- | ---: |"]
-        for r in rows:
-            result, goal = describe(r)
-            sp = r["morph_split"]
-            lines.append(f"| {r['case']} | {r['native']} | {r['vertices']:,} | "
-                         f"{r['morph_ms']:.2f} | {r['native_ms']:.2f} | {result} | {goal} | "
-                         f"{sp['deformers_ms']:.2f} / {sp['handler_rest_ms']:.2f} / "
-                         f"{sp['blender_ms']:.2f} | {r['load']:.1f} |")
-        lines += ["", "Targets met per size:", ""]
-        for size in sizes:
-            if size < TARGET_MIN_SIZE_K:
-                continue
-            mine = [r for r in rows if r["size_k"] == size and r["met"] is not None]
-            if not mine:
-                continue
-            missed = [r["case"] for r in mine if not r["met"]]
-            lines.append(f"- {mine[0]['vertices']:,} vertices: {len(mine) - len(missed)} of "
-                         f"{len(mine)}" + (f" (not met: {', '.join(missed)})" if missed else ""))
-    if ray or once:
-        lines += ["", "Measured once:", "",
-                  "| measurement | Morph | reference | result | target |",
-                  "| --- | ---: | ---: | --- | --- |"]
-    if ray:
-        lines.append(
-            f"| ray sampling, {ray['rays']:,} rays vs {ray['triangles']:,} triangles "
-            f"(`ray_mesh_hits`) | {ray['morph_ms']:.1f} ms | BVHTree build "
-            f"{ray['bvh_build_ms']:.1f} ms + ray_cast {ray['bvh_cast_ms']:.1f} ms | ratio "
-            f"{ray['ratio_build_cast']:.2f} vs build + cast ({ray['ratio_cast']:.2f} vs cast "
-            f"only); max abs difference {ray['max_abs_diff']:.2g} | <= {RAY_TARGET:g} x "
-            f"build + cast: {_mark(ray['met'])} |")
-    for row in once:
-        if "error" in row:
-            result = f"failed: {row['error']}"
-        elif "fold_overs" in row:
-            result = f"{row['fold_overs']} fold-overs"
-        else:
-            result = f"{row.get('common_vertices', 0):,} common vertices"
-        extra = ", 0 fold-overs" if "fold_overs" in row or "sphere_map" in row["what"] else ""
-        lines.append(f"| {row['what']}, {row['vertices']:,} vertices | "
-                     f"{row.get('seconds', 0):.2f} s | | {result} | <= {row['target_s']:g} s"
-                     f"{extra}: {_mark(row['met'])} |")
-    if ray:
-        lines += ["", f"Ray sampling: {ray['rays']:,} directions (level-6 icosphere, as "
-                  "star-shaped morphing uses) from the centre of a bumpy UV sphere, "
-                  f"star-shaped from it ({'checked' if ray['star_shaped'] else 'NOT'} with "
-                  "`is_star_shaped`); medians of "
-                  f"{args.ray_runs} runs. Morph's time includes building its bucket grid, so "
-                  "the fair comparison, which the target uses, is against BVHTree's build + "
-                  "ray_cast (the Python loop over the rays is part of using BVHTree from a "
-                  "script; the mesh is handed to it as prepared lists). BVHTree returns the "
-                  "nearest hit and `ray_mesh_hits` the farthest; from the kernel of a "
-                  "star-shaped mesh there is one hit per ray, so they agree, to BVHTree's "
-                  "single precision."]
-    lines += ["", "Other figures:", ""]
-    for key, value in extras.items():
-        lines.append(f"- {key}: {value:.1f}")
-    for size, ms in hops.items():
-        lines.append(f"- Hop-distance rebind (warp seeds), {size}k-vertex grid: {ms:.1f} ms")
-    for size, ms in floor.items():
-        lines.append(f"- Output floor, {size}k-vertex grid: {ms:.2f} ms per frame")
-    lines.append(f"- Peak resident memory of the benchmark process: {info['peak RSS']}")
-    if floor:
-        lines += ["", "The output floor is the time to write the live shape key and have Blender "
-                  "re-evaluate the mesh, with no deformation maths at all (measured above, per "
-                  "size, in the same process). Python add-ons cannot register modifiers, so "
-                  "every Morph deformer pays it; next to the cheapest native modifiers (Simple "
-                  "Deform, Warp) it is a large part of their whole time. See "
-                  "`bench/output_probe.py` for the split of a frame."]
-    with open(os.path.join(args.out, "benchmarks.md"), "w") as fh:
-        fh.write("\n".join(lines) + "\n")
+        data = {"machine": info, "load": load, "rounds": args.rounds, "frames": args.frames,
+                "sizes": sizes, "ray_runs": args.ray_runs,
+                "targets": {"per_case": TARGETS, "min_size_k": TARGET_MIN_SIZE_K,
+                            "ray": RAY_TARGET, "once_s": ONCE_TARGETS_S},
+                "rows": rows, "hop_distance_ms": hops, "output_path_ms": floor,
+                "ray_sampling": ray, "once": once, "extras": extras}
+        json.dump(data, fh, indent=2)
+    render(data, args.out)
     print(f"Wrote {os.path.join(args.out, 'benchmarks.md')}")
 
 

@@ -71,6 +71,26 @@ class TestBenchmark(MorphTestCase):
         self.assertIsNone(rows["2D grid, all points keyframed"]["baseline_ms"])
         self.assertGreater(rows["Polyline, all points keyframed"]["ns_per_vertex"], 0.0)
         self.assertIn("load", data)
+        for r in data["rows"]:
+            split = r["morph_split"]
+            self.assertGreater(split["frame_ms"], 0.0)
+            self.assertGreaterEqual(split["frame_ms"] + 1e-6, split["deformers_ms"])
+        # --render re-writes the table from the JSON, without measuring
+        again = tempfile.mkdtemp()
+        sys.argv = ["bench.py", "--", "--render", os.path.join(out, "benchmarks.json"),
+                    "--out", again]
+        try:
+            bench.main()
+        finally:
+            sys.argv = argv
+        with open(os.path.join(again, "benchmarks.md"), encoding="utf-8") as f:
+            self.assertEqual(f.read(), table)
+        # a row missing its target is explained from its split
+        twist = dict(rows["Twist"], met=False, size_k=262)
+        notes = bench.limits_notes([twist], {262: 1.0})
+        self.assertEqual(len(notes), 1)
+        self.assertIn("deformers", notes[0])
+        self.assertIn("output floor", notes[0])
 
     def test_closed_sphere_is_closed(self):
         bench = load_bench()

@@ -157,11 +157,18 @@ def taper(co, axis=2, start_scale=1.0, end_scale=0.0, limits=None):
 
     def scale(z):
         zc = z if clamp is None else np.clip(z.astype(np.float64), *clamp)
-        s = zmax - zc
-        s *= s0
-        t = zc - zmin
-        t *= s1
-        s += t
+        # A zero scale's term adds (+-)0: skipped (the same value, up to the sign of a zero).
+        if s1 == 0.0:
+            s = zmax - zc
+            if s0 != 1.0:
+                s *= s0
+        else:
+            s = zc - zmin
+            s *= s1
+            if s0 != 0.0:
+                t = zmax - zc
+                t *= s0
+                s += t
         s /= extent
         return s
 

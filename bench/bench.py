@@ -5,7 +5,9 @@ Run with ``python dev.py bench`` (Blender 5.3 as a module, the extension install
 the built zip into a throw-away user folder). For each mesh size and each case, one mesh
 is deformed by Morph and an identical mesh by the native modifiers doing the same work.
 Each side is timed end to end: ``scene.frame_set(f)`` until the evaluated mesh is
-available, the median over the measured frames of a round after a warm-up. Rounds
+available, the median over the measured frames of a round after a warm-up. Morph's frame
+handler is off while the native side is measured (it evaluates every stack in the scene,
+hidden objects too; earlier versions of this benchmark let the native side pay for it). Rounds
 alternate (Morph, then native, ``--rounds`` times, 5 by default; only the measured object
 is visible while it is measured); each round gives one ratio, and the table shows the
 median, min and max of the rounds' ratios. Targets are checked on the median ratio.
@@ -373,7 +375,10 @@ class Split:
         self.live = addon("operators.live")
         self.handlers = addon("operators.handlers")
         self.handler_ms, self.apply_ms = [0.0], [0.0]
-        self.on = False
+        # Morph's handler evaluates every stack in the scene, hidden objects too: while
+        # the native side is measured it is switched off, or the native time would
+        # include Morph's work on the hidden object.
+        self.morph_on = True
 
     def __enter__(self):
         post = bpy.app.handlers.frame_change_post
@@ -383,6 +388,8 @@ class Split:
         split = self
 
         def handler(scene, depsgraph=None):
+            if not split.morph_on:
+                return
             start = time.perf_counter()
             try:
                 split.original_handler(scene, depsgraph)
@@ -433,6 +440,7 @@ def measure(build, side, rounds, frames_per_round, warmup=2):
         for _ in range(rounds):
             for key, obj in (("morph", morph), ("native", native)):
                 only_visible((morph, native), obj)
+                split.morph_on = key == "morph"
                 split.frames(scene, obj, frames[:warmup], None)   # warm-up
                 took = split.frames(scene, obj, frames, record if key == "morph" else None)
                 results[key].append(took * 1000.0)

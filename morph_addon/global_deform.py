@@ -99,7 +99,9 @@ def _finish(out, ok, func, dtype):
 
 
 def _column(p, rows, axis):
-    return np.ascontiguousarray(p[rows, axis])
+    # Always a copy (the callers work on it in place): ascontiguousarray would return a
+    # view of a one-row block, which counts as contiguous.
+    return p[rows, axis].copy()
 
 
 def _all_finite(*arrays):

@@ -633,12 +633,15 @@ class TestFastPaths(unittest.TestCase):
             gd.twist(co, 0.7)
 
     def test_input_not_modified(self):
-        co = self.rows_grid()
-        before = co.copy()
-        gd.twist(co, 1.0)
-        gd.bend(co, 1.0, limits=(-0.2, 0.2))
-        gd.taper(co, limits=(-0.5, 0.5))
-        np.testing.assert_array_equal(co, before)
+        # large (blocks, threads) and tiny inputs: one row is a contiguous column slice
+        for co in (self.rows_grid(), np.array([[0.7, -0.3, 1.25]]),
+                   np.array([[0.7, -0.3, 1.25]], np.float32), self.rows_grid()[:2]):
+            before = co.copy()
+            for axis in range(3):
+                gd.twist(co, 1.0, axis=axis)
+                gd.bend(co, 1.0, limits=(-0.2, 0.2), axis=axis, direction=(axis + 1) % 3)
+                gd.taper(co, axis=axis, limits=(-0.5, 0.5))
+            np.testing.assert_array_equal(co, before)
 
 
 class TestParallel(unittest.TestCase):

@@ -849,6 +849,20 @@ def render(data, out):
             missed = [r["case"] for r in mine if not r["met"]]
             lines.append(f"- {mine[0]['vertices']:,} vertices: {len(mine) - len(missed)} of "
                          f"{len(mine)}" + (f" (not met: {', '.join(missed)})" if missed else ""))
+    if any(r.get("kind") == "macs" for r in rows):
+        lines += ["", "Multiply-adds: `N x points x 3` per frame over Morph's whole frame "
+                  "(end to end), next to one numpy float32 GEMM `(N, points) @ (points, 3)` "
+                  "(in row blocks of at most 256 MB), measured right after the row in the "
+                  "same process and under the same load (numpy's BLAS uses its own threads; "
+                  "on a saturated machine its rate drops the most)."]
+    if load["free_cores_start"] < 1.0 or load["free_cores_end"] < 1.0:
+        lines += ["", f"**The machine had no free core during this run** (load "
+                  f"{load_start[0]:.1f} on {cpus} cores at the start): every process waited "
+                  f"for a core, Blender's threaded modifiers and evaluation as much as "
+                  f"Morph, so absolute times are many times an idle machine's and the ratios "
+                  f"move from round to round (see the min - max). Morph's second thread "
+                  f"(`morph_addon.parallel`) is used only while a core is free, so this run "
+                  f"measured Morph on one thread."]
     notes = limits_notes(rows, floor)
     if notes:
         lines += ["", "What limits the rows not met (measured in this run):", ""] + notes

@@ -12,6 +12,7 @@ _modules = (
     "morph_ops",
     "blend_ops",
     "bake_ops",
+    "export_ops",
     "handlers",
 )
 

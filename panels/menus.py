@@ -25,6 +25,7 @@ class MORPH_MT_object(bpy.types.Menu):
         layout.separator()
         layout.operator("morph.bake_stack", icon='RENDER_ANIMATION')
         layout.operator("morph.bake_for_export", icon='EXPORT')
+        layout.operator("morph.export_usd_animated", icon='EXPORT')
         layout.operator("morph.free_bake", icon='TRASH')
         layout.operator("morph.apply_stack", icon='CHECKMARK')
         layout.operator("morph.capture_shape_key", icon='SHAPEKEY_DATA')

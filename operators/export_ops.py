@@ -1,0 +1,106 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Exports that keep a live Morph stack's animation.
+
+Morph's result is one shape key ("Morph", value 1). Exporters that write shape keys as
+blend shapes (USD, glTF, FBX) therefore write the live result of one frame, with a
+constant weight: the animation is lost. What keeps it (measured by
+tests/blender/test_export.py, re-importing each file):
+
+* Alembic always writes the evaluated mesh of every frame: nothing to do.
+* USD keeps it when it writes the evaluated mesh's points per frame: animation on and
+  shape keys off (``export_animation=True, export_shapekeys=False``). The exporter steps
+  the frames through the scene's frame-change handlers, so the live stack is evaluated
+  on each of them. **Export USD (Morph Animated)** runs it so.
+* glTF and FBX carry mesh animation only as shape-key weights: bake first
+  (``morph.bake_for_export``), then export with their animation options on.
+
+A ``bpy.types.USDHook`` cannot help here: its ``on_export`` runs once the stage is filled
+and offers only that stage (a ``pxr`` object) and the depsgraph, so changing what was
+written needs ``pxr``; in the bpy wheel, where ``pxr`` is not importable, a registered
+hook even aborts the process on export. Morph registers none.
+"""
+
+import bpy
+from bpy.props import BoolProperty, EnumProperty, StringProperty
+from bpy_extras.io_utils import ExportHelper
+
+from . import live
+
+
+def animated_stacks(objects):
+    """The mesh objects among ``objects`` whose live (unbaked) stack is animated."""
+    return [o for o in objects if o.type == 'MESH' and not o.morph.baked
+            and live.stack_is_animated(o)]
+
+
+#: the settings of ``wm.usd_export`` that make it write every frame of a live stack
+USD_ANIMATED = {"export_animation": True, "export_shapekeys": False}
+
+
+class MORPH_OT_export_usd_animated(bpy.types.Operator, ExportHelper):
+    """Export USD with every frame of the live Morph stacks: the meshes are written as per-frame points (animation on, shape keys off), so the file plays as the viewport does without baking"""
+    bl_idname = "morph.export_usd_animated"
+    bl_label = "Export USD (Morph Animated)"
+    bl_options = {'REGISTER'}
+
+    filename_ext = ".usdc"
+    filter_glob: StringProperty(default="*.usd;*.usdc;*.usda;*.usdz", options={'HIDDEN'})
+    selected_objects_only: BoolProperty(
+        name="Selection Only", default=False,
+        description="Export only the selected objects")
+    evaluation_mode: EnumProperty(
+        name="Use Settings for", default='RENDER',
+        items=(('RENDER', "Render", "Deformers shown in render (and render modifier settings)"),
+               ('VIEWPORT', "Viewport", "Deformers shown in the viewport (and viewport "
+                                        "modifier settings)")),
+        description="Which visibility of deformers and modifiers the exported meshes use")
+
+    @classmethod
+    def poll(cls, context):
+        if context.mode != 'OBJECT':
+            cls.poll_message_set("Switch to Object Mode first")
+            return False
+        if not hasattr(bpy.ops.wm, "usd_export"):
+            cls.poll_message_set("This Blender has no USD exporter")
+            return False
+        return True
+
+    def execute(self, context):
+        try:
+            result = bpy.ops.wm.usd_export(filepath=self.filepath,
+                                           selected_objects_only=self.selected_objects_only,
+                                           evaluation_mode=self.evaluation_mode,
+                                           **USD_ANIMATED)
+        except RuntimeError as exc:
+            self.report({'ERROR'}, f"USD export failed: {str(exc).removeprefix('Error: ')}")
+            return {'CANCELLED'}
+        if result != {'FINISHED'}:
+            self.report({'ERROR'}, "USD export did not finish")
+            return {'CANCELLED'}
+        pool = context.selected_objects if self.selected_objects_only else context.scene.objects
+        count = len(animated_stacks(pool))
+        scene = context.scene
+        self.report({'INFO'}, f"Exported frames {scene.frame_start}-{scene.frame_end} "
+                              f"({count} animated Morph stack(s)) as per-frame points; "
+                              "shape keys are written as their result, not as blend shapes")
+        return {'FINISHED'}
+
+
+def draw_export_menu(self, _context):
+    self.layout.operator(MORPH_OT_export_usd_animated.bl_idname,
+                         text="Universal Scene Description, Morph Animated (.usd*)")
+
+
+classes = (MORPH_OT_export_usd_animated,)
+
+
+def register():
+    for cls in classes:
+        bpy.utils.register_class(cls)
+    bpy.types.TOPBAR_MT_file_export.append(draw_export_menu)
+
+
+def unregister():
+    bpy.types.TOPBAR_MT_file_export.remove(draw_export_menu)
+    for cls in reversed(classes):
+        bpy.utils.unregister_class(cls)

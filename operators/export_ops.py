@@ -86,6 +86,36 @@ class MORPH_OT_export_usd_animated(bpy.types.Operator, ExportHelper):
         return {'FINISHED'}
 
 
+def baking_advice(objects):
+    """The sentence an export of unbaked animated stacks reports (glTF, FBX: the live
+    key exports as one frame), or None."""
+    found = animated_stacks(objects)
+    if not found:
+        return None
+    names = ", ".join(f"'{o.name}'" for o in found[:3]) + (" ..." if len(found) > 3 else "")
+    return (f"Morph: {len(found)} animated stack(s) not baked ({names}) export as the current "
+            "frame only: run Object > Morph > Bake for Export first (glTF and FBX carry mesh "
+            "animation only as shape-key weights)")
+
+
+def glTF2_pre_export_callback(export_settings):
+    """Called by Blender's glTF exporter before it gathers the scene (it looks for this
+    name on every enabled add-on's module): unbaked animated stacks are named in the
+    export's report, with what to do."""
+    scene = bpy.context.scene
+    if export_settings.get("gltf_selected"):
+        objects = bpy.context.selected_objects
+    else:
+        objects = scene.objects
+    message = baking_advice(objects)
+    if message is None:
+        return
+    print(message)
+    log = export_settings.get("log")
+    if log is not None:
+        log.warning(message, popup=True)
+
+
 def draw_export_menu(self, _context):
     self.layout.operator(MORPH_OT_export_usd_animated.bl_idname,
                          text="Universal Scene Description, Morph Animated (.usd*)")

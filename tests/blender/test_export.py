@@ -11,7 +11,8 @@ zero, and compared in world space.
 What the tests establish (the README table in the export report):
 
 * live stack: Alembic and **Export USD (Morph Animated)** keep every frame; USD with its
-  default settings, glTF and FBX write the live key as one fixed shape (static);
+  default settings, glTF and FBX write the live key as one fixed shape (static), and a
+  glTF export names the unbaked animated stacks and says to bake them;
 * after **Bake for Export**: USD (with animation on), Alembic, glTF and FBX all match.
 """
 
@@ -22,7 +23,7 @@ import unittest
 import bpy
 import numpy as np
 
-from tests.blender.support import add_cylinder, addon_module, ensure_enabled, reset_scene
+from tests.blender.support import add_cylinder, addon, addon_module, ensure_enabled, reset_scene
 
 #: frames compared between the viewport and the re-imported file
 FRAMES = (1, 5, 10)
@@ -235,6 +236,41 @@ class TestExportOperator(unittest.TestCase):
                          ["Column"])
         assert bpy.ops.morph.bake_for_export(frame_start=1, frame_end=LAST_FRAME) == {'FINISHED'}
         self.assertEqual(export_ops.animated_stacks(bpy.data.objects), [])
+
+
+class TestGltfSaysWhy(unittest.TestCase):
+    """A glTF export of an unbaked animated stack names it and says to bake first (the
+    exporter calls Morph's glTF2_pre_export_callback and shows its log's warnings)."""
+
+    def export_messages(self, bake):
+        if not has_operator("export_scene", "gltf"):
+            self.skipTest("bpy.ops.export_scene.gltf is not available in this Blender")
+        animated_column(bake=bake)
+        module = addon()
+        original = module.glTF2_pre_export_callback
+        seen = []
+
+        def spy(settings):
+            original(settings)
+            seen.append([text for _kind, text in settings["log"].popup_handler.buffer])
+
+        module.glTF2_pre_export_callback = spy
+        try:
+            with tempfile.TemporaryDirectory() as tmp:
+                export("glb", os.path.join(tmp, "column.glb"))
+        finally:
+            module.glTF2_pre_export_callback = original
+        self.assertEqual(len(seen), 1, "the glTF exporter did not call Morph's callback")
+        return [m for m in seen[0] if m.startswith("Morph:")]
+
+    def test_live_stack_is_named_with_what_to_do(self):
+        messages = self.export_messages(bake=False)
+        self.assertEqual(len(messages), 1, messages)
+        self.assertIn("'Column'", messages[0])
+        self.assertIn("Bake for Export", messages[0])
+
+    def test_baked_stack_exports_without_a_warning(self):
+        self.assertEqual(self.export_messages(bake=True), [])
 
 
 if __name__ == "__main__":

@@ -10,7 +10,11 @@ tests/blender/test_export.py, re-importing each file):
 * USD keeps it when it writes the evaluated mesh's points per frame: animation on and
   shape keys off (``export_animation=True, export_shapekeys=False``). The exporter steps
   the frames through the scene's frame-change handlers, so the live stack is evaluated
-  on each of them. **Export USD (Morph Animated)** runs it so.
+  on each of them. **Export USD (Morph Animated)** runs it so, with the render settings
+  (the exporter's default). Two limits of the live evaluation in the exporter's own
+  depsgraph (tests/blender/test_export.py, expected failures): with the render settings
+  an animated *user* shape key of a Morph object is lost, and with the viewport settings
+  the Morph stack itself exports as one frame.
 * glTF and FBX carry mesh animation only as shape-key weights: bake first
   (``morph.bake_for_export``), then export with their animation options on.
 
@@ -21,7 +25,7 @@ hook even aborts the process on export. Morph registers none.
 """
 
 import bpy
-from bpy.props import BoolProperty, EnumProperty, StringProperty
+from bpy.props import BoolProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper
 
 from . import live
@@ -48,13 +52,6 @@ class MORPH_OT_export_usd_animated(bpy.types.Operator, ExportHelper):
     selected_objects_only: BoolProperty(
         name="Selection Only", default=False,
         description="Export only the selected objects")
-    evaluation_mode: EnumProperty(
-        name="Use Settings for", default='RENDER',
-        items=(('RENDER', "Render", "Deformers shown in render (and render modifier settings)"),
-               ('VIEWPORT', "Viewport", "Deformers shown in the viewport (and viewport "
-                                        "modifier settings)")),
-        description="Which visibility of deformers and modifiers the exported meshes use")
-
     @classmethod
     def poll(cls, context):
         if context.mode != 'OBJECT':
@@ -69,7 +66,7 @@ class MORPH_OT_export_usd_animated(bpy.types.Operator, ExportHelper):
         try:
             result = bpy.ops.wm.usd_export(filepath=self.filepath,
                                            selected_objects_only=self.selected_objects_only,
-                                           evaluation_mode=self.evaluation_mode,
+                                           evaluation_mode='RENDER',
                                            **USD_ANIMATED)
         except RuntimeError as exc:
             self.report({'ERROR'}, f"USD export failed: {str(exc).removeprefix('Error: ')}")

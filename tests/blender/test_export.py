@@ -185,6 +185,50 @@ class TestLiveStackExport(ExportCase):
         self.require("export_scene", "fbx")
         self.assert_static("fbx", "fbx")
 
+    @unittest.expectedFailure
+    def test_usd_animated_operator_keeps_user_shape_key_animation(self):
+        """Known bug (live evaluation, not the export). Shape keys are written as per-frame
+        points, so an animated user key should play next to the Morph stack; but in the
+        exporter's render-mode depsgraph Morph's write makes the shape keys be copied
+        again from the original, whose animated values are not the frame's: the user key
+        is lost (frame 10 is off by its full 0.5). An unexpected success means it is fixed."""
+        self.assert_user_key_kept()
+
+    @unittest.expectedFailure
+    def test_usd_viewport_settings_keep_every_frame(self):
+        """Known bug (live evaluation): with ``evaluation_mode='VIEWPORT'`` the exporter
+        steps frames in a viewport depsgraph of its own; Morph reads the originals there
+        (live._reads_copies: same scene as the window's), whose animated values are not
+        the frame's, so the stack exports as one frame. An unexpected success means it
+        is fixed."""
+        self.assert_matches("usd", "usdc", export_animation=True, export_shapekeys=False,
+                            evaluation_mode='VIEWPORT')
+
+    def assert_user_key_kept(self, **options):
+        viewport = animated_column()
+        obj = bpy.data.objects["Column"]
+        scene = bpy.context.scene
+        user = obj.shape_key_add(name="Lift", from_mix=False)
+        co = np.empty(len(user.points) * 3, dtype=np.float32)
+        user.points.foreach_get("co", co)
+        co = co.reshape(-1, 3)
+        co[:, 2] += 0.5
+        user.points.foreach_set("co", co.ravel())
+        for frame, value in ((1, 0.0), (LAST_FRAME, 1.0)):
+            user.value = value
+            user.keyframe_insert("value", frame=frame)
+        for frame in FRAMES:
+            scene.frame_set(frame)
+            viewport[frame] = world_positions(obj)
+        scene.frame_set(1)
+        self.assertGreater(np.abs(viewport[LAST_FRAME][:, 2] - viewport[1][:, 2]).max(), 0.4)
+        with tempfile.TemporaryDirectory() as tmp:
+            path = os.path.join(tmp, "column.usdc")
+            export("usd_animated", path, **options)
+            errors = deviations(viewport, reimport("usd_animated", path))
+        for frame, error in errors.items():
+            self.assertLess(error, TOLERANCE, f"frame {frame}: {errors}")
+
 
 class TestBakedExport(ExportCase):
     """After Bake for Export every format that carries shape-key animation matches."""

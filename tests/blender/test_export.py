@@ -23,7 +23,7 @@ import unittest
 import bpy
 import numpy as np
 
-from tests.blender.support import add_cylinder, addon, addon_module, ensure_enabled, reset_scene
+from tests.blender.support import activate, add_cylinder, addon, addon_module, ensure_enabled, reset_scene
 
 #: frames compared between the viewport and the re-imported file
 FRAMES = (1, 5, 10)
@@ -151,6 +151,43 @@ class ExportCase(unittest.TestCase):
             self.assertGreater(errors[frame], MOVES, f"{fmt} frame {frame}: {errors}")
             np.testing.assert_allclose(imported[frame], imported[1], atol=TOLERANCE)
 
+    def assert_user_key_kept(self, fmt, ext, bake=False, **options):
+        """The animated column plus a user shape key "Lift" (+0.5 in z) keyed 0 -> 1 over
+        frames 1 -> 10: the export (after Bake for Export when ``bake``) re-imports as
+        the viewport shows both."""
+        viewport = animated_column()
+        obj = bpy.data.objects["Column"]
+        scene = bpy.context.scene
+        user = obj.shape_key_add(name="Lift", from_mix=False)
+        co = np.empty(len(user.points) * 3, dtype=np.float32)
+        user.points.foreach_get("co", co)
+        co = co.reshape(-1, 3)
+        co[:, 2] += 0.5
+        user.points.foreach_set("co", co.ravel())
+        for frame, value in ((1, 0.0), (LAST_FRAME, 1.0)):
+            user.value = value
+            user.keyframe_insert("value", frame=frame)
+        for frame in FRAMES:
+            scene.frame_set(frame)
+            viewport[frame] = world_positions(obj)
+        scene.frame_set(1)
+        self.assertGreater(np.abs(viewport[LAST_FRAME][:, 2] - viewport[1][:, 2]).max(), 0.4)
+        if bake:
+            activate(obj)
+            self.assertEqual(bpy.ops.morph.bake_for_export(frame_start=1, frame_end=LAST_FRAME),
+                             {'FINISHED'})
+            for frame in FRAMES:     # the bake shows what the live stack showed
+                scene.frame_set(frame)
+                np.testing.assert_allclose(world_positions(obj), viewport[frame],
+                                           atol=TOLERANCE)
+            scene.frame_set(1)
+        with tempfile.TemporaryDirectory() as tmp:
+            path = os.path.join(tmp, f"column.{ext}")
+            export(fmt, path, **options)
+            errors = deviations(viewport, reimport(fmt, path))
+        for frame, error in errors.items():
+            self.assertLess(error, TOLERANCE, f"frame {frame}: {errors}")
+
     def require(self, module, name):
         if not has_operator(module, name):
             self.skipTest(f"bpy.ops.{module}.{name} is not available in this Blender")
@@ -185,49 +222,24 @@ class TestLiveStackExport(ExportCase):
         self.require("export_scene", "fbx")
         self.assert_static("fbx", "fbx")
 
-    @unittest.expectedFailure
-    def test_usd_animated_operator_keeps_user_shape_key_animation(self):
+    def test_known_bug_usd_animated_loses_user_shape_key_animation(self):
         """Known bug (live evaluation, not the export). Shape keys are written as per-frame
         points, so an animated user key should play next to the Morph stack; but in the
         exporter's render-mode depsgraph Morph's write makes the shape keys be copied
         again from the original, whose animated values are not the frame's: the user key
-        is lost (frame 10 is off by its full 0.5). An unexpected success means it is fixed."""
-        self.assert_user_key_kept()
+        is lost (frame 10 is off by its full 0.5). When this test fails, the bug is fixed:
+        make it a plain assert_user_key_kept test."""
+        with self.assertRaises(AssertionError):
+            self.assert_user_key_kept("usd_animated", "usdc")
 
-    @unittest.expectedFailure
-    def test_usd_viewport_settings_keep_every_frame(self):
+    def test_known_bug_usd_viewport_settings_export_one_frame(self):
         """Known bug (live evaluation): with ``evaluation_mode='VIEWPORT'`` the exporter
         steps frames in a viewport depsgraph of its own; Morph reads the originals there
         (live._reads_copies: same scene as the window's), whose animated values are not
-        the frame's, so the stack exports as one frame. An unexpected success means it
-        is fixed."""
-        self.assert_matches("usd", "usdc", export_animation=True, export_shapekeys=False,
-                            evaluation_mode='VIEWPORT')
-
-    def assert_user_key_kept(self, **options):
-        viewport = animated_column()
-        obj = bpy.data.objects["Column"]
-        scene = bpy.context.scene
-        user = obj.shape_key_add(name="Lift", from_mix=False)
-        co = np.empty(len(user.points) * 3, dtype=np.float32)
-        user.points.foreach_get("co", co)
-        co = co.reshape(-1, 3)
-        co[:, 2] += 0.5
-        user.points.foreach_set("co", co.ravel())
-        for frame, value in ((1, 0.0), (LAST_FRAME, 1.0)):
-            user.value = value
-            user.keyframe_insert("value", frame=frame)
-        for frame in FRAMES:
-            scene.frame_set(frame)
-            viewport[frame] = world_positions(obj)
-        scene.frame_set(1)
-        self.assertGreater(np.abs(viewport[LAST_FRAME][:, 2] - viewport[1][:, 2]).max(), 0.4)
-        with tempfile.TemporaryDirectory() as tmp:
-            path = os.path.join(tmp, "column.usdc")
-            export("usd_animated", path, **options)
-            errors = deviations(viewport, reimport("usd_animated", path))
-        for frame, error in errors.items():
-            self.assertLess(error, TOLERANCE, f"frame {frame}: {errors}")
+        the frame's, so the stack exports as one frame. When this test fails, the bug is
+        fixed: make it an assert_matches test."""
+        self.assert_static("usd", "usdc", export_animation=True, export_shapekeys=False,
+                           evaluation_mode='VIEWPORT')
 
 
 class TestBakedExport(ExportCase):
@@ -254,6 +266,15 @@ class TestBakedExport(ExportCase):
     def test_fbx(self):
         self.require("export_scene", "fbx")
         self.assert_matches("fbx", "fbx")
+
+    def test_gltf_with_an_animated_user_shape_key(self):
+        """The bake holds the stack's result over the user's animated key as it was
+        mixed on each frame; glTF plays both."""
+        self.require("export_scene", "gltf")
+        self.assert_user_key_kept("glb", "glb", bake=True)
+
+    def test_usd_with_an_animated_user_shape_key(self):
+        self.assert_user_key_kept("usd", "usdc", bake=True, export_animation=True)
 
 
 class TestExportOperator(unittest.TestCase):

@@ -12,7 +12,7 @@ tests/blender/test_export.py, re-importing each file):
   the frames through the scene's frame-change handlers, so the live stack is evaluated
   on each of them. **Export USD (Morph Animated)** runs it so, with the render settings
   (the exporter's default). Two limits of the live evaluation in the exporter's own
-  depsgraph (tests/blender/test_export.py, expected failures): with the render settings
+  depsgraph (tests/blender/test_export.py, the test_known_bug_ tests): with the render settings
   an animated *user* shape key of a Morph object is lost, and with the viewport settings
   the Morph stack itself exports as one frame.
 * glTF and FBX carry mesh animation only as shape-key weights: bake first

@@ -608,6 +608,8 @@ def ensure_live_key(obj):
 
 _sinks = {}     # object key -> callable receiving the result instead of the live key
 _bind_deferrals = {}   # object key -> callable taking long bindings (see EvalContext)
+#: set while evaluating for a depsgraph whose evaluated copies carry the animation
+_retime_writes = False
 
 
 class deferring_binds:
@@ -702,6 +704,11 @@ def _write(obj, coords):
     # (Blender 5.x's foreach_set tags it as well, 4.2's does not). Tagging the Mesh too
     # only made Blender copy the mesh datablock again every frame (bench/output_probe.py).
     keys.update_tag()
+    if _retime_writes:
+        # A render's (or another scene's) depsgraph: our write makes it copy the Key again
+        # from the original, whose animated values are not this frame's; have it evaluate
+        # the Key's animation again too, or an animated user key would be lost.
+        keys.update_tag(refresh={'TIME'})
     return notice
 
 
@@ -850,6 +857,9 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
         _set_status(okey, "", "Absolute shape keys (Relative off) are not supported: turn "
                               "Relative on in the Shape Keys panel")
         return
+    if render and not any(d.enabled and d.show_render != d.show_viewport
+                          for d in source.morph.deformers):
+        render = False      # the same stack: the viewport's result and signature hold
     deformers = active_deformers(source.morph, render)
     n = len(mesh.vertices)
     if not deformers and (cache.touched or cache.reference is None
@@ -993,10 +1003,16 @@ def _reads_copies(depsgraph):
     try:
         context_scene = bpy.context.scene
         graph_scene = depsgraph.scene
+        active = bpy.context.view_layer.depsgraph
     except (AttributeError, ReferenceError, RuntimeError):
         return False
-    return context_scene is not None and graph_scene is not None and (
-        getattr(graph_scene, "original", graph_scene) != context_scene)
+    if context_scene is None or graph_scene is None:
+        return False
+    if getattr(graph_scene, "original", graph_scene) != context_scene:
+        return True         # another scene's frame_set
+    # A depsgraph of its own (an exporter stepping frames): only the active one writes
+    # animated values back to the originals.
+    return active is not None and depsgraph.as_pointer() != active.as_pointer()
 
 
 def _context_depsgraph():
@@ -1057,6 +1073,8 @@ def _is_rendering(depsgraph=None):
 def _evaluate_guarded(obj, render, force, scene, depsgraph=None):
     """One object's evaluation; an unexpected error is reported on that object and the
     rest of the scene still evaluates (a handler must never stop on one object)."""
+    global _retime_writes
+    _retime_writes = depsgraph is not None and _reads_copies(depsgraph)
     try:
         _evaluate(obj, render, force, scene, depsgraph)
     except MemoryError:

@@ -222,24 +222,17 @@ class TestLiveStackExport(ExportCase):
         self.require("export_scene", "fbx")
         self.assert_static("fbx", "fbx")
 
-    def test_known_bug_usd_animated_loses_user_shape_key_animation(self):
-        """Known bug (live evaluation, not the export). Shape keys are written as per-frame
-        points, so an animated user key should play next to the Morph stack; but in the
-        exporter's render-mode depsgraph Morph's write makes the shape keys be copied
-        again from the original, whose animated values are not the frame's: the user key
-        is lost (frame 10 is off by its full 0.5). When this test fails, the bug is fixed:
-        make it a plain assert_user_key_kept test."""
-        with self.assertRaises(AssertionError):
-            self.assert_user_key_kept("usd_animated", "usdc")
+    def test_usd_animated_keeps_an_animated_user_shape_key(self):
+        """Shape keys are written as per-frame points, so an animated user key plays next
+        to the Morph stack (the exporter's render depsgraph re-evaluates the Key's animation
+        after Morph's write)."""
+        self.assert_user_key_kept("usd_animated", "usdc")
 
-    def test_known_bug_usd_viewport_settings_export_one_frame(self):
-        """Known bug (live evaluation): with ``evaluation_mode='VIEWPORT'`` the exporter
-        steps frames in a viewport depsgraph of its own; Morph reads the originals there
-        (live._reads_copies: same scene as the window's), whose animated values are not
-        the frame's, so the stack exports as one frame. When this test fails, the bug is
-        fixed: make it an assert_matches test."""
-        self.assert_static("usd", "usdc", export_animation=True, export_shapekeys=False,
-                           evaluation_mode='VIEWPORT')
+    def test_usd_viewport_settings_keep_every_frame(self):
+        """With ``evaluation_mode='VIEWPORT'`` the exporter steps frames in a depsgraph of its
+        own: Morph reads the animated values there (not the originals)."""
+        self.assert_matches("usd", "usdc", export_animation=True, export_shapekeys=False,
+                            evaluation_mode='VIEWPORT')
 
 
 class TestBakedExport(ExportCase):

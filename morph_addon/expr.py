@@ -384,11 +384,6 @@ class MatrixExpression:
         return f"MatrixExpression({self.entries!r})"
 
     @property
-    def expressions(self):
-        """The nine :class:`Expression` objects, row-major."""
-        return self._exprs
-
-    @property
     def uses(self):
         """frozenset of the variable names used by any entry."""
         return frozenset().union(*(e.uses for e in self._exprs))

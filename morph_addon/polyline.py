@@ -787,7 +787,7 @@ def bind_cost(n_points, n_polyline):
     polyline: ``(work, peak_bytes)``, two ints.
 
     ``work`` counts point-segment tests (each some 40 numpy element operations; machine
-    independent: measured about 0.1 to 0.25 microseconds of CPU each here). The exhaustive
+    independent: bench/polyline_bind.py measures what one costs). The exhaustive
     search of tiny problems makes ``n_points x (n_polyline - 1)`` of them; the indexed one
     about ``_TESTS_PER_POINT`` per point (measured 14 to 110 with 10,000-point curves over
     grids of 262k and 1M points: more where the segments are much shorter than the spacing

@@ -75,15 +75,24 @@ class Kind:
     def check_parameters(self, d):
         """Refuse numeric parameters that are not finite or beyond ``PARAMETER_LIMIT``
         (a file may carry them; float32 maths would overflow or lose the shape)."""
-        props = d.bl_rna.properties
-        for name in self.params:
-            if props[name].type not in {'FLOAT', 'INT'}:
-                continue
-            arr = np.asarray(getattr(d, name), dtype=np.float64)
-            if not (np.abs(arr) <= PARAMETER_LIMIT).all():
-                label = props[name].name
+        numeric = self._numeric_params(d)
+        for name in numeric:
+            value = getattr(d, name)
+            values = value if hasattr(value, "__len__") else (value,)
+            # Plain comparisons (a NaN fails them too): cheaper per frame than numpy.
+            if not all(abs(x) <= PARAMETER_LIMIT for x in values):
+                label = d.bl_rna.properties[name].name
                 raise DeformerError(f"{label} must be a finite number within "
-                                    f"+-{PARAMETER_LIMIT:g}, got {np.ravel(arr).tolist()}")
+                                    f"+-{PARAMETER_LIMIT:g}, got {list(values)}")
+
+    def _numeric_params(self, d):
+        """The parameters whose RNA type is FLOAT or INT (looked up once per kind)."""
+        cached = self.__dict__.get("_numeric")
+        if cached is None:
+            props = d.bl_rna.properties
+            cached = tuple(n for n in self.params if props[n].type in {'FLOAT', 'INT'})
+            self.__dict__["_numeric"] = cached
+        return cached
 
     def on_bind(self, obj, d):
         """Record what the kind binds to (called by the Bind operator)."""

@@ -30,6 +30,7 @@ class Warp(Kind):
     description = "Seeds move by D, vertices i edges away by S(i) D (SPEC 1)"
     params = ('seed_group', 'displacement', 'reach', 'shape', 'metric')
     needs_binding = True
+    finite_output = True        # warp.displace refuses a non-finite result
     overlay_toggle = ("show_warp_falloff", "Warp Falloff",
                       "Colour the vertices a warp moves by their S(i) on selected objects "
                       "(red: the seed, blue: the edge of the reach)")

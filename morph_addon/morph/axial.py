@@ -30,7 +30,7 @@ import math
 import numpy as np
 
 from .. import _validate
-from . import _mesh
+from . import _mesh, star
 from .same import _lerp
 
 __all__ = ["DEFAULT_MARGIN", "principal_axis", "axial_targets", "axial_morph"]
@@ -87,17 +87,52 @@ def _frame(d, reference, func, label):
     return e1, np.cross(d, e1)
 
 
-def _slice(v, f, heights, level, centre, e1, e2, angles, func, label, index, u):
-    """Ray distances ``(m,)`` of one slice; ValueError when it is not star-shaped."""
+def _where(index, count, u):
+    """A slice named in user words: its number, and how far along the axis it lies."""
+    return f"slice {index + 1} of {count} ({100.0 * u:.3g}% along the axis)"
+
+
+def _loops(edge_p, edge_q):
+    """Number of closed loops the segments form (segment k joins the crossings of the mesh
+    edges ``edge_p[k]`` and ``edge_q[k]``), by union-find."""
+    keys, inverse = np.unique(np.concatenate((edge_p, edge_q)), return_inverse=True)
+    parent = list(range(keys.size))
+
+    def root(x):
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+
+    half = edge_p.size
+    for a, b in zip(inverse[:half].tolist(), inverse[half:].tolist()):
+        ra, rb = root(a), root(b)
+        if ra != rb:
+            parent[ra] = rb
+    return len({root(x) for x in range(keys.size)})
+
+
+def _slice(v, f, heights, level, axis_point, e1, e2, angles, func, label, index, count, u):
+    """The centre of one slice and its ray distances ``(m,)``; ValueError when no point of
+    the slice's plane sees its whole outline.
+
+    The outline's segments ``P -> Q`` run counter-clockwise about the axis; a point ``x``
+    sees the outline when it lies strictly on the inner side of every segment line,
+    ``n . x < n . P`` (``n`` the outward unit normal of the segment). The centre is the
+    axis point when it sees the outline by a margin of half the kernel's inradius ``s*``;
+    otherwise the point nearest the axis point on the way to the kernel's Chebyshev centre
+    ``x*`` (``maximise s subject to n_k . x + s <= n_k . P_k``) that does:
+    ``c = a + lambda (x* - a)``, ``lambda`` the smallest with margin ``>= s* / 2``.
+    """
     s = heights - level
     neg = s[f] < 0.0
-    count = neg.sum(axis=1)
-    cut = np.flatnonzero((count == 1) | (count == 2))
+    cnt = neg.sum(axis=1)
+    cut = np.flatnonzero((cnt == 1) | (cnt == 2))
+    where = _where(index, count, u)
     if cut.size == 0:
-        _validate.fail(func, f"{label}slice {index} (axis parameter {u:.4g}) does not meet "
-                             f"the mesh")
+        _validate.fail(func, f"{label}{where} does not meet the mesh")
     fc, nc = f[cut], neg[cut]
-    lone_is_neg = count[cut] == 1
+    lone_is_neg = cnt[cut] == 1
     k = np.where(lone_is_neg, np.argmax(nc, axis=1), np.argmin(nc, axis=1))
     rows = np.arange(cut.size)
     lone = fc[rows, k]
@@ -111,22 +146,45 @@ def _slice(v, f, heights, level, centre, e1, e2, angles, func, label, index, u):
 
     p3 = crossing(lone, k1)
     q3 = crossing(lone, k2)
+    nv = v.shape[0]
+    ep = np.minimum(lone, k1) * nv + np.maximum(lone, k1)
+    eq = np.minimum(lone, k2) * nv + np.maximum(lone, k2)
     # The lone vertex above the plane makes (P -> Q) counter-clockwise about the axis.
     flip = lone_is_neg
     p3, q3 = np.where(flip[:, None], q3, p3), np.where(flip[:, None], p3, q3)
-    p = np.stack(((p3 - centre) @ e1, (p3 - centre) @ e2), axis=1)
-    q = np.stack(((q3 - centre) @ e1, (q3 - centre) @ e2), axis=1)
+    ep, eq = np.where(flip, eq, ep), np.where(flip, ep, eq)
+    p = np.stack(((p3 - axis_point) @ e1, (p3 - axis_point) @ e2), axis=1)
+    q = np.stack(((q3 - axis_point) @ e1, (q3 - axis_point) @ e2), axis=1)
     e = q - p
     length = np.hypot(e[:, 0], e[:, 1])
-    scale = float(np.abs(p).max()) or 1.0
-    keep = length > 1e-12 * scale
-    p, e, length = p[keep], e[keep], length[keep]
-    inner = (p[:, 0] * e[:, 1] - p[:, 1] * e[:, 0]) / length   # distance of the centre
-    blocked = int(np.count_nonzero(inner <= _STRICT * scale))
-    if blocked:
-        _validate.fail(func, f"{label}slice {index} (axis parameter {u:.4g}) is not "
-                             f"star-shaped about its axis point: {blocked} of {p.shape[0]} "
-                             f"segments block visibility")
+    lo, hi = p.min(axis=0), p.max(axis=0)
+    mid = 0.5 * (lo + hi)
+    size = float(np.hypot(*(hi - lo))) or 1.0
+    keep = length > 1e-12 * size
+    p, e, length, ep, eq = p[keep], e[keep], length[keep], ep[keep], eq[keep]
+    normal = np.stack((e[:, 1], -e[:, 0]), axis=1) / length[:, None]   # outward
+    # the kernel, in coordinates centred on the outline and scaled by its size
+    offset = np.einsum("ij,ij->i", normal, (p - mid) / size)
+    margin_axis = offset - normal @ (-mid / size)            # inner distance of the axis point
+    result = star._chebyshev(normal, offset) if p.shape[0] >= 3 else None
+    if result is None or not result[1] > _STRICT:
+        loops = _loops(ep, eq)
+        why = (f"the plane cuts the object in {loops} separate outlines" if loops > 1 else
+               "its outline is not star-shaped (no point sees all of it)")
+        _validate.fail(func, f"{label}{where} cannot be seen whole from any point of its "
+                             f"plane: {why} (another axis, or mapping to a sphere, may "
+                             f"work)")
+    x_star, s_star = result
+    need = 0.5 * s_star
+    if margin_axis.min() >= need:
+        centre2 = np.zeros(2)
+    else:
+        q_k = offset - normal @ x_star                         # >= s* everywhere
+        low = margin_axis < need
+        lam = float(np.max((need - margin_axis[low]) / (q_k[low] - margin_axis[low])))
+        a2 = -mid / size
+        centre2 = mid + size * (a2 + min(max(lam, 0.0), 1.0) * (x_star - a2))
+    p = p - centre2
     w = np.stack((np.cos(angles), np.sin(angles)), axis=1)
     den = w[:, None, 0] * e[None, :, 1] - w[:, None, 1] * e[None, :, 0]     # w x E
     pe = p[:, 0] * e[:, 1] - p[:, 1] * e[:, 0]                              # P x E
@@ -140,13 +198,14 @@ def _slice(v, f, heights, level, centre, e1, e2, angles, func, label, index, u):
     dist = np.where(hit, r, -np.inf).max(axis=1)
     missed = np.flatnonzero(~np.isfinite(dist))
     if missed.size:
-        _validate.fail(func, f"{label}slice {index} (axis parameter {u:.4g}): {missed.size} "
-                             f"ray(s) miss the slice boundary (first: ray {int(missed[0])})")
-    return dist
+        _validate.fail(func, f"{label}{where}: {missed.size} ray(s) from its centre miss "
+                             f"its outline (first: ray {int(missed[0]) + 1})")
+    centre = axis_point + centre2[0] * e1 + centre2[1] * e2
+    return centre, dist
 
 
 def _rings(v, f, axis, reference, n, m, margin, func, label):
-    """Ring points ``(n, m, 3)`` and the two end points of the axis segment."""
+    """Ring points ``(n, m, 3)`` and the two end points of the object."""
     f = _mesh.closed_oriented(v, f, func, label[:-2] + " ")
     if axis is None:
         o, d = _principal(v, func, label)
@@ -161,13 +220,17 @@ def _rings(v, f, axis, reference, n, m, margin, func, label):
     angles = 2.0 * math.pi * np.arange(m) / m
     w3 = np.cos(angles)[:, None] * e1 + np.sin(angles)[:, None] * e2
     out = np.empty((n, m, 3))
+    centres = np.empty((n, 3))
     for i in range(n):
         level = lo + u[i] * (hi - lo)
-        centre = o + level * d
-        r = _slice(v, f, heights, level, centre, e1, e2, angles, func, label, i,
-                   float(u[i]))
+        centre, r = _slice(v, f, heights, level, o + level * d, e1, e2, angles, func, label,
+                           i, n, float(u[i]))
+        centres[i] = centre
         out[i] = centre + r[:, None] * w3
-    return out, o + lo * d, o + hi * d
+    # the ends: the end slices' centres carried along the axis to the end planes
+    first = centres[0] + (lo - (lo + u[0] * (hi - lo))) * d
+    last = centres[-1] + (hi - (lo + u[-1] * (hi - lo))) * d
+    return out, first, last
 
 
 def _tube_faces(n, m):

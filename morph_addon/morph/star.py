@@ -106,27 +106,30 @@ def _chebyshev(normals, offsets):
     """Maximise ``s`` subject to ``normals x + s <= offsets``; returns ``(x, s)`` or None
     when the region is unbounded (the normals do not surround the origin).
 
-    Solved through the dual ``min offsets . y, [normals | 1]^T y = (0, 0, 0, 1), y >= 0``
-    (two phases with four artificial columns); the primal optimum is the dual's simplex
+    ``normals`` ``(F, dim)`` (3 for meshes, 2 for the slices of :mod:`.axial`). Solved
+    through the dual ``min offsets . y, [normals | 1]^T y = (0, ..., 0, 1), y >= 0`` (two
+    phases with ``dim + 1`` artificial columns); the primal optimum is the dual's simplex
     multipliers.
     """
-    f = normals.shape[0]
-    mat = np.zeros((4, f + 4))
-    mat[:3, :f] = normals.T
-    mat[3, :f] = 1.0
-    mat[:, f:] = np.eye(4)
-    rhs = np.array([0.0, 0.0, 0.0, 1.0])
-    basis = np.arange(f, f + 4)
-    phase1 = np.zeros(f + 4)
+    f, dim = normals.shape
+    k = dim + 1
+    mat = np.zeros((k, f + k))
+    mat[:dim, :f] = normals.T
+    mat[dim, :f] = 1.0
+    mat[:, f:] = np.eye(k)
+    rhs = np.zeros(k)
+    rhs[dim] = 1.0
+    basis = np.arange(f, f + k)
+    phase1 = np.zeros(f + k)
     phase1[f:] = 1.0
-    allowed = np.ones(f + 4, dtype=bool)
+    allowed = np.ones(f + k, dtype=bool)
     status, basis = _simplex(mat, rhs, phase1, basis, allowed)
     x_b = np.linalg.solve(mat[:, basis], rhs)
     if status != "optimal" or float(phase1[basis] @ x_b) > 1e-9:
         return None
-    for row in range(4):                 # drive artificials (at zero) out of the basis
+    for row in range(k):                 # drive artificials (at zero) out of the basis
         if basis[row] >= f:
-            inv_row = np.linalg.solve(mat[:, basis].T, np.eye(4)[row])
+            inv_row = np.linalg.solve(mat[:, basis].T, np.eye(k)[row])
             vals = np.abs(inv_row @ mat[:, :f])
             vals[basis[basis < f]] = 0.0
             j = int(np.argmax(vals))
@@ -135,13 +138,43 @@ def _chebyshev(normals, offsets):
                 basis[row] = j
     if (basis >= f).any():
         return None
-    cost = np.concatenate((offsets, np.zeros(4)))
+    cost = np.concatenate((offsets, np.zeros(k)))
     allowed[f:] = False
     status, basis = _simplex(mat, rhs, cost, basis, allowed)
     if status != "optimal":
         return None
     z = np.linalg.solve(mat[:, basis].T, cost[basis])
-    return z[:3], float(z[3])
+    return z[:dim], float(z[dim])
+
+
+_CUT_START = 1024         # constraints of the first cutting-plane round (large meshes)
+_CUT_ADD = 1024           # most violated constraints added per round
+
+
+def _chebyshev_cuts(normals, offsets):
+    """:func:`_chebyshev` on many faces by cutting planes: solved on a subset (the faces
+    whose normals are most aligned with 42 spread directions, and a fixed sample), then
+    the most violated faces added until none is (the subset's optimum is then the whole
+    problem's: it is feasible for all faces and optimal for fewer)."""
+    f = normals.shape[0]
+    if f <= 2 * _CUT_START:
+        return _chebyshev(normals, offsets)
+    spread = _icosphere(1)[0]
+    extreme = np.argmax(normals @ spread.T, axis=0)
+    sample = np.linspace(0, f - 1, _CUT_START).astype(np.int64)
+    subset = np.unique(np.concatenate((extreme, sample)))
+    while True:
+        result = _chebyshev(normals[subset], offsets[subset])
+        if result is None:
+            return _chebyshev(normals, offsets)
+        x, s = result
+        slack = normals @ x + s - offsets
+        bad = np.flatnonzero(slack > 1e-12)
+        bad = bad[~np.isin(bad, subset)]
+        if bad.size == 0:
+            return result
+        worst = bad[np.argsort(-slack[bad], kind="stable")[:_CUT_ADD]]
+        subset = np.union1d(subset, worst)
 
 
 # ------------------------------------------------------------------------------ kernel
@@ -168,7 +201,7 @@ def _kernel(v, f, func, label=""):
     mid, diag = 0.5 * (lo + hi), _mesh.diagonal(v)
     w = (v - mid) / diag
     unit, off = _planes(w, f)
-    result = _chebyshev(unit, off)
+    result = _chebyshev_cuts(unit, off)
     if result is None:
         _validate.fail(func, f"{label}kernel is unbounded or could not be found (the mesh "
                              f"does not enclose a region)")
@@ -320,6 +353,355 @@ def ray_mesh_hits(vertices, faces, origin, dirs):
     return r
 
 
+# ------------------------------------------------------------------- adaptive directions
+
+MAX_RAYS = 163842
+"""Most rays of the resolution-following grid (:func:`star_directions`): the icosahedron
+grid of frequency 128, the size of level 7 of :func:`sphere_directions`."""
+
+HULL_LIMIT = 20000
+"""Most rays for which :func:`star_directions` adds the rays through the corners and along
+the creases of the meshes to the grid (and triangulates them all by their convex hull):
+a grid of more rays (inputs of more than about 20000 vertices) is used alone, and corner
+and crease rays beyond this count are left out (corners are kept first)."""
+
+_BASE_FREQ = 16          # the grid of the adaptive sampling has at least 10 * 16^2 + 2 rays
+_MAX_FREQ = 128
+_MERGE = 1e-6            # directions closer than this * grid spacing are one ray
+_CLEAR = 0.5             # grid rays closer than this * spacing to a corner / crease ray go
+_CHAIN = 0.5             # crease rays every this * spacing along the crease
+_CREASE = 0.3            # an edge whose faces turn by more radians is a crease
+_DEFICIT = 0.5           # a vertex whose angle deficit exceeds this (radians) is a tip
+_ZIGZAG = 1e-3           # ... alternately this * spacing to either side of it
+_FLIP_EPS = 1e-13        # a hull edge is flipped when the violation exceeds this (relative)
+_FLAT_EPS = 1e-12        # a hull triangle with det(a, b, c) below this (relative) is flat
+_FLIP_ROUNDS = 400
+
+
+def _norm3(x):
+    return np.sqrt(np.einsum("ij,ij->i", x, x))
+
+
+def _rotation(axis, angle):
+    """Rotation matrix about the unit ``axis`` by ``angle`` (Rodrigues)."""
+    x, y, z = np.asarray(axis, float) / np.linalg.norm(axis)
+    k = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    return np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * (k @ k)
+
+
+_GENERIC = _rotation([0.31, 0.57, 0.76], 0.4137)
+
+
+def _det(a, b, c):
+    """``a . (b x c)`` row by row."""
+    return np.einsum("ij,ij->i", a, np.cross(b, c))
+
+
+def _geodesic(n):
+    """Unit directions ``(10 n^2 + 2, 3)`` and outward triangles ``(20 n^2, 3)`` of the
+    icosahedron with every face split into ``n^2`` triangles (class-I geodesic grid: the
+    points ``((n - i - j) A + i B + j C) / n`` of each face ``(A, B, C)``, pushed onto the
+    unit sphere)."""
+    iv = _ICO_V / np.linalg.norm(_ICO_V, axis=1, keepdims=True)
+    f = _ICO_F
+    i, j = np.meshgrid(np.arange(n + 1), np.arange(n + 1), indexing="ij")
+    keep = i + j <= n
+    i, j = i[keep], j[keep]
+    local = np.full((n + 1, n + 1), -1, dtype=np.int64)
+    local[i, j] = np.arange(i.size)
+    count = i.size
+    wts = np.stack((n - i - j, i, j), 1)
+    # a point shared by faces has the same (vertex, weight) pairs in each: its key
+    code = np.where(wts[None] > 0, f[:, None, :] * (n + 1) + wts[None], 4095)
+    code = np.sort(code, axis=2).astype(np.int64)
+    key = (code[..., 0] * 4096 + code[..., 1]) * 4096 + code[..., 2]
+    _, first, inverse = np.unique(key.reshape(-1), return_index=True, return_inverse=True)
+    inverse = inverse.reshape(20, count)
+    face, row = np.divmod(first, count)
+    pts = (wts[row, 0, None] * iv[f[face, 0]] + wts[row, 1, None] * iv[f[face, 1]]
+           + wts[row, 2, None] * iv[f[face, 2]])
+    pts /= np.linalg.norm(pts, axis=1, keepdims=True)
+    ii, jj = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+    up = ii + jj <= n - 1
+    ui, uj = ii[up], jj[up]
+    dn = ii + jj <= n - 2
+    di, dj = ii[dn], jj[dn]
+    lt = np.concatenate((np.stack((local[ui, uj], local[ui + 1, uj], local[ui, uj + 1]), 1),
+                         np.stack((local[di + 1, dj], local[di + 1, dj + 1],
+                                   local[di, dj + 1]), 1)))
+    return pts, inverse[:, lt].reshape(-1, 3)
+
+
+def _spacing(n):
+    """Angular edge length of the frequency-``n`` grid (the icosahedron's edge / n)."""
+    return math.atan2(2.0, 1.0 + math.sqrt(5.0)) * 2.0 / n
+
+
+def _close_pairs(q, p, radius):
+    """Pairs ``(i, j)`` with ``|q_i - p_j| < radius`` (a hashed grid of cell ``radius``)."""
+    if q.shape[0] == 0 or p.shape[0] == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    big = np.array([73856093, 19349663, 83492791], dtype=np.int64)
+
+    def hashed(cells):
+        return (cells * big).sum(axis=1)
+
+    pc = np.floor(p / radius).astype(np.int64)
+    pk = hashed(pc)
+    order = np.argsort(pk, kind="stable")
+    sk = pk[order]
+    qc = np.floor(q / radius).astype(np.int64)
+    ii, jj = [], []
+    for off in np.array([[x, y, z] for x in (-1, 0, 1) for y in (-1, 0, 1)
+                         for z in (-1, 0, 1)], dtype=np.int64):
+        k = hashed(qc + off)
+        lo = np.searchsorted(sk, k, "left")
+        hi = np.searchsorted(sk, k, "right")
+        n = hi - lo
+        rows = np.repeat(np.arange(q.shape[0]), n)
+        cols = order[np.repeat(lo - np.cumsum(n) + n, n) + np.arange(int(n.sum()))]
+        ii.append(rows)
+        jj.append(cols)
+    ii, jj = np.concatenate(ii), np.concatenate(jj)
+    d = q[ii] - p[jj]
+    near = np.einsum("ij,ij->i", d, d) < radius * radius
+    ii, jj = ii[near], jj[near]
+    if ii.size:                       # hash collisions of different offsets: one each
+        pair = np.unique(ii * p.shape[0] + jj)
+        ii, jj = pair // p.shape[0], pair % p.shape[0]
+    return ii, jj
+
+
+def _crease_rays(v, f, c, step):
+    """Directions from ``c`` through the corners of a mesh and along its creases, every
+    ``step`` radians along each crease.
+
+    A crease is an edge whose two faces turn by more than ``_CREASE`` radians (the angle
+    between their normals); a corner is a vertex on a crease or whose angle deficit
+    ``|2 pi - sum of its face angles|`` exceeds ``_DEFICIT`` (a tip). Smooth surfaces have
+    none: the grid samples them.
+    """
+    a = f.reshape(-1)
+    b = f[:, [1, 2, 0]].reshape(-1)
+    face = np.repeat(np.arange(f.shape[0]), 3)
+    n = int(f.max()) + 1
+    key = np.minimum(a, b) * n + np.maximum(a, b)
+    order = np.argsort(key, kind="stable")
+    key, a, b, face = key[order], a[order], b[order], face[order]
+    pair = np.flatnonzero(key[1:] == key[:-1])           # closed mesh: each edge twice
+    normal = _mesh.face_normals(v, f)
+    length = np.linalg.norm(normal, axis=1)
+    unit = normal / np.where(length > 0, length, 1.0)[:, None]
+    cos = np.einsum("ij,ij->i", unit[face[pair]], unit[face[pair + 1]])
+    crease = pair[cos < math.cos(_CREASE)]
+    # face angles at each corner of each triangle -> angle deficit per vertex
+    x = v[f]
+    angles = np.empty(f.shape)
+    for i in range(3):
+        e1 = x[:, (i + 1) % 3] - x[:, i]
+        e2 = x[:, (i + 2) % 3] - x[:, i]
+        angles[:, i] = np.arctan2(_norm3(np.cross(e1, e2)), np.einsum("ij,ij->i", e1, e2))
+    total = np.bincount(f.reshape(-1), weights=angles.reshape(-1), minlength=n)
+    used = np.zeros(n, dtype=bool)
+    used[f.reshape(-1)] = True
+    sharp = used & (np.abs(2.0 * math.pi - total) > _DEFICIT)
+    sharp[a[crease]] = True
+    sharp[b[crease]] = True
+    dv = v[np.flatnonzero(sharp)] - c
+    corners = dv / np.linalg.norm(dv, axis=1, keepdims=True)
+    da = v[a[crease]] - c
+    db = v[b[crease]] - c
+    da /= np.linalg.norm(da, axis=1, keepdims=True)
+    db /= np.linalg.norm(db, axis=1, keepdims=True)
+    theta = np.arccos(np.clip(np.einsum("ij,ij->i", da, db), -1.0, 1.0))
+    count = np.floor(theta / step).astype(np.int64)
+    keep = count > 0
+    da, db, theta, count = da[keep], db[keep], theta[keep], count[keep]
+    own = np.repeat(np.arange(count.size), count)
+    k = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count) + 1
+    lam = k / (count[own] + 1.0)
+    th = theta[own]
+    s = np.sin(th)
+    chain = (np.sin((1.0 - lam) * th) / s)[:, None] * da[own] + (np.sin(lam * th) / s)[:, None] * db[own]
+    # off the crease by +-_ZIGZAG * step in turn: no three rays on one great circle (which
+    # would make flat hull triangles)
+    side = np.cross(da, db)
+    side /= np.linalg.norm(side, axis=1, keepdims=True)
+    chain += np.where(k % 2 == 0, _ZIGZAG * step, -_ZIGZAG * step)[:, None] * side[own]
+    chain /= np.linalg.norm(chain, axis=1, keepdims=True)
+    return corners, chain
+
+
+def _score(p, t, q):
+    """``min(det(a, b, q), det(b, c, q), det(c, a, q))`` for triangles ``t`` and points
+    ``q`` (row by row): >= 0 when ``q`` lies in the spherical triangle."""
+    a, b, c = p[t[:, 0]], p[t[:, 1]], p[t[:, 2]]
+    return np.minimum(np.minimum(_det(a, b, q), _det(b, c, q)), _det(c, a, q))
+
+
+def _hull(p, start):
+    """Outward triangles of the convex hull of the unit vectors ``p`` (its spherical
+    Delaunay triangulation); ``start`` triangulates ``p[:12]`` (the icosahedron).
+
+    Incremental insertion in rounds: every triangle holding points to insert takes the one
+    deepest inside it (largest smallest ``det``) and is split in three; then edges are
+    flipped (Lawson) until the hull is convex: the edge ``ab`` of the triangles ``(a, b,
+    c)`` and ``(b, a, d)`` is flipped to ``cd`` when ``d`` lies above the plane of ``(a,
+    b, c)``, ``((b - a) x (c - a)) . (d - a) > 0``, a matching of such edges at a time.
+    Every point not yet inserted remembers its triangle through the splits and flips.
+    Returns ``None`` when the flips do not settle (rounding on near-duplicate points).
+    """
+    n = p.shape[0]
+    tri = np.empty((2 * n - 4, 3), dtype=np.int64)
+    m = start.shape[0]
+    tri[:m] = start
+    pend = np.arange(12, n)
+    scores = np.stack([_score(p, np.broadcast_to(start[k], (pend.size, 3)), p[pend])
+                       for k in range(m)], 1)
+    loc = np.argmax(scores, axis=1)
+    while pend.size:
+        score = _score(p, tri[loc], p[pend])
+        order = np.lexsort((-score, loc))
+        head = np.r_[True, loc[order][1:] != loc[order][:-1]]
+        chosen = order[head]
+        pts, t0 = pend[chosen], loc[chosen]
+        k = t0.size
+        a, b, c = tri[t0, 0], tri[t0, 1], tri[t0, 2]
+        t1, t2 = np.arange(m, m + k), np.arange(m + k, m + 2 * k)
+        tri[t0] = np.stack((a, b, pts), 1)
+        tri[t1] = np.stack((b, c, pts), 1)
+        tri[t2] = np.stack((c, a, pts), 1)
+        m += 2 * k
+        rest = np.ones(pend.size, dtype=bool)
+        rest[chosen] = False
+        pend, loc = pend[rest], loc[rest]
+        slot = np.full(m, -1, dtype=np.int64)
+        slot[t0] = np.arange(k)
+        moved = np.flatnonzero(slot[loc] >= 0)
+        if moved.size:
+            s = slot[loc[moved]]
+            cand = np.stack((t0[s], t1[s], t2[s]), 1)
+            q = p[pend[moved]]
+            sc = np.stack([_score(p, tri[cand[:, r]], q) for r in range(3)], 1)
+            loc[moved] = cand[np.arange(moved.size), np.argmax(sc, axis=1)]
+        dirty = np.concatenate((t0, t1, t2))
+        for _ in range(_FLIP_ROUNDS):
+            dirty = _flip(p, tri, m, n, dirty, pend, loc)
+            if dirty is None:
+                break
+        else:
+            return None
+    return tri[:m]
+
+
+def _flip(p, tri, m, n, dirty, pend, loc):
+    """One round of flips of the non-convex edges of the triangles ``dirty`` (a matching:
+    each triangle in at most one flip), in place; returns the flipped triangles or
+    ``None`` when every edge is convex."""
+    tt = tri[:m]
+    ha = tt.reshape(-1)
+    hb = tt[:, [1, 2, 0]].reshape(-1)
+    ho = tt[:, [2, 0, 1]].reshape(-1)
+    key = ha * n + hb
+    srt = np.argsort(key)
+    skey = key[srt]
+    mark = np.zeros(m, dtype=bool)
+    mark[dirty] = True
+    he = np.flatnonzero(np.repeat(mark, 3))
+    tw = srt[np.searchsorted(skey, hb[he] * n + ha[he])]
+    he = np.unique(np.minimum(he, tw))
+    tw = srt[np.searchsorted(skey, hb[he] * n + ha[he])]
+    pa, pb, pc, pd = p[ha[he]], p[hb[he]], p[ho[he]], p[ho[tw]]
+    ab, ac, ad = pb - pa, pc - pa, pd - pa
+    scale = np.linalg.norm(ab, axis=1) * np.linalg.norm(ac, axis=1) * np.linalg.norm(ad, axis=1)
+    viol = _det(ad, ab, ac) / scale
+    # A flat triangle (a point inserted on an edge, det(a, b, c) ~ 0) flips its longest
+    # edge, whatever the neighbour.
+    dt = np.unique(dirty)
+    x, y, z = p[tt[dt, 0]], p[tt[dt, 1]], p[tt[dt, 2]]
+    lengths = np.stack((_norm3(y - x), _norm3(z - y), _norm3(x - z)), 1)
+    flat = _det(x, y, z) <= _FLAT_EPS * lengths.prod(axis=1)
+    if flat.any():
+        long_he = 3 * dt[flat] + np.argmax(lengths[flat], axis=1)
+        long_tw = srt[np.searchsorted(skey, hb[long_he] * n + ha[long_he])]
+        forced = np.minimum(long_he, long_tw)
+        viol[np.isin(he, forced)] = np.inf
+    bad = viol > _FLIP_EPS
+    # ... and only into two triangles turning the right way about the origin (a
+    # non-convex quadrilateral is never flipped)
+    bad[bad] = (_det(pc[bad], pa[bad], pd[bad]) > 0) & (_det(pd[bad], pb[bad], pc[bad]) > 0)
+    bad = np.flatnonzero(bad)
+    if bad.size == 0:
+        return None
+    he, tw = he[bad], tw[bad]
+    rank = np.empty(bad.size, dtype=np.int64)
+    rank[np.argsort(-viol[bad], kind="stable")] = np.arange(bad.size)
+    ta, tb = he // 3, tw // 3
+    best = np.full(m, np.iinfo(np.int64).max)
+    np.minimum.at(best, ta, rank)
+    np.minimum.at(best, tb, rank)
+    ok = (best[ta] == rank) & (best[tb] == rank)
+    he, tw, ta, tb = he[ok], tw[ok], ta[ok], tb[ok]
+    a, b, c, d = ha[he], hb[he], ho[he], ho[tw]
+    tri[ta] = np.stack((c, a, d), 1)
+    tri[tb] = np.stack((d, b, c), 1)
+    slot = np.full(m, -1, dtype=np.int64)
+    slot[ta] = np.arange(ta.size)
+    slot[tb] = np.arange(ta.size)
+    moved = np.flatnonzero(slot[loc] >= 0)
+    if moved.size:
+        s = slot[loc[moved]]
+        side = _det(p[d[s]], p[c[s]], p[pend[moved]])
+        loc[moved] = np.where(side >= 0, ta[s], tb[s])
+    return np.concatenate((ta, tb))
+
+
+def _frequency(count):
+    """Grid frequency following a resolution of ``count`` vertices: the smallest ``n >=
+    16`` with ``10 n^2 + 2 >= count``, at most 128."""
+    n = math.ceil(math.sqrt(max(count - 2, 0) / 10.0))
+    return int(min(max(n, _BASE_FREQ), _MAX_FREQ))
+
+
+def _adaptive(items):
+    """Directions and outward triangles sampling the meshes ``items`` (``(v, f, centre)``
+    each, closed and outward); see :func:`star_directions`."""
+    counts = [int(np.count_nonzero(np.bincount(f.reshape(-1)))) for _, f, _ in items]
+    freq = _frequency(max(counts))
+    grid, tris = _geodesic(freq)
+    if grid.shape[0] > HULL_LIMIT:
+        return grid, tris
+    # the grid turned to a generic attitude: no grid ray or grid edge on the symmetry
+    # planes of axis-aligned inputs (rays exactly on an edge make flat triangles)
+    grid = grid @ _GENERIC.T
+    step = _spacing(freq)
+    parts = [[], []]
+    for v, f, c in items:
+        corners, chain = _crease_rays(v, f, c, _CHAIN * step)
+        parts[0].append(corners)
+        parts[1].append(chain)
+    extra = np.concatenate(parts[0] + parts[1])
+    if extra.shape[0] == 0:
+        return grid, tris
+    extra = extra[:max(0, HULL_LIMIT - grid.shape[0])]     # corners first
+    ico = (_ICO_V / np.linalg.norm(_ICO_V, axis=1, keepdims=True)) @ _GENERIC.T
+    # one ray for directions closer than _MERGE * step (the first kept: corners first)
+    i, j = _close_pairs(extra, extra, _MERGE * step)
+    drop = np.zeros(extra.shape[0], dtype=bool)
+    drop[np.maximum(i, j)[i != j]] = True
+    drop[_close_pairs(extra, ico, _MERGE * step)[0]] = True
+    extra = extra[~drop]
+    # grid rays near a corner or crease ray (and the icosahedron's, which start the hull) go
+    near = np.zeros(grid.shape[0], dtype=bool)
+    near[_close_pairs(grid, extra, _CLEAR * step)[0]] = True
+    near[_close_pairs(grid, ico, _MERGE * step)[0]] = True
+    p = np.concatenate((ico, grid[~near], extra))
+    hull = _hull(p, _ICO_F)
+    if hull is None or not (_det(p[hull[:, 0]], p[hull[:, 1]], p[hull[:, 2]]) > 0).all():
+        return grid, tris
+    return p, hull
+
+
 # --------------------------------------------------------------------------------- morph
 
 def _centre(v, f, value, func, label, name):
@@ -342,31 +724,44 @@ def _sample(v, f, c, dirs, func, label):
     return c + r[:, None] * dirs
 
 
-def star_targets(vertices_a, faces_a, vertices_b, faces_b, subdivisions=4, centre_a=None,
+def _level(subdivisions, func):
+    if subdivisions is None:
+        return None
+    level = _validate.count(subdivisions, func, "subdivisions")
+    if level > MAX_SUBDIVISIONS:
+        _validate.fail(func, f"subdivisions must be <= {MAX_SUBDIVISIONS}, got {level}")
+    return level
+
+
+def star_targets(vertices_a, faces_a, vertices_b, faces_b, subdivisions=None, centre_a=None,
                  centre_b=None, _func="star_targets"):
     """The two endpoint models of a star-shaped morph on one topology (SPEC.md section 6).
 
     ``A'_d = c_A + r_A(d) d`` and ``B'_d = c_B + r_B(d) d`` for the directions ``d`` of
-    :func:`sphere_directions`; returns new ``(points_a (K, 3), points_b (K, 3), tris (T, 3))``
-    so that ``(1 - t) points_a + t points_b`` is :func:`star_morph`. Same checks as
+    :func:`star_directions` (``subdivisions=None``, the default: rays through the corners
+    and along the creases of both meshes, the count following their resolution) or of
+    :func:`sphere_directions` (an integer level: the subdivided icosahedron alone, the same
+    rays for any inputs); returns new ``(points_a (K, 3), points_b (K, 3), tris (T, 3))`` so
+    that ``(1 - t) points_a + t points_b`` is :func:`star_morph`. Same checks as
     :func:`star_morph`.
     """
     func = _func
     va, fa = _mesh.mesh(vertices_a, faces_a, func, "mesh A ")
     vb, fb = _mesh.mesh(vertices_b, faces_b, func, "mesh B ")
-    level = _validate.count(subdivisions, func, "subdivisions")
-    if level > MAX_SUBDIVISIONS:
-        _validate.fail(func, f"subdivisions must be <= {MAX_SUBDIVISIONS}, got {level}")
+    level = _level(subdivisions, func)
     fa = _mesh.closed_oriented(va, fa, func, "mesh A ")
     fb = _mesh.closed_oriented(vb, fb, func, "mesh B ")
     ca = _centre(va, fa, centre_a, func, "mesh A: ", "centre_a")
     cb = _centre(vb, fb, centre_b, func, "mesh B: ", "centre_b")
-    dirs, tris = _icosphere(level)
+    if level is None:
+        dirs, tris = _adaptive([(va, fa, ca), (vb, fb, cb)])
+    else:
+        dirs, tris = _icosphere(level)
     return (_sample(va, fa, ca, dirs, func, "mesh A: "), _sample(vb, fb, cb, dirs, func,
                                                                  "mesh B: "), tris)
 
 
-def star_morph(vertices_a, faces_a, vertices_b, faces_b, t, subdivisions=4, centre_a=None,
+def star_morph(vertices_a, faces_a, vertices_b, faces_b, t, subdivisions=None, centre_a=None,
                centre_b=None):
     """Morph two star-shaped closed meshes by rays from kernel points (SPEC.md section 6).
 

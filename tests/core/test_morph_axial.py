@@ -85,12 +85,14 @@ class TestAxialMorph(unittest.TestCase):
 
     def test_refusals(self):
         u = meshes.u_shape()
-        with self.assertRaisesRegex(ValueError, r"^axial_morph: mesh A: slice [0-9]+ \(axis "
-                                                r"parameter [0-9.]+\) is not star-shaped about "
-                                                r"its axis point"):
+        with self.assertRaisesRegex(ValueError, r"^axial_morph: mesh A: slice [0-9]+ of 32 "
+                                                r"\([0-9.]+% along the axis\) cannot be seen "
+                                                r"whole from any point of its plane"):
             M.axial_morph(*u, *CYL, 0.5)
-        # A torus sliced across its hole: slice 0 is a single loop, the middle ones are not.
-        with self.assertRaisesRegex(ValueError, r"^axial_morph: mesh B: slice [1-9][0-9]* "):
+        # A torus sliced across its hole: slice 1 is a single loop, the middle ones are two.
+        with self.assertRaisesRegex(ValueError, r"^axial_morph: mesh B: slice [2-9][0-9]* of "
+                                                r"32 .* the plane cuts the object in 2 "
+                                                r"separate outlines"):
             M.axial_morph(*CYL, *meshes.torus(), 0.5, axis_b=([0, 0, 0], [1, 0, 0]))
         with self.assertRaisesRegex(ValueError, r"^axial_morph: mesh A is open: 3 boundary"):
             M.axial_morph(*meshes.open_sphere(), *CYL, 0.5)

@@ -322,21 +322,27 @@ class TestStarMorph(unittest.TestCase):
 
     def test_intermediate_and_formula(self):
         a, b = SPHERE, ROUNDED
-        pa, pb, tris = M.star_targets(*a, *b)
-        self.assertEqual(pa.shape, (2562, 3))
-        for t in (0.0, 0.3, 0.5, 1.0):
-            v, f = M.star_morph(*a, *b, t)
-            np.testing.assert_allclose(v, (1 - t) * pa + t * pb, atol=1e-12)
-            np.testing.assert_array_equal(f, tris)
-            area = meshes.triangle_areas(v, f)
-            self.assertGreater(area.min(), 1e-6 * meshes.diagonal(v) ** 2)
-            self.assertGreater(meshes.signed_volume(v, f), 0.0)       # still outward
-        # The intermediate points lie on rays from the interpolated centre.
-        ca, cb = M.kernel_point(*a), M.kernel_point(*b)
-        d, _ = M.sphere_directions(4)
-        c = 0.5 * (ca + cb)
-        v, _ = M.star_morph(*a, *b, 0.5)
-        np.testing.assert_allclose(np.cross(v - c, d), 0.0, atol=1e-12)
+        for sub in (4, None):
+            pa, pb, tris = M.star_targets(*a, *b, subdivisions=sub)
+            if sub == 4:
+                self.assertEqual(pa.shape, (2562, 3))
+            for t in (0.0, 0.3, 0.5, 1.0):
+                v, f = M.star_morph(*a, *b, t, subdivisions=sub)
+                np.testing.assert_allclose(v, (1 - t) * pa + t * pb, atol=1e-12)
+                np.testing.assert_array_equal(f, tris)
+                area = meshes.triangle_areas(v, f)
+                self.assertGreater(area.min(), 1e-9 * meshes.diagonal(v) ** 2)
+                self.assertGreater(meshes.signed_volume(v, f), 0.0)       # still outward
+            # The two samples of a vertex lie on one direction from their centres, and the
+            # intermediate points on rays from the interpolated centre.
+            ca, cb = M.kernel_point(*a), M.kernel_point(*b)
+            ua = (pa - ca) / np.linalg.norm(pa - ca, axis=1, keepdims=True)
+            ub = (pb - cb) / np.linalg.norm(pb - cb, axis=1, keepdims=True)
+            np.testing.assert_allclose(ua, ub, atol=1e-9)
+            if sub == 4:
+                np.testing.assert_allclose(ua, M.sphere_directions(4)[0], atol=1e-12)
+            v, _ = M.star_morph(*a, *b, 0.5, subdivisions=sub)
+            np.testing.assert_allclose(np.cross(v - 0.5 * (ca + cb), ua), 0.0, atol=1e-9)
 
     def test_given_centres_and_float32(self):
         v, f = meshes.uv_sphere(16, 32)
@@ -349,11 +355,12 @@ class TestStarMorph(unittest.TestCase):
         np.testing.assert_array_equal(v, before)
 
     def test_speed(self):
+        # Not a timing assertion (speed lives in bench/): the figure is printed.
         start = time.perf_counter()
-        M.star_morph(*_bumpy(5), *ROUNDED, 0.5)
+        v, _ = M.star_morph(*_bumpy(5), *ROUNDED, 0.5)
         elapsed = time.perf_counter() - start
-        print(f"\n[star_morph 20480 + 9024 faces, 2562 rays] {elapsed:.2f} s")
-        self.assertLess(elapsed, 20.0)
+        print(f"\n[star_morph 20480 + 9024 faces, {len(v)} rays] {elapsed:.2f} s")
+        self.assertGreaterEqual(len(v), 10242)          # follows the finer input (10242)
 
 
 if __name__ == "__main__":

@@ -9,6 +9,7 @@ import numpy as np
 
 from morph_addon import morph as M
 
+from . import coarse_meshes as C
 from . import test_morph_meshes as meshes
 
 
@@ -118,6 +119,71 @@ class TestAxialMorph(unittest.TestCase):
         self.assertEqual(out.dtype, np.float64)
         self.assertEqual(faces.dtype, np.int64)
         np.testing.assert_array_equal(v, before)
+
+
+POINTED = {"spindle": C.spindle(), "banana": C.banana(), "leg": C.leg()}
+
+
+class TestPointedEnds(unittest.TestCase):
+    """Elongated parts with pointed ends: each slice is seen from a centre of its own (the
+    axis becomes a curve through the slice centres), so the tiny end slices that the
+    straight principal axis misses are sampled too."""
+
+    def test_elongated_pointed_parts_morph(self):
+        report = []
+        for na, nb in (("spindle", "banana"), ("banana", "leg"), ("leg", "spindle")):
+            a, b = POINTED[na], POINTED[nb]
+            pa, pb, faces = M.axial_targets(*a, *b, slices=64)
+            self.assertEqual(M.genus(pa, faces), 0)
+            for label, points, mesh in ((na, pa, a), (nb, pb, b)):
+                rel = C.hausdorff(points, faces, *mesh, samples=8000) / C.diagonal(mesh[0])
+                report.append(f"{na}-{nb} {label}: {100 * rel:.3f}%")
+                with self.subTest(pair=(na, nb), mesh=label):
+                    self.assertLess(rel, 0.01)
+            for t in (0.25, 0.5, 0.75):
+                v, f = M.axial_morph(*a, *b, t, slices=64)
+                self.assertGreater(meshes.signed_volume(v, f), 0.0)
+        print("\n[axial, pointed ends, two-sided Hausdorff / diagonal] " + ", ".join(report))
+
+    def test_slice_centres_follow_the_bend(self):
+        v, f = POINTED["banana"]
+        o, d = M.principal_axis(v)
+        pa, _, _ = M.axial_targets(v, f, *CYL, slices=16, rays=24)
+        rings = pa[:-2].reshape(16, 24, 3)
+        off = rings.mean(axis=1) - o
+        off -= (off @ d)[:, None] * d                      # distance from the straight axis
+        dist = np.linalg.norm(off, axis=1)
+        self.assertGreater(dist[[0, -1]].min(), 0.2)       # the ends are off the axis ...
+        # ... and the end points are the tips
+        np.testing.assert_allclose(np.sort(pa[-2:, 0]), [-2.0, 2.0], atol=0.02)
+        np.testing.assert_allclose(pa[-2:, 2], 0.0, atol=0.02)
+
+    def test_refusal_names_the_slice(self):
+        torus = meshes.torus()
+        with self.assertRaises(ValueError) as caught:
+            M.axial_morph(*POINTED["banana"], *torus, 0.5, axis_b=([0, 0, 0], [1, 0, 0]))
+        message = str(caught.exception)
+        self.assertRegex(message, r"^axial_morph: mesh B: slice ([0-9]+) of 32 \(([0-9.]+)% "
+                                  r"along the axis\) cannot be seen whole from any point of "
+                                  r"its plane: (the plane cuts the object in 2 separate "
+                                  r"outlines|its outline is not star-shaped)")
+        for internal in ("_slice", "_rings", "chebyshev", "kernel", "axis parameter"):
+            self.assertNotIn(internal, message)
+        number, where = [float(x) for x in
+                         __import__("re").search(r"slice ([0-9]+) of 32 \(([0-9.]+)%",
+                                                 message).groups()]
+        self.assertGreater(number, 1)                      # the first slice is an oval
+        self.assertAlmostEqual(where, 100 * (1e-3 + (1 - 2e-3) * (number - 1) / 31), delta=0.1)
+
+    def test_float32_not_mutated(self):
+        v, f = POINTED["leg"]
+        keep = v.copy(), f.copy()
+        out, faces = M.axial_morph(v.astype(np.float32), f.astype(np.int32),
+                                   *POINTED["spindle"], 0.5, slices=12, rays=16)
+        self.assertEqual(out.dtype, np.float64)
+        self.assertTrue(np.isfinite(out).all())
+        np.testing.assert_array_equal(v, keep[0])
+        np.testing.assert_array_equal(f, keep[1])
 
 
 if __name__ == "__main__":

@@ -13,16 +13,26 @@ point ``c_i = o + h(u_i) a`` at constant angle steps::
     w_j = cos(theta_j) e1 + sin(theta_j) e2,      theta_j = 2 pi j / m
 
 Each slice (the intersection of the plane with the triangles: one segment per cut
-triangle) must be star-shaped about ``c_i``: every segment, oriented counter-clockwise
-about ``a``, must have ``c_i`` strictly on its inner side. The ray ``c_i + r w_j`` meets
-segment ``P + lambda (Q - P)`` at ``r = (P x E) / (w x E)``, ``lambda = (P x w) / (w x E)``
-(2-D cross products, ``E = Q - P``, coordinates relative to ``c_i``). Slices at equal
-``u`` and rays at equal ``theta`` correspond; the intermediate object has the points
+triangle, oriented counter-clockwise about ``a``) must be star-shaped about a **centre of
+its own** ``c_i``: a point of its plane strictly on the inner side of every segment line.
+``c_i`` is the axis point ``o + h(u_i) a`` when that sees the slice (round shapes about a
+straight axis); otherwise it is moved towards the Chebyshev centre of the slice's kernel
+(the deepest point of the intersection of the segments' inner half-planes, a linear
+programme) just far enough to see the slice by half the kernel's inradius. The axis thus
+becomes a curve through the slice centres, and bent, tapered or pointed parts, whose end
+slices the straight principal axis misses, are sampled. A slice that no point of its plane
+sees (the plane cuts the object in two outlines, or one that is not star-shaped) is
+refused, naming it (its number and how far along the axis it lies). The ray
+``c_i + r w_j`` meets segment ``P + lambda (Q - P)`` at ``r = (P x E) / (w x E)``,
+``lambda = (P x w) / (w x E)`` (2-D cross products, ``E = Q - P``, coordinates relative to
+``c_i``). Slices at equal ``u`` and rays at equal ``theta`` correspond; the intermediate
+object has the points
 
     p_ij(t) = (1 - t) (c^A_i + r^A_ij w^A_j) + t (c^B_i + r^B_ij w^B_j)
 
 joined into quads (two triangles each) between consecutive rings, closed by one fan per
-end around the interpolated end points of the axis segments (``u = 0`` and ``u = 1``).
+end around the interpolated end points: each end slice's centre carried along the axis to
+the object's extreme plane (``u = 0`` and ``u = 1``), the tip of a pointed end.
 """
 
 import math
@@ -293,15 +303,17 @@ def axial_morph(vertices_a, faces_a, vertices_b, faces_b, t, slices=32, rays=64,
     ``p_ij(t) = (1 - t) (c^A_i + r^A_ij w^A_j) + t (c^B_i + r^B_ij w^B_j)`` for ``slices``
     planes at axis parameters ``u_i = margin + (1 - 2 margin) i / (slices - 1)`` and ``rays``
     rays at angles ``theta_j = 2 pi j / rays`` from the reference vector (see the module
-    docstring). ``axis_a`` / ``axis_b``: ``(origin, direction)`` pairs, default
+    docstring; each slice is seen from a centre of its own, on the axis when possible).
+    ``axis_a`` / ``axis_b``: ``(origin, direction)`` pairs, default
     :func:`principal_axis` of each mesh's vertices; ``reference``: a vector projected onto
     each axis's perpendicular plane (default the coordinate axis least aligned with the
     axis). ``t`` in ``[0, 1]``. Returns new ``(vertices (slices * rays + 2, 3) float64,
     faces int64)``: rings in slice order (ray index fastest), then the two cap centres.
 
     ValueError for an open, non-manifold or inconsistently oriented mesh, and naming the
-    first slice (index and axis parameter) that is not star-shaped about its axis point or
-    where a ray misses.
+    first slice that no point of its plane sees whole (``"mesh A: slice 3 of 32 (6.5% along
+    the axis) cannot be seen whole from any point of its plane: the plane cuts the object
+    in 2 separate outlines ..."``; slices are numbered from 1).
     """
     func = "axial_morph"
     tt = _mesh.t_value(t, func)

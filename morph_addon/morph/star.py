@@ -12,12 +12,22 @@ finds the point of ``K`` deepest inside (the Chebyshev centre), a linear program
     maximise s   subject to   n_f . x + s <= n_f . p_f   for every face f
 
 solved here by a revised simplex method on its dual (4 equality rows, one column per
-face). Both surfaces are then sampled by rays ``c + r d`` from their centres in the
-directions ``d`` of a subdivided icosahedron (:func:`sphere_directions`), each ray hitting
-the surface once (:func:`ray_mesh_hits`, Moller-Trumbore), and the intermediate mesh has
-one vertex per direction and the icosahedron's triangles::
+face; by cutting planes on large meshes). Both surfaces are then sampled by rays
+``c + r d`` from their centres, each ray hitting the surface once (:func:`ray_mesh_hits`,
+Moller-Trumbore), and the intermediate mesh has one vertex per direction::
 
     p_d(t) = (1 - t) (c_A + r_A(d) d) + t (c_B + r_B(d) d)
+
+The directions (:func:`star_directions`, the default) are a geodesic grid whose size
+follows the inputs' resolution, plus rays through the corners and along the creases of
+both meshes, triangulated by the convex hull of the unit directions (their spherical
+Delaunay triangulation): tips and sharp edges fall on rays instead of between them. The
+fidelity measure is the two-sided Hausdorff distance between each endpoint model and its
+object, ``max(max_{p in A'} dist(p, A), max_{q in A} dist(q, A'))``, relative to the
+object's bounding-box diagonal (:func:`.sampling.surface_distance`): below 1% on coarse,
+sharp star-shaped meshes (cubes, 13-15 vertex spiky shapes, star bipyramids: 0.01-0.7%),
+where the icosahedron rays alone (:func:`sphere_directions`, ``subdivisions=4``) cut the
+tips off by 2-4%.
 
 Meshes must be closed and consistently oriented (the orientation is made outward by the
 sign of the enclosed volume). Arrays returned are new float64 / int64 arrays; bad input
@@ -37,7 +47,10 @@ __all__ = [
     "MAX_SUBDIVISIONS",
     "kernel_point",
     "is_star_shaped",
+    "MAX_RAYS",
+    "HULL_LIMIT",
     "sphere_directions",
+    "star_directions",
     "ray_mesh_hits",
     "star_targets",
     "star_morph",
@@ -702,6 +715,63 @@ def _adaptive(items):
     return p, hull
 
 
+def star_directions(meshes, centres=None):
+    """Ray directions sampling star-shaped meshes, and their triangles (SPEC.md section 6).
+
+    ``meshes``: a sequence of ``(vertices, faces)`` closed meshes (two for a morph, more
+    for a sequence of morphs sharing one sampling); ``centres``: one point per mesh in its
+    kernel (default :func:`kernel_point`). The directions are
+
+    * a geodesic grid (the icosahedron's faces split into ``n^2`` triangles, the points
+      pushed onto the unit sphere) with ``10 n^2 + 2 >= max(vertex counts)`` rays, at least
+      2562 and at most ``MAX_RAYS`` (163842; finer detail of larger inputs is not kept);
+    * while the grid has at most ``HULL_LIMIT`` rays: the rays from each centre through
+      its mesh's corners (vertices on a crease, or tips: angle deficit above 0.5 rad) and
+      along its creases (edges whose faces turn by more than 0.3 rad, a ray every half
+      grid spacing), grid rays closer than half a spacing to them left out; all of them
+      triangulated by their convex hull, the spherical Delaunay triangulation (incremental
+      insertion with edge flips). The grid alone is used above the limit, or when the hull
+      cannot be made (rounding on near-duplicate rays).
+
+    A corner ray meets its mesh exactly at the corner and a crease ray on the crease, so
+    the sampled surface keeps tips and sharp edges: the two-sided Hausdorff distance to
+    the object (module docstring) stays below 1% of its diagonal on coarse, sharp meshes.
+    Returns new ``(dirs (K, 3) float64 unit vectors, tris (T, 3) int64)``, the triangles
+    oriented outward (``det(d_a, d_b, d_c) > 0``), closed, genus 0.
+    """
+    func = "star_directions"
+    if isinstance(meshes, (str, bytes)) or not hasattr(meshes, "__len__") or len(meshes) < 1:
+        _validate.fail(func, "meshes must be a non-empty sequence of (vertices, faces) pairs")
+    if centres is not None and (not hasattr(centres, "__len__") or len(centres) != len(meshes)):
+        _validate.fail(func, "centres must give one point per mesh")
+    items = []
+    for k, pair in enumerate(meshes):
+        label = f"mesh {k + 1} "
+        if not hasattr(pair, "__len__") or len(pair) != 2:
+            _validate.fail(func, f"{label}must be a (vertices, faces) pair")
+        v, f = _mesh.mesh(pair[0], pair[1], func, label)
+        f = _mesh.closed_oriented(v, f, func, label)
+        c = _centre(v, f, None if centres is None else centres[k], func, f"{label[:-1]}: ",
+                    f"centre {k + 1}")
+        items.append((v, f, c))
+    return _adaptive(items)
+
+
+def _given_directions(value, func):
+    if not hasattr(value, "__len__") or len(value) != 2:
+        _validate.fail(func, "directions must be a (dirs, tris) pair, as star_directions "
+                             "returns")
+    d = _directions(value[0], func, "directions")
+    t = _mesh.faces(value[1], d.shape[0], func, "direction triangles")
+    if np.unique(t).size != d.shape[0]:
+        _validate.fail(func, "direction triangles must use every direction")
+    _mesh.closed_oriented(d, t, func, "direction triangles ")
+    if not (_det(d[t[:, 0]], d[t[:, 1]], d[t[:, 2]]) > 0).all():
+        _validate.fail(func, "direction triangles must turn outward about the origin "
+                             "(det(d_a, d_b, d_c) > 0)")
+    return d, t.copy()
+
+
 # --------------------------------------------------------------------------------- morph
 
 def _centre(v, f, value, func, label, name):
@@ -734,26 +804,35 @@ def _level(subdivisions, func):
 
 
 def star_targets(vertices_a, faces_a, vertices_b, faces_b, subdivisions=None, centre_a=None,
-                 centre_b=None, _func="star_targets"):
+                 centre_b=None, directions=None, _func="star_targets"):
     """The two endpoint models of a star-shaped morph on one topology (SPEC.md section 6).
 
     ``A'_d = c_A + r_A(d) d`` and ``B'_d = c_B + r_B(d) d`` for the directions ``d`` of
     :func:`star_directions` (``subdivisions=None``, the default: rays through the corners
     and along the creases of both meshes, the count following their resolution) or of
     :func:`sphere_directions` (an integer level: the subdivided icosahedron alone, the same
-    rays for any inputs); returns new ``(points_a (K, 3), points_b (K, 3), tris (T, 3))`` so
-    that ``(1 - t) points_a + t points_b`` is :func:`star_morph`. Same checks as
-    :func:`star_morph`.
+    rays for any inputs) or, when given, ``directions``: a ``(dirs, tris)`` pair from
+    :func:`star_directions` (e.g. of a whole sequence of meshes, so that every pair of it
+    shares one sampling; ``subdivisions`` must then be None). Returns new ``(points_a (K,
+    3), points_b (K, 3), tris (T, 3))`` so that ``(1 - t) points_a + t points_b`` is
+    :func:`star_morph`. Same checks as :func:`star_morph`.
     """
     func = _func
     va, fa = _mesh.mesh(vertices_a, faces_a, func, "mesh A ")
     vb, fb = _mesh.mesh(vertices_b, faces_b, func, "mesh B ")
     level = _level(subdivisions, func)
+    given = None
+    if directions is not None:
+        if level is not None:
+            _validate.fail(func, "give either subdivisions or directions, not both")
+        given = _given_directions(directions, func)
     fa = _mesh.closed_oriented(va, fa, func, "mesh A ")
     fb = _mesh.closed_oriented(vb, fb, func, "mesh B ")
     ca = _centre(va, fa, centre_a, func, "mesh A: ", "centre_a")
     cb = _centre(vb, fb, centre_b, func, "mesh B: ", "centre_b")
-    if level is None:
+    if given is not None:
+        dirs, tris = given
+    elif level is None:
         dirs, tris = _adaptive([(va, fa, ca), (vb, fb, cb)])
     else:
         dirs, tris = _icosphere(level)
@@ -766,12 +845,17 @@ def star_morph(vertices_a, faces_a, vertices_b, faces_b, t, subdivisions=None, c
     """Morph two star-shaped closed meshes by rays from kernel points (SPEC.md section 6).
 
     ``p_d(t) = (1 - t) (c_A + r_A(d) d) + t (c_B + r_B(d) d)`` for the ``K`` unit directions
-    ``d`` of :func:`sphere_directions(subdivisions) <sphere_directions>` (default level 4:
-    2562 vertices, 5120 triangles), ``r_X(d)`` the distance from ``c_X`` to the surface of
-    X along ``d`` (:func:`ray_mesh_hits`). The centres default to :func:`kernel_point`; a
-    given ``centre_a`` / ``centre_b`` is verified with :func:`is_star_shaped`. ``t`` in
-    ``[0, 1]``. Returns new ``(vertices (K, 3) float64, faces (T, 3) int64)`` (the
-    icosahedron's triangles, oriented outward).
+    ``d``, ``r_X(d)`` the distance from ``c_X`` to the surface of X along ``d``
+    (:func:`ray_mesh_hits`). By default (``subdivisions=None``) the directions are those of
+    :func:`star_directions` for both meshes: a grid following their resolution (2562 to
+    163842 rays) plus rays through their corners and along their creases, so that the
+    two-sided Hausdorff distance between each endpoint and its object (module docstring)
+    stays below 1% of its diagonal on coarse, sharp meshes; an integer ``subdivisions``
+    gives the subdivided icosahedron of :func:`sphere_directions` instead (level 4: 2562
+    vertices, 5120 triangles, the same rays whatever the inputs). The centres default to
+    :func:`kernel_point`; a given ``centre_a`` / ``centre_b`` is verified with
+    :func:`is_star_shaped`. ``t`` in ``[0, 1]``. Returns new ``(vertices (K, 3) float64,
+    faces (T, 3) int64)`` (a closed genus-0 mesh, oriented outward).
 
     ValueError for an open, non-manifold or inconsistently oriented mesh and
     ``"star_morph: mesh A: not star-shaped: N faces block visibility ..."`` when a mesh has

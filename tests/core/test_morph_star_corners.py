@@ -127,6 +127,29 @@ class TestCornerSampling(unittest.TestCase):
         height = (p @ n.T) - np.einsum("ij,ij->i", n, a)[None, :]
         self.assertLess(height.max(), 1e-12)
 
+    def test_shared_directions_of_a_sequence(self):
+        # One sampling for a sequence: the directions of all meshes, given to each pair.
+        seq = [SHARP["cube"], SHARP["spiky 0"], SHARP["bipyramid 14"]]
+        dirs, tris = star.star_directions(seq)
+        self.assertEqual(M.genus(dirs, tris), 0)
+        first = None
+        for other in seq[1:]:
+            pa, pb, t2 = M.star_targets(*seq[0], *other, directions=(dirs, tris))
+            np.testing.assert_array_equal(t2, tris)
+            if first is None:
+                first = pa
+            np.testing.assert_array_equal(pa, first)        # the same model of the first
+            for points, mesh in ((pa, seq[0]), (pb, other)):
+                self.assertLess(relative_hausdorff(points, tris, mesh), 0.01)
+        with self.assertRaisesRegex(ValueError, r"^star_targets: give either subdivisions or "
+                                                r"directions"):
+            M.star_targets(*seq[0], *seq[1], subdivisions=2, directions=(dirs, tris))
+        with self.assertRaisesRegex(ValueError, r"^star_targets: direction triangles must "
+                                                r"turn outward"):
+            M.star_targets(*seq[0], *seq[1], directions=(dirs, tris[:, ::-1]))
+        with self.assertRaisesRegex(ValueError, r"^star_directions: meshes must be"):
+            star.star_directions([])
+
 
 if __name__ == "__main__":
     unittest.main()

@@ -122,6 +122,34 @@ def _loops(edge_p, edge_q):
     return len({root(x) for x in range(keys.size)})
 
 
+def _kernel_centre(p, normal, mid, size, loops, func, label, where):
+    """The slice centre when the axis point does not see the outline: from the axis point
+    (the origin of these 2-D coordinates) towards the Chebyshev centre ``x*`` of the
+    outline's kernel (``maximise s subject to n_k . x + s <= n_k . P_k``, in coordinates
+    centred on the outline and scaled by its size), the nearest point seeing it by half the
+    kernel's inradius ``s*``: ``c = a + lambda (x* - a)`` with the smallest such
+    ``lambda`` (closed form, the margin being linear along the way per segment)."""
+    offset = np.einsum("ij,ij->i", normal, (p - mid) / size)
+    result = star._chebyshev(normal, offset) if p.shape[0] >= 3 else None
+    if result is None or not result[1] > _STRICT:
+        count = _loops(*loops)
+        why = (f"the plane cuts the object in {count} separate outlines" if count > 1 else
+               "its outline is not star-shaped (no point sees all of it)")
+        _validate.fail(func, f"{label}{where} cannot be seen whole from any point of its "
+                             f"plane: {why} (another axis, or mapping to a sphere, may "
+                             f"work)")
+    x_star, s_star = result
+    need = 0.5 * s_star
+    a2 = -mid / size
+    margin = offset - normal @ a2
+    low = margin < need
+    if not low.any():
+        return np.zeros(2)
+    q_k = offset - normal @ x_star                              # >= s* everywhere
+    lam = float(np.max((need - margin[low]) / (q_k[low] - margin[low])))
+    return mid + size * (a2 + min(max(lam, 0.0), 1.0) * (x_star - a2))
+
+
 def _slice(v, f, heights, level, axis_point, e1, e2, angles, func, label, index, count, u):
     """The centre of one slice and its ray distances ``(m,)``; ValueError when no point of
     the slice's plane sees its whole outline.
@@ -129,10 +157,8 @@ def _slice(v, f, heights, level, axis_point, e1, e2, angles, func, label, index,
     The outline's segments ``P -> Q`` run counter-clockwise about the axis; a point ``x``
     sees the outline when it lies strictly on the inner side of every segment line,
     ``n . x < n . P`` (``n`` the outward unit normal of the segment). The centre is the
-    axis point when it sees the outline by a margin of half the kernel's inradius ``s*``;
-    otherwise the point nearest the axis point on the way to the kernel's Chebyshev centre
-    ``x*`` (``maximise s subject to n_k . x + s <= n_k . P_k``) that does:
-    ``c = a + lambda (x* - a)``, ``lambda`` the smallest with margin ``>= s* / 2``.
+    axis point when it sees the outline (by ``_STRICT`` times its distance to the
+    outline's farthest point), else :func:`_kernel_centre`.
     """
     s = heights - level
     neg = s[f] < 0.0
@@ -173,27 +199,12 @@ def _slice(v, f, heights, level, axis_point, e1, e2, angles, func, label, index,
     keep = length > 1e-12 * size
     p, e, length, ep, eq = p[keep], e[keep], length[keep], ep[keep], eq[keep]
     normal = np.stack((e[:, 1], -e[:, 0]), axis=1) / length[:, None]   # outward
-    # the kernel, in coordinates centred on the outline and scaled by its size
-    offset = np.einsum("ij,ij->i", normal, (p - mid) / size)
-    margin_axis = offset - normal @ (-mid / size)            # inner distance of the axis point
-    result = star._chebyshev(normal, offset) if p.shape[0] >= 3 else None
-    if result is None or not result[1] > _STRICT:
-        loops = _loops(ep, eq)
-        why = (f"the plane cuts the object in {loops} separate outlines" if loops > 1 else
-               "its outline is not star-shaped (no point sees all of it)")
-        _validate.fail(func, f"{label}{where} cannot be seen whole from any point of its "
-                             f"plane: {why} (another axis, or mapping to a sphere, may "
-                             f"work)")
-    x_star, s_star = result
-    need = 0.5 * s_star
-    if margin_axis.min() >= need:
-        centre2 = np.zeros(2)
+    inner = -np.einsum("ij,ij->i", normal, -p)        # inner distance of the axis point
+    if p.shape[0] >= 3 and inner.min() > _STRICT * (float(np.abs(p).max()) or 1.0):
+        centre2 = np.zeros(2)                          # the axis point sees the slice
     else:
-        q_k = offset - normal @ x_star                         # >= s* everywhere
-        low = margin_axis < need
-        lam = float(np.max((need - margin_axis[low]) / (q_k[low] - margin_axis[low])))
-        a2 = -mid / size
-        centre2 = mid + size * (a2 + min(max(lam, 0.0), 1.0) * (x_star - a2))
+        centre2 = _kernel_centre(p, normal, mid, size, loops=(ep, eq), func=func,
+                                 label=label, where=where)
     p = p - centre2
     w = np.stack((np.cos(angles), np.sin(angles)), axis=1)
     den = w[:, None, 0] * e[None, :, 1] - w[:, None, 1] * e[None, :, 0]     # w x E

@@ -12,7 +12,7 @@ finds the point of ``K`` deepest inside (the Chebyshev centre), a linear program
     maximise s   subject to   n_f . x + s <= n_f . p_f   for every face f
 
 solved here by a revised simplex method on its dual (4 equality rows, one column per
-face; by cutting planes on large meshes). Both surfaces are then sampled by rays
+face; by cutting planes on meshes of more than 32768 faces). Both surfaces are then sampled by rays
 ``c + r d`` from their centres, each ray hitting the surface once (:func:`ray_mesh_hits`,
 Moller-Trumbore), and the intermediate mesh has one vertex per direction::
 
@@ -160,7 +160,8 @@ def _chebyshev(normals, offsets):
     return z[:dim], float(z[dim])
 
 
-_CUT_START = 1024         # constraints of the first cutting-plane round (large meshes)
+_CUT_FACES = 32768        # meshes of more faces: the kernel's LP by cutting planes
+_CUT_START = 1024         # constraints of the first cutting-plane round
 _CUT_ADD = 1024           # most violated constraints added per round
 
 
@@ -170,7 +171,7 @@ def _chebyshev_cuts(normals, offsets):
     the most violated faces added until none is (the subset's optimum is then the whole
     problem's: it is feasible for all faces and optimal for fewer)."""
     f = normals.shape[0]
-    if f <= 2 * _CUT_START:
+    if f <= _CUT_FACES:
         return _chebyshev(normals, offsets)
     spread = _icosphere(1)[0]
     extreme = np.argmax(normals @ spread.T, axis=0)

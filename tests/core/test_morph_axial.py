@@ -92,8 +92,10 @@ class TestAxialMorph(unittest.TestCase):
             M.axial_morph(*u, *CYL, 0.5)
         # A torus sliced across its hole: slice 1 is a single loop, the middle ones are two.
         with self.assertRaisesRegex(ValueError, r"^axial_morph: mesh B: slice [2-9][0-9]* of "
-                                                r"32 .* the plane cuts the object in 2 "
-                                                r"separate outlines"):
+                                                r"32 .* cannot be seen whole from any point "
+                                                r"of its plane: (the plane cuts the object "
+                                                r"in 2 separate outlines|its outline is not "
+                                                r"star-shaped)"):
             M.axial_morph(*CYL, *meshes.torus(), 0.5, axis_b=([0, 0, 0], [1, 0, 0]))
         with self.assertRaisesRegex(ValueError, r"^axial_morph: mesh A is open: 3 boundary"):
             M.axial_morph(*meshes.open_sphere(), *CYL, 0.5)

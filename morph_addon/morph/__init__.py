@@ -17,7 +17,10 @@ methods, all on triangle meshes ``(vertices (N, 3), faces (F, 3) int)``:
   feature alignment;
 * :mod:`.overlay` - the common topology of two sphere-mapped meshes (the overlay of their
   spherical triangulations) mapped back onto both;
-* :mod:`.spherical` - morphing by mapping to a sphere (both maps, features, overlay);
+* :mod:`.resample` - a resampled common topology of sphere-mapped meshes at a chosen size
+  (two or more objects);
+* :mod:`.spherical` - morphing by mapping to a sphere (maps, features, overlay or resampled
+  mesh; sequences of objects);
 * :mod:`.auto` - :func:`morph` and :func:`correspond`, choosing the method;
 * :mod:`.sampling` - surface sampling and the symmetric surface distance used to measure
   endpoint fidelity.
@@ -26,13 +29,15 @@ NumPy only; every function returns new arrays and raises ``ValueError("<function
 <problem>")`` on bad input.
 """
 
-from . import auto, axial, overlay, sampling, same, sphere, spherical, star, topology
+from . import (auto, axial, overlay, resample, sampling, same, sphere, spherical, star,
+               topology)
 from .auto import METHODS, correspond, morph
 from .axial import axial_morph, axial_targets, principal_axis
 from .overlay import common_topology
 from .same import interpolate_same, same_topology
 from .sphere import align_features, area_ratios, fold_overs, sphere_map
-from .spherical import sphere_morph, sphere_targets
+from .resample import resampled_topology
+from .spherical import overlay_estimate, sphere_morph, sphere_sequence, sphere_targets
 from .sampling import point_mesh_distance, sample_surface, surface_distance, triangle_areas
 from .star import (is_star_shaped, kernel_point, ray_mesh_hits, sphere_directions,
                    star_morph, star_targets)
@@ -41,14 +46,15 @@ from .topology import (boundary_edge_count, connected_components, edges, euler_c
                        validate_closed_genus0)
 
 __all__ = [
-    "auto", "axial", "overlay", "sampling", "same", "sphere", "spherical", "star",
+    "auto", "axial", "overlay", "resample", "sampling", "same", "sphere", "spherical", "star",
     "topology",
     "METHODS", "correspond", "morph",
     "axial_morph", "axial_targets", "principal_axis",
     "common_topology",
     "interpolate_same", "same_topology",
     "align_features", "area_ratios", "fold_overs", "sphere_map",
-    "sphere_morph", "sphere_targets",
+    "sphere_morph", "sphere_targets", "sphere_sequence", "overlay_estimate",
+    "resampled_topology",
     "point_mesh_distance", "sample_surface", "surface_distance", "triangle_areas",
     "is_star_shaped", "kernel_point", "ray_mesh_hits", "sphere_directions", "star_morph",
     "star_targets",

@@ -23,7 +23,7 @@ OPTIONS = {
     "same": (),
     "star": ("subdivisions", "centre_a", "centre_b"),
     "axial": ("slices", "rays", "axis_a", "axis_b", "reference", "margin"),
-    "sphere": ("mapping", "features", "pull_features"),
+    "sphere": ("mapping", "features", "pull_features", "topology", "size"),
 }
 """Keyword options of each method (``"auto"`` accepts all and passes each method its own)."""
 

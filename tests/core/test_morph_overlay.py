@@ -8,7 +8,6 @@ icospheres.
 """
 
 import math
-import time
 import unittest
 
 import numpy as np
@@ -58,9 +57,7 @@ class _Check(unittest.TestCase):
     def check(self, label, va, fa, sa, vb, fb, sb):
         """Run common_topology and check everything the overlay promises; returns
         ``(points_a, points_b, faces)`` and prints the area distribution."""
-        start = time.perf_counter()
         pa, pb, f = overlay.common_topology(va, fa, sa, vb, fb, sb)
-        elapsed = time.perf_counter() - start
         va64, vb64 = np.asarray(va, np.float64), np.asarray(vb, np.float64)
         na = len(va64)
         self.assertEqual(pa.dtype, np.float64)
@@ -94,7 +91,7 @@ class _Check(unittest.TestCase):
             self.assertGreater(mins[-1], AREA_BAR, f"{label}: t={t}")
         rel = M.triangle_areas(0.5 * (pa + pb), f) / diag ** 2
         print(f"\n[overlay {label}] A {na} + B {len(vb64)} vertices -> K {len(pa)}, T {len(f)} "
-              f"in {elapsed:.3f} s; endpoint distance {dist_a:.1e} / {dist_b:.1e}; smallest "
+              f"; endpoint distance {dist_a:.1e} / {dist_b:.1e}; smallest "
               f"area / diag^2 at t=0,.25,.5,.75,1: {', '.join(f'{m:.1e}' for m in mins)}; "
               f"at t=.5 quantiles 0.1% {np.quantile(rel, 1e-3):.1e}, 1% "
               f"{np.quantile(rel, 1e-2):.1e}, median {np.median(rel):.1e}")
@@ -297,19 +294,22 @@ class TestInput(unittest.TestCase):
                     self.call(**change)
 
 
-class TestFigures(unittest.TestCase):
+class TestFigures(_Check):
     def test_two_to_three_thousand_vertices(self):
-        """Timing of two ~2.5k vertex meshes (printed, not asserted)."""
+        """Two ~2.5k vertex meshes, maps turned against each other: the full checks of
+        ``check`` (exact endpoints, closed genus 0, no degenerate triangle at any t) and the
+        size of the overlay against the estimate from the crossings."""
         va, fa = meshes.uv_sphere(35, 70)
         vb, fb = meshes.superellipsoid(6.0, 35, 72, scale=(1.0, 0.8, 1.3), rotation=0.4)
         sa, sb = _unit(va), _unit(vb) @ _rotation((1, 2, 3), 0.7).T
-        times = []
-        for _ in range(3):
-            start = time.perf_counter()
-            pa, _, f = overlay.common_topology(va, fa, sa, vb, fb, sb)
-            times.append(time.perf_counter() - start)
-        print(f"\n[overlay {len(va)} + {len(vb)} vertices] K {len(pa)}, T {len(f)}: "
-              f"{min(times):.3f} s (best of 3)")
+        pa, pb, f = self.check("2.5k-2.5k", va, fa, sa, vb, fb, sb)
+        # every vertex of both, plus the crossings: more than the inputs together
+        self.assertGreaterEqual(len(pa), len(va) + len(vb) - 2 * len(va) // 10)
+        self.assertGreater(len(f), len(fa) + len(fb))
+        self.assertEqual(len(f), 2 * len(pa) - 4)
+        estimate = M.overlay_estimate(sa, fa, sb, fb)
+        self.assertLess(abs(estimate - len(f)) / len(f), 0.25,
+                        f"estimate {estimate}, overlay {len(f)}")
 
 
 if __name__ == "__main__":

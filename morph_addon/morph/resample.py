@@ -1,0 +1,610 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""A resampled common topology of sphere-mapped meshes (SPEC.md section 6, "Mapping to a
+sphere"): a well-shaped spherical triangulation of a chosen size instead of the exact
+overlay (:mod:`.overlay`, typically 10-30 times the inputs).
+
+Each object ``j`` is given with a fold-over free map of its vertices onto the unit sphere
+(all maps of one handedness, already aligned). The common triangulation lives on the
+sphere:
+
+1. it starts as the first object's spherical triangulation (its vertices and faces);
+2. the vertices of the other objects are inserted (most important first: largest angle
+   defect or dihedral bend, so that corners and creases are kept), each located in the
+   triangle holding it and splitting it in three; a point nearer than ``SNAP`` times the
+   local edge to a first-object vertex is merged with it (paired feature vertices, pulled
+   onto each other, become one vertex); a point too near a side of its triangle is moved
+   towards the centre (its own object's position never moves: only where it lies on the
+   others);
+3. edges are flipped towards the spherical Delaunay triangulation (``x`` inside the
+   circumcircle of ``(u, v, w)``: ``((v - u) x (w - u)) . (x - u) > 0``) where the flip
+   keeps every spherical triangle positive, bends no object's surface by more than the
+   tolerance (distance between the two diagonals) and makes no triangle smaller than the
+   area bar on any object nor between consecutive objects;
+4. refinement: each triangle whose centroid ``c`` lies farther than the tolerance from
+   the surface (the point of the object at ``c`` against the chord's centroid) is split at
+   ``c``, then flips again, until none is or the size is reached.
+
+Every vertex ``x`` of the result is mapped onto every object ``j``: a vertex of ``j`` is
+itself, any other point is located in ``j``'s spherical triangulation ``(a, b, c)`` and
+placed at ``(w_a J_i + w_b J_j + w_c J_k) / (w_a + w_b + w_c)``, ``w_a = det[x, b, c]``, ...
+(the central projection, as in the overlay): every vertex lies on every object's surface,
+every vertex of every object (within the size) is a vertex of the result, and the chords
+between them stay within about the tolerance of each surface.
+"""
+
+import math
+
+import numpy as np
+
+from .. import _validate
+from .star import sphere_directions
+from .overlay import SNAP, _Tri, _best, _bary, _dot, _locate, _near, _prepare, _tri_det, _unit
+
+__all__ = ["TOLERANCE", "AREA_BAR", "default_size", "resampled_topology", "resample_stages"]
+
+TOLERANCE = 3e-3
+"""Target chord deviation (flip bend and refinement), relative to each object's
+bounding-box diagonal."""
+
+AREA_BAR = 1e-10
+"""Smallest triangle area a flip may leave, relative to the diagonal squared (ten times
+below it no triangle is ever accepted)."""
+
+_BASE = "first"
+_BASE_LEVEL = 2      # the starting triangulation: a twice subdivided icosahedron
+_NUDGE = 0.05        # an inserted point keeps at least this barycentric share of its triangle
+_FLIP_ROUNDS = 40
+_REFINE_ROUNDS = 24
+_REFINE_FLIPS = 4
+_FRACTIONS = (0.5, 0.25, 0.75)   # where an edge's chord is compared with the surfaces
+
+
+def default_size(face_counts):
+    """The default triangle count: ``max(sum F_j, 2 max F_j)`` (at most twice the larger
+    input for two objects)."""
+    counts = [int(c) for c in face_counts]
+    return max(sum(counts), 2 * max(counts))
+
+
+class _Object:
+    def __init__(self, v, f, s):
+        self.v, self.f, self.s = v, f, s
+        self.tri = _Tri(s, f)
+        self.diag = max(float(np.linalg.norm(np.ptp(v, axis=0))), 1e-300)
+
+    def place(self, p, func):
+        """Positions on this object of sphere points ``p`` (central projection)."""
+        if not p.shape[0]:
+            return np.zeros((0, 3))
+        where, _ = _locate(p, self.tri, func, "a resampled point")
+        corners = self.f[where]
+        w = _bary(p, self.s[corners[:, 0]], self.s[corners[:, 1]], self.s[corners[:, 2]])
+        return np.einsum("kj,kjd->kd", w, self.v[corners])
+
+
+class _Mesh:
+    """The common triangulation being built: sphere points ``s``, faces ``f``, per object
+    the vertex each point is (``own[j]``, -1 for none) and the positions ``pos[j]``."""
+
+    def __init__(self, s, f, objects, func):
+        self.s = s.copy()
+        self.f = f.copy()
+        n = self.s.shape[0]
+        self.own = [np.full(n, -1, dtype=np.int64) for _ in objects]
+        self.pos = [o.place(self.s, func) for o in objects]
+
+    def insert(self, p, tri, where, owns, force, objects, tolerance, room):
+        """Insert the sphere points ``p`` lying in faces ``tri`` (several per face allowed)
+        where they are needed: in rounds, per face the point farthest (relative to the
+        diagonal, on any object) from the chord at its direction is inserted if farther than
+        ``tolerance`` (or ``force``), splitting the face in three; points within it are left
+        out. ``where``: the point's positions on each object; ``owns (P, J)``: the vertex of
+        each object each point is (-1: none).
+        At most ``room`` points; a point whose three triangles would fall below the area
+        bar on some pose is left out. Returns the number inserted."""
+        todo = np.arange(p.shape[0])
+        p = p.copy()
+        tri = tri.copy()
+        done = 0
+        while todo.size and done < room:
+            w = self._weights(p[todo], tri[todo])
+            dev = np.zeros(todo.size)
+            for j, o in enumerate(objects):
+                chord = np.einsum("kj,kjd->kd", w, self.pos[j][self.f[tri[todo]]])
+                dev = np.maximum(dev, np.linalg.norm(where[j][todo] - chord, axis=1) / o.diag)
+            dev[force[todo]] = np.inf
+            need = dev > tolerance
+            todo, w, dev = todo[need], w[need], dev[need]
+            if not todo.size:
+                break
+            pick = _best(tri[todo], dev, self.f.shape[0])
+            pick = pick[pick >= 0]
+            pick = pick[np.argsort(-dev[pick], kind="stable")[:room - done]]
+            chosen = todo[pick]
+            faces = tri[chosen]
+            ww = np.maximum(w[pick], _NUDGE)
+            ww = ww / ww.sum(axis=1, keepdims=True)
+            corners = self.s[self.f[faces]]
+            q = p[chosen]
+            moved = w[pick].min(axis=1) < _NUDGE
+            q[moved] = _unit(np.einsum("kj,kjd->kd", ww[moved], corners[moved]))
+            # positions of the (moved) points: their own object's vertex never moves
+            qpos = [where[j][chosen].copy() for j in range(len(objects))]
+            if moved.any():
+                for j, o in enumerate(objects):
+                    other = moved & (owns[chosen, j] < 0)
+                    if other.any():
+                        qpos[j][other] = o.place(q[other], "resampled_topology")
+            a, b, c = self.f[faces, 0], self.f[faces, 1], self.f[faces, 2]
+            ok = np.ones(chosen.size, dtype=bool)
+            for pos, scale in _poses_of(self.pos, qpos, objects):
+                bar = 2.0 * AREA_BAR * scale ** 2
+                for x, y in ((a, b), (b, c), (c, a)):
+                    ok &= _area2_pts(pos[0][x], pos[0][y], pos[1]) > bar
+            rest_mask = np.ones(todo.size, dtype=bool)
+            rest_mask[pick[~ok]] = False          # left out for good
+            chosen, faces, q, a, b, c = chosen[ok], faces[ok], q[ok], a[ok], b[ok], c[ok]
+            qpos = [x[ok] for x in qpos]
+            p[chosen] = q
+            k0 = self.s.shape[0]
+            new = k0 + np.arange(chosen.size)
+            self.s = np.concatenate((self.s, q))
+            for j in range(len(self.own)):
+                self.own[j] = np.concatenate((self.own[j], owns[chosen, j]))
+                self.pos[j] = np.concatenate((self.pos[j], qpos[j]))
+            nf = self.f.shape[0]
+            self.f[faces] = np.stack((a, b, new), axis=1)
+            self.f = np.concatenate((self.f, np.stack((b, c, new), axis=1),
+                                     np.stack((c, a, new), axis=1)))
+            done += chosen.size
+            # the other points of those faces go to the child holding them
+            rest_mask[pick[ok]] = False
+            slot = np.full(nf, -1, dtype=np.int64)
+            slot[faces] = np.arange(faces.size)
+            rest = todo[rest_mask]
+            r = slot[tri[rest]]
+            m = r >= 0
+            if m.any():
+                pts, rr = p[rest[m]], r[m]
+                sa, sb, sc, sp = self.s[a[rr]], self.s[b[rr]], self.s[c[rr]], q[rr]
+                e_ab = _dot(pts, np.cross(sa, sb))
+                e_bc = _dot(pts, np.cross(sb, sc))
+                e_ca = _dot(pts, np.cross(sc, sa))
+                g_a = _dot(pts, np.cross(sp, sa))
+                g_b = _dot(pts, np.cross(sp, sb))
+                g_c = _dot(pts, np.cross(sp, sc))
+                sc0 = np.minimum(np.minimum(e_ab, -g_b), g_a)
+                sc1 = np.minimum(np.minimum(e_bc, -g_c), g_b)
+                sc2 = np.minimum(np.minimum(e_ca, -g_a), g_c)
+                which = np.argmax(np.stack((sc0, sc1, sc2), axis=1), axis=1)
+                tri[rest[m]] = np.where(which == 0, faces[rr],
+                                        np.where(which == 1, nf + rr, nf + faces.size + rr))
+            todo = rest
+        return done
+
+    def _weights(self, p, tri):
+        c = self.s[self.f[tri]]
+        w = np.stack((_dot(p, np.cross(c[:, 1], c[:, 2])), _dot(p, np.cross(c[:, 2], c[:, 0])),
+                      _dot(p, np.cross(c[:, 0], c[:, 1]))), axis=1)
+        return w / np.maximum(w.sum(axis=1, keepdims=True), 1e-300)
+
+
+def _area2_pts(a, b, c):
+    return np.linalg.norm(np.cross(b - a, c - a), axis=1)
+
+
+def _poses_of(corner_pos, point_pos, objects):
+    """``((corner positions, point positions), scale)`` for each object and the midpoint of
+    each consecutive pair (the poses whose triangles must keep an area)."""
+    out = [((cp, pp), o.diag) for cp, pp, o in zip(corner_pos, point_pos, objects)]
+    for j in range(len(objects) - 1):
+        out.append(((0.5 * (corner_pos[j] + corner_pos[j + 1]),
+                     0.5 * (point_pos[j] + point_pos[j + 1])),
+                    max(objects[j].diag, objects[j + 1].diag)))
+    return out
+
+
+def _edge_pairs(f, n):
+    """Interior edges as pairs of (face, side) half-edges."""
+    h0 = f.reshape(-1)
+    h1 = f[:, [1, 2, 0]].reshape(-1)
+    key = np.minimum(h0, h1) * n + np.maximum(h0, h1)
+    order = np.argsort(key)
+    k = key[order]
+    pair = np.flatnonzero(k[1:] == k[:-1])
+    return order[pair], order[pair + 1]
+
+
+def _area2(p, f):
+    """Twice the triangle areas."""
+    return np.linalg.norm(np.cross(p[f[:, 1]] - p[f[:, 0]], p[f[:, 2]] - p[f[:, 0]]), axis=1)
+
+
+def _poses(mesh, objects):
+    """Each object's positions and the midpoints of consecutive ones, with their scale."""
+    out = [(p, o.diag) for p, o in zip(mesh.pos, objects)]
+    for j in range(len(objects) - 1):
+        out.append((0.5 * (mesh.pos[j] + mesh.pos[j + 1]),
+                    max(objects[j].diag, objects[j + 1].diag)))
+    return out
+
+
+def _flip(mesh, objects, tolerance, rounds=_FLIP_ROUNDS):
+    """Delaunay flips on the sphere within the limits (see the module); returns the count."""
+    total = 0
+    for _ in range(rounds):
+        f, s = mesh.f, mesh.s
+        h1, h2 = _edge_pairs(f, s.shape[0])
+        f1, k1 = h1 // 3, h1 % 3
+        f2, k2 = h2 // 3, h2 % 3
+        u, v, w = f[f1, k1], f[f1, (k1 + 1) % 3], f[f1, (k1 + 2) % 3]
+        x = f[f2, (k2 + 2) % 3]
+        su, sv, sw, sx = s[u], s[v], s[w], s[x]
+        n = np.cross(sv - su, sw - su)
+        inc = _dot(n, sx - su) / np.maximum(np.linalg.norm(n, axis=1), 1e-300)
+        cand = inc > 1e-12
+        # the new triangles (u, x, w), (x, v, w) positive on the sphere
+        d1 = _dot(su, np.cross(sx, sw))
+        d2 = _dot(sx, np.cross(sv, sw))
+        old = np.minimum(_dot(su, np.cross(sv, sw)), _dot(sv, np.cross(su, sx)))
+        cand &= (d1 > 1e-3 * old) & (d2 > 1e-3 * old)
+        idx = np.flatnonzero(cand)
+        if not idx.size:
+            break
+        ok = np.ones(idx.size, dtype=bool)
+        for j, (p, scale) in enumerate(_poses(mesh, objects)):
+            pu, pv, pw, px = p[u[idx]], p[v[idx]], p[w[idx]], p[x[idx]]
+            bar = AREA_BAR * scale ** 2
+            a1 = np.linalg.norm(np.cross(px - pu, pw - pu), axis=1)
+            a2 = np.linalg.norm(np.cross(pv - px, pw - px), axis=1)
+            ok &= (a1 > 2 * bar) & (a2 > 2 * bar)
+            if j < len(objects):
+                cr = np.cross(pv - pu, pw - px)
+                ln = np.linalg.norm(cr, axis=1)
+                gap = np.abs(_dot(pw - pu, cr)) / np.maximum(ln, 1e-300)
+                ok &= gap <= tolerance * scale
+                # no fold: the new normals agree with the old ones
+                no = np.cross(pv - pu, pw - pu) + np.cross(pu - pv, px - pv)
+                ok &= (_dot(np.cross(px - pu, pw - pu), no) > 0) & \
+                      (_dot(np.cross(pv - px, pw - px), no) > 0)
+        idx = idx[ok]
+        if not idx.size:
+            break
+        # one flip per face: an edge flips when it ranks first at both its faces
+        rank = np.empty(idx.size, dtype=np.int64)
+        rank[np.argsort(-inc[idx], kind="stable")] = np.arange(idx.size)[::-1]
+        best = np.full(f.shape[0], -1, dtype=np.int64)
+        np.maximum.at(best, f1[idx], rank)
+        np.maximum.at(best, f2[idx], rank)
+        idx = idx[(best[f1[idx]] == rank) & (best[f2[idx]] == rank)]
+        if not idx.size:
+            break
+        nf = f.copy()
+        nf[f1[idx]] = np.stack((u[idx], x[idx], w[idx]), axis=1)
+        nf[f2[idx]] = np.stack((x[idx], v[idx], w[idx]), axis=1)
+        mesh.f = nf
+        total += idx.size
+    return total
+
+
+def _split_round(mesh, objects, tolerance, room, cache, func):
+    """Split (2 to 4) the edges whose sphere midpoint ``m = unit(s_u + s_v)`` lies on some
+    object farther than ``tolerance`` (relative to its diagonal) from the chord's midpoint,
+    the worst first, at most one per face and ``room`` in all; returns the count split (-1
+    when every chosen split was given up)."""
+    f, s = mesh.f, mesh.s
+    n = s.shape[0]
+    h1, h2 = _edge_pairs(f, n)
+    f1, k1 = h1 // 3, h1 % 3
+    f2, k2 = h2 // 3, h2 % 3
+    u, v, w = f[f1, k1], f[f1, (k1 + 1) % 3], f[f1, (k1 + 2) % 3]
+    x = f[f2, (k2 + 2) % 3]
+    key = np.minimum(u, v) * np.int64(1 << 31) + np.maximum(u, v)
+    dev = np.full(key.size, -1.0)
+    frac = np.full(key.size, 0.5)
+    settled = np.zeros(key.size, dtype=bool)
+    ck, cv, cf, cs = cache
+    if ck.size:
+        pos = np.clip(np.searchsorted(ck, key), 0, ck.size - 1)
+        hit = ck[pos] == key
+        dev[hit] = cv[pos[hit]]
+        frac[hit] = cf[pos[hit]]
+        settled[hit] = cs[pos[hit]]
+    todo = np.flatnonzero(dev < 0)
+    if todo.size:
+        su, sv = s[u[todo]], s[v[todo]]
+        best = np.zeros(todo.size)
+        for lam in _FRACTIONS:
+            m = _unit((1.0 - lam) * su + lam * sv)
+            d = np.zeros(todo.size)
+            for p, o in zip(mesh.pos, objects):
+                true = o.place(m, func)
+                chord = (1.0 - lam) * p[u[todo]] + lam * p[v[todo]]
+                d = np.maximum(d, np.linalg.norm(true - chord, axis=1) / o.diag)
+            worse = d > best
+            best[worse] = d[worse]
+            frac[todo[worse]] = lam
+        dev[todo] = best
+    order = np.argsort(key)
+    cache[:] = key[order], dev[order], frac[order], settled[order]
+    idx = np.flatnonzero((dev > tolerance) & ~settled)
+    if not idx.size or room <= 0:
+        return 0
+    rank = np.empty(idx.size, dtype=np.int64)
+    rank[np.argsort(-dev[idx], kind="stable")] = np.arange(idx.size)[::-1]
+    best = np.full(f.shape[0], -1, dtype=np.int64)
+    np.maximum.at(best, f1[idx], rank)
+    np.maximum.at(best, f2[idx], rank)
+    idx = idx[(best[f1[idx]] == rank) & (best[f2[idx]] == rank)]
+    idx = idx[np.argsort(-dev[idx], kind="stable")[:room]]
+    if not idx.size:
+        return 0
+    u, v, w, x, f1, f2 = u[idx], v[idx], w[idx], x[idx], f1[idx], f2[idx]
+    lam = frac[idx][:, None]
+    m = _unit((1.0 - lam) * s[u] + lam * s[v])
+    mpos = [o.place(m, func) for o in objects]
+    ok = np.ones(idx.size, dtype=bool)
+    for pos, scale in _poses_of(mesh.pos, mpos, objects):
+        bar = 2.0 * AREA_BAR * scale ** 2
+        for y, z in ((u, w), (w, v), (v, x), (x, u)):
+            ok &= _area2_pts(pos[0][y], pos[0][z], pos[1]) > bar
+    if not ok.all():
+        # a split that would leave a flat triangle is given up (settled in the cache) so
+        # that the next round tries the others
+        cache[3][np.searchsorted(cache[0], key[idx[~ok]])] = True
+        if not ok.any():
+            return -1
+    u, v, w, x, f1, f2, m = u[ok], v[ok], w[ok], x[ok], f1[ok], f2[ok], m[ok]
+    k0 = s.shape[0]
+    new = k0 + np.arange(m.shape[0])
+    mesh.s = np.concatenate((s, m))
+    for j in range(len(mesh.own)):
+        mesh.own[j] = np.concatenate((mesh.own[j], np.full(m.shape[0], -1, np.int64)))
+        mesh.pos[j] = np.concatenate((mesh.pos[j], mpos[j][ok]))
+    nf = f.copy()
+    nf[f1] = np.stack((u, new, w), axis=1)
+    nf[f2] = np.stack((v, new, x), axis=1)
+    mesh.f = np.concatenate((nf, np.stack((new, v, w), axis=1), np.stack((new, u, x), axis=1)))
+    return m.shape[0]
+
+
+def _edge_deviation(mesh, objects, a, b, func):
+    """Largest chord deviation (relative to the diagonal) of edges ``(a, b)`` at the
+    fractions ``_FRACTIONS``."""
+    sa, sb = mesh.s[a], mesh.s[b]
+    best = np.zeros(a.size)
+    for lam in _FRACTIONS:
+        m = _unit((1.0 - lam) * sa + lam * sb)
+        for p, o in zip(mesh.pos, objects):
+            chord = (1.0 - lam) * p[a] + lam * p[b]
+            best = np.maximum(best, np.linalg.norm(o.place(m, func) - chord, axis=1) / o.diag)
+    return best
+
+
+def _deviation_flips(mesh, objects, tolerance, cache, func):
+    """Flip edges whose chord strays farther than ``tolerance`` when the other diagonal of
+    their quad strays less (a crease crossed at a vertex: no split can help), keeping every
+    spherical triangle positive and every triangle above the area bar; returns the count."""
+    f, s = mesh.f, mesh.s
+    h1, h2 = _edge_pairs(f, s.shape[0])
+    f1, k1 = h1 // 3, h1 % 3
+    f2, k2 = h2 // 3, h2 % 3
+    u, v, w = f[f1, k1], f[f1, (k1 + 1) % 3], f[f1, (k1 + 2) % 3]
+    x = f[f2, (k2 + 2) % 3]
+    key = np.minimum(u, v) * np.int64(1 << 31) + np.maximum(u, v)
+    ck, cv = cache[0], cache[1]
+    if not ck.size:
+        return 0
+    pos = np.clip(np.searchsorted(ck, key), 0, ck.size - 1)
+    dev = np.where(ck[pos] == key, cv[pos], 0.0)
+    idx = np.flatnonzero(dev > tolerance)
+    if not idx.size:
+        return 0
+    su, sv, sw, sx = s[u[idx]], s[v[idx]], s[w[idx]], s[x[idx]]
+    old = np.minimum(_dot(su, np.cross(sv, sw)), _dot(sv, np.cross(su, sx)))
+    ok = (_dot(su, np.cross(sx, sw)) > 1e-3 * old) & (_dot(sx, np.cross(sv, sw)) > 1e-3 * old)
+    for p, scale in _poses(mesh, objects):
+        bar = 2.0 * AREA_BAR * scale ** 2
+        pu, pv, pw, px = p[u[idx]], p[v[idx]], p[w[idx]], p[x[idx]]
+        ok &= (_area2_pts(pu, px, pw) > bar) & (_area2_pts(px, pv, pw) > bar)
+    idx = idx[ok]
+    if not idx.size:
+        return 0
+    new = _edge_deviation(mesh, objects, w[idx], x[idx], func)
+    better = new < 0.5 * dev[idx]
+    idx = idx[better]
+    if not idx.size:
+        return 0
+    rank = np.empty(idx.size, dtype=np.int64)
+    rank[np.argsort(-dev[idx], kind="stable")] = np.arange(idx.size)[::-1]
+    best = np.full(f.shape[0], -1, dtype=np.int64)
+    np.maximum.at(best, f1[idx], rank)
+    np.maximum.at(best, f2[idx], rank)
+    idx = idx[(best[f1[idx]] == rank) & (best[f2[idx]] == rank)]
+    nf = f.copy()
+    nf[f1[idx]] = np.stack((u[idx], x[idx], w[idx]), axis=1)
+    nf[f2[idx]] = np.stack((x[idx], v[idx], w[idx]), axis=1)
+    mesh.f = nf
+    return idx.size
+
+
+def _update_positions(mesh, objects, func):
+    k = mesh.s.shape[0]
+    for j, o in enumerate(objects):
+        have = 0 if mesh.pos[j] is None else mesh.pos[j].shape[0]
+        if have == k:
+            continue
+        new = np.arange(have, k)
+        out = np.empty((new.size, 3))
+        own = mesh.own[j][new]
+        m = own >= 0
+        out[m] = o.v[own[m]]
+        out[~m] = o.place(mesh.s[new[~m]], func)
+        mesh.pos[j] = out if mesh.pos[j] is None else np.concatenate((mesh.pos[j], out))
+
+
+def _links(links, objects, func):
+    """Validated groups of ``(object, vertex)`` that must be one vertex of the result."""
+    out = []
+    for group in links or ():
+        seen = set()
+        rows = []
+        for item in group:
+            try:
+                j, i = (int(x) for x in item)
+            except (TypeError, ValueError):
+                _validate.fail(func, "links must be groups of (object, vertex) pairs")
+            if not (0 <= j < len(objects) and 0 <= i < objects[j].v.shape[0]):
+                _validate.fail(func, f"link ({j}, {i}) names no vertex of an object")
+            if j in seen:
+                _validate.fail(func, f"a link names two vertices of object {j}")
+            seen.add(j)
+            rows.append((j, i))
+        if len(rows) > 1:
+            out.append(rows)
+    used = [(j, i) for g in out for j, i in g]
+    if len(set(used)) < len(used):
+        _validate.fail(func, "a vertex is in two links")
+    return out
+
+
+def _fix_owned(mesh, objects):
+    """Points merged after their positions were computed: each object's own vertex."""
+    for j, o in enumerate(objects):
+        m = mesh.own[j] >= 0
+        mesh.pos[j][m] = o.v[mesh.own[j][m]]
+
+
+def resample_stages(vertices, faces, spheres, size=None, tolerance=TOLERANCE, links=(),
+                    _func="resampled_topology"):
+    """:func:`resampled_topology` in stages: a generator yielding the name of each stage
+    done (``"insert"``, ``"flip"``, ``"refine"`` ...); its return value
+    (``StopIteration.value``) is the result."""
+    func = _func
+    count = len(vertices)
+    if count < 2 or len(faces) != count or len(spheres) != count:
+        _validate.fail(func, "give two or more objects, each with vertices, faces and a "
+                             "sphere map")
+    tol = _validate.finite_scalar(tolerance, func, "tolerance", minimum=0.0)
+    if not tol > 0:
+        _validate.fail(func, "tolerance must be > 0")
+    objects, mirrored = [], []
+    for j in range(count):
+        label = str(j + 1)
+        v, f, s, mir = _prepare(vertices[j], faces[j], spheres[j], func, label,
+                                f"the sphere map of mesh {label}")
+        objects.append(_Object(v, f, s))
+        mirrored.append(mir)
+    if len(set(mirrored)) > 1:
+        _validate.fail(func, "the sphere maps have opposite handedness (one map is mirrored "
+                             "relative to its outward faces)")
+    face_counts = [o.f.shape[0] for o in objects]
+    groups = _links(links, objects, func)
+    # the object of most triangles is the base: its triangulation is the start
+    first = int(np.argmax(face_counts))
+    perm = [first] + [j for j in range(count) if j != first]
+    back = [perm.index(j) for j in range(count)]
+    objects = [objects[j] for j in perm]
+    groups = [sorted((back[j], i) for j, i in g) for g in groups]
+    target = default_size(face_counts) if size is None else \
+        _validate.count(size, func, "size")
+    smallest = 20 * 4 ** _BASE_LEVEL
+    if target < smallest:
+        _validate.fail(func, f"size must be at least {smallest} triangles, got {target}")
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        if _BASE == "first":
+            base_s, base_f = objects[0].s, objects[0].f
+        else:
+            base_s, base_f = sphere_directions(_BASE_LEVEL)
+        mesh = _Mesh(base_s, base_f, objects, func)
+        if _BASE == "first":
+            mesh.own[0] = np.arange(base_s.shape[0])
+            mesh.pos[0] = objects[0].v.copy()
+        # 2. every object's vertices, where needed; linked vertices (features) forced, one
+        sizes = [o.v.shape[0] for o in objects]
+        start = np.concatenate(([0], np.cumsum(sizes)))
+        owns = np.full((int(start[-1]), count), -1, dtype=np.int64)
+        for j in range(count):
+            owns[start[j]:start[j + 1], j] = np.arange(sizes[j])
+        p = np.concatenate([o.s for o in objects])
+        keep = np.ones(p.shape[0], dtype=bool)
+        force = np.zeros(p.shape[0], dtype=bool)
+        for group in groups:
+            rows = [int(start[j] + i) for j, i in group]
+            head = rows[0]
+            for (j, i), r in zip(group, rows):
+                if group[0][0] == 0 and _BASE == "first":
+                    mesh.own[j][group[0][1]] = i      # merged with a base vertex
+                else:
+                    owns[head, j] = i
+                if r != head:
+                    keep[r] = False
+            force[head] = True
+        if _BASE == "first":
+            keep[:sizes[0]] = False
+        p, owns, force = p[keep], owns[keep], force[keep]
+        loc, _ = _locate(p, _Tri(base_s, base_f), func, "a vertex")
+        at = []
+        for j, o in enumerate(objects):
+            pos = np.empty((p.shape[0], 3))
+            m = owns[:, j] >= 0
+            pos[m] = o.v[owns[m, j]]
+            pos[~m] = o.place(p[~m], func)
+            at.append(pos)
+        yield "locate"
+        room = (target - mesh.f.shape[0]) // 2
+        mesh.insert(p, loc, at, owns, force, objects, 0.5 * tol, room)
+        yield "insert"
+        _flip(mesh, objects, tol)
+        yield "flip"
+        # 4. refinement where a chord strays from a surface
+        cache = [np.zeros(0, np.int64), np.zeros(0), np.zeros(0), np.zeros(0, bool)]
+        for _ in range(_REFINE_ROUNDS):
+            room = (target - mesh.f.shape[0]) // 2
+            split = _split_round(mesh, objects, tol, room, cache, func)
+            fixed = _deviation_flips(mesh, objects, tol, cache, func)
+            if split <= 0 and not fixed:
+                break
+            _flip(mesh, objects, tol, rounds=_REFINE_FLIPS)
+            yield "refine"
+        _split_round(mesh, objects, tol, 0, cache, func)
+        deviation = float(cache[1].max()) if cache[1].size else 0.0
+        _fix_owned(mesh, objects)
+        f = mesh.f
+        s = mesh.s
+        det = _tri_det(s, f)
+    if not (det > 0).all():
+        _validate.fail(func, f"the resampled mesh has {int(np.count_nonzero(~(det > 0)))} "
+                             f"triangle(s) flat or folded on the sphere (numerically "
+                             f"degenerate sphere maps)")
+    pos = [_validate.finite_result(mesh.pos[back[j]], func, what="points")
+           for j in range(count)]
+    if mirrored[0]:
+        f = f[:, ::-1]
+    info = {"triangles": int(f.shape[0]), "size": int(target), "deviation": deviation}
+    return pos, np.ascontiguousarray(f, dtype=np.int64), info
+
+
+def resampled_topology(vertices, faces, spheres, size=None, tolerance=TOLERANCE, links=()):
+    """Two or more objects on one resampled common topology (SPEC.md section 6, "Mapping
+    to a sphere"; see the module for the construction).
+
+    ``vertices``, ``faces``, ``spheres``: sequences (one entry per object) of ``(N_j, 3)``
+    vertices, ``(F_j, 3)`` faces of a closed mesh (made outward here) and ``(N_j, 3)`` unit
+    vectors mapping its vertices onto the sphere without fold-overs, aligned with each
+    other (all of one handedness). ``size``: the largest triangle count of the result
+    (default :func:`default_size`, at least the first object's count): the first object's
+    vertices are all kept, then the other objects' (corners and creases first), then
+    triangles whose chords stray farther than ``tolerance`` (relative to the object's
+    bounding-box diagonal) from a surface are split. Returns new ``(points, faces)``:
+    ``points`` a list of ``(K, 3)`` float64 arrays, the common vertices on each object (the
+    first object's vertices ``0..N_0-1`` first, exactly; every kept vertex of another object
+    appears exactly in its array), ``faces (T, 3)`` int64, outward, closed, genus 0.
+    """
+    stages = resample_stages(vertices, faces, spheres, size=size, tolerance=tolerance,
+                             links=links)
+    while True:
+        try:
+            next(stages)
+        except StopIteration as done:
+            return done.value[:2]

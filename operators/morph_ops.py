@@ -7,6 +7,8 @@ shape-key mix: a keyframable "morph_factor" custom property drives the keys (dri
 add-on needed to play it). "Capture as Shape Key" keeps a Morph stack's current result as a
 blend shape."""
 
+import re
+
 import bpy
 import numpy as np
 from bpy.props import BoolProperty, EnumProperty, IntProperty
@@ -22,9 +24,24 @@ METHODS = (
     ('STAR', "Star-Shaped", "Sample both surfaces by rays from a kernel point"),
     ('AXIAL', "Axial Slices", "Slices along each object's axis, sampled by rays at equal angles"),
     ('SPHERE', "Sphere Mapping",
-     "Map both objects onto a sphere without overlaps and merge their meshes there (closed "
-     "genus-0 objects of any shape; two objects at a time)"),
+     "Map the objects onto a sphere without overlaps and build their common mesh there "
+     "(closed genus-0 objects of any shape)"),
 )
+TOPOLOGIES = (
+    ('AUTO', "Auto", "The exact overlay for two objects when it stays small, else the "
+                     "resampled mesh"),
+    ('EXACT', "Exact Overlay", "Every vertex of both objects and every crossing of their "
+                               "edges on the sphere: exact endpoints, but often 10-30 times "
+                               "the inputs (two objects)"),
+    ('RESAMPLED', "Resampled", "A mesh of the chosen size on the sphere, refined where the "
+                               "objects need it (endpoints within a fraction of a percent)"),
+)
+METHOD_LABELS = {"same": "Same Topology", "star": "Star-Shaped", "axial": "Axial Slices",
+                 "sphere": "Sphere Mapping"}
+MEMORY_BUDGET = 4 * 1024 ** 3
+"""Bytes the morph may allocate; a larger estimate is refused with a message."""
+BYTES_PER_TRIANGLE = {"exact": 1000, "resampled": 1500}
+"""Estimated peak bytes per triangle of the common mesh (core and Blender mesh)."""
 CORE_METHOD = {'AUTO': "auto", 'SAME': "same", 'STAR': "star", 'AXIAL': "axial",
                'SPHERE': "sphere"}
 MAPPINGS = (
@@ -37,6 +54,35 @@ MAPPINGS = (
 )
 FEATURE_PREFIX = "Feature"
 FACTOR = "morph_factor"
+
+
+_INTERNAL = re.compile(r"\b[a-z]+(?:_[a-z0-9]+)+: ")
+_METHOD_TAG = re.compile(r"(^|; |tried )(same|star|axial|sphere): ")
+
+
+def user_message(text, names):
+    """A core ValueError message in a user's words: internal function names removed,
+    method names spelled as in the menu, "mesh A"/"mesh 2" replaced by object names."""
+    text = _INTERNAL.sub("", str(text))
+    text = re.sub(r"^(correspond|morph): ", "", text)
+    text = _METHOD_TAG.sub(lambda m: m.group(1) + METHOD_LABELS[m.group(2)] + ": ", text)
+    letters = {"A": 0, "B": 1}
+
+    def name(index):
+        return f"'{names[index]}'" if 0 <= index < len(names) else "an object"
+
+    text = re.sub(r"\bmesh ([AB])\b", lambda m: name(letters[m.group(1)]), text)
+    text = re.sub(r"\bmesh (\d+)\b", lambda m: name(int(m.group(1)) - 1), text)
+    text = re.sub(r"\bsphere_([ab])\b", lambda m: "the sphere map of "
+                  + name(letters[m.group(1).upper()]), text)
+    text = re.sub(r"\b([AB])'s\b", lambda m: name(letters[m.group(1)]) + "'s", text)
+    text = text.replace("(vertices and faces of each)", "")
+    return text
+
+
+def _gigabytes(count):
+    """A byte count for a message: "3.2 GB", "0.004 GB"."""
+    return f"{count / 1024 ** 3:.2g} GB"
 
 
 def triangle_mesh(obj, depsgraph):
@@ -97,6 +143,12 @@ class MORPH_OT_morph_objects(SteppedOperator, bpy.types.Operator):
         description="Vertex groups named \"Feature...\" present on both objects pair their "
                     "highest-weight vertices: the maps are turned and pulled so that each "
                     "pair meets (Sphere Mapping method)")
+    topology: EnumProperty(name="Common Mesh", items=TOPOLOGIES, default='AUTO',
+                           description="The common mesh of the Sphere Mapping method")
+    size: IntProperty(name="Size", default=0, min=0, soft_max=2000000,
+                      description="Largest triangle count of the resampled common mesh (0: "
+                                  "at most twice the larger object's, or the sum of all "
+                                  "for a sequence)")
     animate: BoolProperty(name="Animate", default=True,
                           description="Keyframe the morph factor over the scene's frame range")
 
@@ -152,7 +204,19 @@ class MORPH_OT_morph_objects(SteppedOperator, bpy.types.Operator):
         if self.method in {'AUTO', 'SPHERE'}:
             layout.prop(self, "mapping")
             layout.prop(self, "use_features")
+            layout.prop(self, "topology")
+            if self.topology != 'EXACT':
+                layout.prop(self, "size")
         layout.prop(self, "animate")
+
+    def _names(self):
+        return [self._first.name] + [o.name for o in self._others]
+
+    def _fail(self, text, names=None):
+        """A core message for the user: names the objects, no internal names."""
+        names = names or self._names()
+        quoted = ", ".join(f"'{n}'" for n in names[:-1]) + f" and '{names[-1]}'"
+        raise ValueError(f"Cannot morph {quoted}: {user_message(text, names)}")
 
     # In steps, shared by execute (scripts) and the modal run (UI: progress, Esc cancels;
     # nothing is created before the last step).
@@ -161,10 +225,6 @@ class MORPH_OT_morph_objects(SteppedOperator, bpy.types.Operator):
         self._others = sorted((o for o in context.selected_objects
                                if o.type == 'MESH' and o != self._first), key=lambda o: o.name)
         self._method = CORE_METHOD[self.method]
-        if self._method == "sphere" and len(self._others) > 1:
-            self.report({'ERROR'}, "Sphere Mapping morphs two objects at a time: select two "
-                                   "(or use Star-Shaped or Axial Slices for a sequence)")
-            return False
         depsgraph = context.evaluated_depsgraph_get()
         self._source = triangle_mesh(self._first, depsgraph)
         self._meshes = [triangle_mesh(o, depsgraph) for o in self._others]
@@ -172,73 +232,169 @@ class MORPH_OT_morph_objects(SteppedOperator, bpy.types.Operator):
         self._targets = []
         self._stages = None
         self._stage_count = 0
-        # Sphere mapping runs in its three stages (map, map, overlay): Esc between them.
+        self._info = None
+        self._reasons = []
+        # Auto tries same, star, axial pair by pair; sphere mapping (chosen or the fallback)
+        # runs in stages (maps, align, common mesh) over all objects: Esc between them.
+        self._tried = ["same", "star", "axial"] if self._method == "auto" else []
         self._staged = self._method == "sphere"
-        self._total = 3 if self._staged else len(self._others)
+        self._total = self._sphere_total() if self._staged else len(self._others)
         context.window_manager.progress_begin(0, self._total)
         return True
 
+    def _sphere_total(self):
+        return len(self._others) + 1 + 2 + 4
+
     def _step(self, context):
         """The next correspondence (or stage of the sphere mapping); True when all are done."""
-        if self._staged:
-            return self._sphere_step(context)
+        try:
+            if self._staged:
+                return self._sphere_step(context)
+            return self._pair_step(context)
+        except MemoryError:
+            self._stages = None
+            raise ValueError(f"Out of memory while morphing {len(self._others) + 1} objects: "
+                             f"nothing was made; choose the Resampled common mesh with a "
+                             f"smaller Size, or objects with fewer vertices") from None
+
+    def _pair_step(self, context):
         i = len(self._targets)
         va, fa, _ = self._source
         vb, fb, _ = self._meshes[i]
-        pa, pb, tris, used = morphing.correspond(
-            va, fa, vb, fb, method=self._method,
-            **self._options(self._method, self._features(i)))
-        return self._add_target(context, pa, pb, tris, used)
+        names = [self._first.name, self._others[i].name]
+        if self._method != "auto":
+            try:
+                pa, pb, tris, used = morphing.correspond(
+                    va, fa, vb, fb, method=self._method,
+                    **self._options(self._method, self._features(i)))
+            except ValueError as exc:
+                self._fail(exc, names)
+            return self._add_target(context, pa, pb, tris, used)
+        for name in list(self._tried):
+            try:
+                pa, pb, tris, _ = morphing.correspond(va, fa, vb, fb, method=name,
+                                                      **self._options(name))
+            except ValueError as exc:
+                self._reasons.append(f"{METHOD_LABELS[name]} ('{names[1]}'): "
+                                     f"{user_message(exc, names)}")
+                if self._base is not None:
+                    break              # the earlier pairs' method does not fit this one
+                self._tried.remove(name)
+                continue
+            if self._base is None:
+                self._tried = [name]   # every further pair on the same sampling
+            try:
+                return self._add_target(context, pa, pb, tris, name)
+            except ValueError as exc:
+                self._reasons.append(str(exc))
+                break
+        # no pairwise method fits every object: sphere mapping for all of them
+        self._staged = True
+        self._targets = []
+        self._base = self._faces = None
+        self._total = self._sphere_total()
+        context.window_manager.progress_begin(0, self._total)
+        return False
+
+    def _check_memory(self, topology, triangles):
+        need = triangles * BYTES_PER_TRIANGLE[topology]
+        if need > MEMORY_BUDGET:
+            what = "the exact overlay" if topology == "exact" else "the resampled mesh"
+            raise ValueError(
+                f"{what} would have about {triangles:,} triangles and need about "
+                f"{_gigabytes(need)}, more than the {_gigabytes(MEMORY_BUDGET)} budget; "
+                f"nothing was made: choose the Resampled common mesh with a smaller Size")
 
     def _sphere_step(self, context):
         if self._stages is None:
-            va, fa, _ = self._source
-            vb, fb, _ = self._meshes[0]
+            features = None
+            if self.use_features:
+                features = [self._features(i) for i in range(len(self._others))]
+                if all(x is None for x in features):
+                    features = None
+                else:
+                    features = [x if x is not None else np.zeros((0, 2), np.int64)
+                                for x in features]
             self._notes = []
-            self._stages = morphing.spherical.sphere_stages(
-                va, fa, vb, fb, mapping=self.mapping.lower(), features=self._features(0),
-                notes=self._notes, _func="correspond")
+            self._stages = morphing.spherical.sequence_stages(
+                [self._source[0]] + [m[0] for m in self._meshes],
+                [self._source[1]] + [m[1] for m in self._meshes],
+                mapping=self.mapping.lower(), features=features, notes=self._notes,
+                topology=self.topology.lower(), size=self.size or None,
+                estimate=self._check_memory, _func="morph")
         try:
             next(self._stages)
         except StopIteration as done:
+            names = self._names()
             for note in self._notes:
                 # The pairs cannot be pulled together without overlaps: they only turn the maps.
-                self.report({'WARNING'}, f"Feature pairs of '{self._others[0].name}' only "
-                                         f"orient the sphere maps: {note}")
-            pa, pb, tris = done.value
-            return self._add_target(context, pa, pb, tris, "sphere")
+                self.report({'WARNING'}, "Feature pairs only orient the sphere maps: "
+                                         + user_message(note, names))
+            points, tris, self._info = done.value
+            self._used = "sphere"
+            self._base, self._faces = points[0], tris
+            self._targets = [(o.name, p) for o, p in zip(self._others, points[1:])]
+            context.window_manager.progress_update(self._total)
+            return True
+        except ValueError as exc:
+            self._stages = None
+            text = str(exc)
+            if self._reasons:
+                text = "no method applies; tried " + "; ".join(self._reasons) + \
+                    f"; Sphere Mapping: {user_message(text, self._names())}"
+                raise ValueError(f"Cannot morph the selected objects: {text}") from None
+            self._fail(text)
         self._stage_count += 1
-        context.window_manager.progress_update(self._stage_count)
+        context.window_manager.progress_update(min(self._stage_count, self._total))
         return False
 
     def _add_target(self, context, pa, pb, tris, used):
         other = self._others[len(self._targets)]
-        if used == "sphere" and len(self._others) > 1:
-            raise ValueError("Auto chose Sphere Mapping, which morphs two objects at a time: "
-                             "select two, or use Star-Shaped or Axial Slices for a sequence")
         if self._base is None:
             self._base, self._faces, self._used = pa, tris, used
-            self._method = used   # every further pair on the same sampling
         elif tris.shape != self._faces.shape or not np.array_equal(tris, self._faces) \
                 or not np.allclose(pa, self._base, atol=1e-9):
-            raise ValueError(f"'{other.name}' does not share the sampling of the others: "
-                             "use Star-Shaped or Axial Slices for a sequence")
+            raise ValueError(f"'{other.name}' does not share the sampling of "
+                             f"'{self._first.name}' and the others with "
+                             f"{METHOD_LABELS[used]}")
         self._targets.append((other.name, pb))
-        context.window_manager.progress_update(
-            self._total if self._staged else len(self._targets))
+        context.window_manager.progress_update(len(self._targets))
         return len(self._targets) == len(self._others)
 
     def _abort(self, context, message=None):
         context.window_manager.progress_end()
         self._targets = []
+        self._stages = None
         if message:
             self.report({'ERROR'}, message)
         return {'CANCELLED'}
 
     def _finish(self, context):
         context.window_manager.progress_end()
-        obj = self._build(context, self._first, self._base, self._faces, self._targets)
-        self.report({'INFO'}, f"Morphed {1 + len(self._targets)} objects ({self._used}): "
+        before = set(bpy.data.objects), set(bpy.data.meshes)
+        try:
+            obj = self._build(context, self._first, self._base, self._faces, self._targets)
+        except MemoryError:
+            for o in set(bpy.data.objects) - before[0]:
+                bpy.data.objects.remove(o)
+            for m in set(bpy.data.meshes) - before[1]:
+                bpy.data.meshes.remove(m)
+            self.report({'ERROR'}, f"Out of memory while making the morph of "
+                                   f"{1 + len(self._targets)} objects: nothing was made")
+            return {'CANCELLED'}
+        how = METHOD_LABELS.get(self._used, self._used)
+        if self._info is not None:
+            tris = self._info["triangles"]
+            if self._info["topology"] == "exact":
+                how += f", exact overlay of {tris:,} triangles"
+            else:
+                how += (f", resampled mesh of {tris:,} triangles (size {self._info['size']:,},"
+                        f" chords within {100 * self._info['deviation']:.2g}% of the "
+                        f"objects' size)")
+                if self._info["deviation"] > 0.01:
+                    self.report({'WARNING'}, "The resampled mesh strays more than 1% from the "
+                                             "objects: raise its Size")
+        self.report({'INFO'}, f"Morphed {1 + len(self._targets)} objects ({how}): "
                               f"'{obj.name}'")
         return {'FINISHED'}
 
@@ -303,6 +459,31 @@ def drive_in_betweens(obj, keys, positions, prop):
         driver.expression = in_between_expression(left, positions[i], right)
 
 
+SLIDERS = "_morph_sliders"
+"""Custom property (hidden: leading underscore) listing the sliders In-Between Targets made
+on the object, so that it only ever replaces its own."""
+
+
+def made_sliders(obj):
+    value = obj.get(SLIDERS)
+    return set(value.split(",")) if isinstance(value, str) and value else set()
+
+
+def mark_slider(obj, name):
+    obj[SLIDERS] = ",".join(sorted(made_sliders(obj) | {name}))
+
+
+def free_slider_name(obj, name):
+    """``name`` if the object has no such property or In-Between Targets made it, else the
+    first free ``name_1``, ``name_2``, ..."""
+    ours = made_sliders(obj)
+    candidate, k = name, 0
+    while candidate in obj.keys() and candidate not in ours:
+        k += 1
+        candidate = f"{name}_{k}"
+    return candidate
+
+
 class MORPH_OT_in_between_targets(bpy.types.Operator):
     """Put the object's shape keys on one slider as in-between targets (Maya-style): each key is fully on at its position along the slider and blends linearly with its neighbours"""
     bl_idname = "morph.in_between_targets"
@@ -351,12 +532,17 @@ class MORPH_OT_in_between_targets(bpy.types.Operator):
         if not self.slider.isidentifier():
             self.report({'ERROR'}, f"'{self.slider}' is not a valid property name")
             return {'CANCELLED'}
-        obj[self.slider] = 0.0
-        obj.id_properties_ui(self.slider).update(
+        slider = free_slider_name(obj, self.slider)
+        if slider != self.slider:
+            self.report({'WARNING'}, f"'{obj.name}' already has a property '{self.slider}' "
+                                     f"of its own, left as it was: the slider is '{slider}'")
+        obj[slider] = 0.0
+        obj.id_properties_ui(slider).update(
             min=0.0, max=max(positions), soft_min=0.0, soft_max=max(positions),
             description="In-between slider: each shape key is fully on at its position")
-        drive_in_betweens(obj, keys, positions, self.slider)
-        self.report({'INFO'}, f"{len(keys)} in-between targets on '{self.slider}'")
+        mark_slider(obj, slider)
+        drive_in_betweens(obj, keys, positions, slider)
+        self.report({'INFO'}, f"{len(keys)} in-between targets on '{slider}'")
         return {'FINISHED'}
 
 

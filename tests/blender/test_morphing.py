@@ -10,8 +10,8 @@ import bpy
 import numpy as np
 
 from tests.blender.support import (
-    ADDON_MODULE, MorphTestCase, activate, add_cylinder, add_deformer, core, ensure_enabled,
-    evaluated_positions, rest_positions,
+    ADDON_MODULE, MorphTestCase, activate, add_cylinder, add_deformer, addon_module, core,
+    ensure_enabled, evaluated_positions, rest_positions,
 )
 
 
@@ -37,6 +37,30 @@ def key_points(obj, name):
     co = np.empty(len(kb.points) * 3, np.float32)
     kb.points.foreach_get("co", co)
     return co.reshape(-1, 3).astype(np.float64)
+
+
+def fake_operator(report, **props):
+    """Morph Objects' steps bound to a plain namespace (the operator's own methods), with
+    its properties' defaults overridden by ``props`` and reports collected in ``report``."""
+    import types
+    cls = bpy.types.MORPH_OT_morph_objects
+    values = dict(method='AUTO', subdivisions=4, slices=32, rays=64, mapping='AUTO',
+                  use_features=True, topology='AUTO', size=0, animate=True)
+    values.update(props)
+    op = types.SimpleNamespace(report=lambda kind, message: report.append((kind, message)),
+                               **values)
+    for name in ("_start", "_step", "_pair_step", "_sphere_step", "_sphere_total",
+                 "_check_memory", "_names", "_fail", "_add_target", "_abort", "_finish",
+                 "_options", "_features", "_build", "execute"):
+        setattr(op, name, types.MethodType(getattr(cls, name), op))
+    for name in ("step_errors", "failure_prefix", "cancel_message", "steps_per_tick"):
+        setattr(op, name, getattr(cls, name))
+    op._end_modal = lambda context: None
+    return op
+
+
+def run_fake(op):
+    return op.execute(bpy.context)
 
 
 class TestMorphObjects(MorphTestCase):
@@ -142,30 +166,179 @@ class TestMorphObjects(MorphTestCase):
         self.assertGreater(f, 0.1)
         self.assertClose(evaluated_positions(obj), (1 - f) * a + f * b, atol=1e-5)
 
-    def test_sphere_mapping_refuses_a_torus_and_sequences(self):
+    def test_sphere_mapping_refuses_a_torus_naming_it(self):
         bpy.ops.mesh.primitive_torus_add()
         torus = bpy.context.object
         bpy.ops.mesh.primitive_uv_sphere_add(location=(3, 0, 0))
         sphere = bpy.context.object
-        bpy.ops.mesh.primitive_cube_add(location=(6, 0, 0))
-        cube = bpy.context.object
         select([torus, sphere], torus)
         with self.assertRaises(RuntimeError) as caught:
             bpy.ops.morph.morph_objects(method='SPHERE')
-        self.assertIn("genus", str(caught.exception))
-        select([sphere, torus, cube], sphere)
-        with self.assertRaises(RuntimeError) as caught:
-            bpy.ops.morph.morph_objects(method='SPHERE')
-        self.assertIn("two objects at a time", str(caught.exception))
-        self.assertEqual(len(bpy.data.objects), 3)
-        # Auto choosing the sphere for the first of a sequence refuses it the same way.
+        text = str(caught.exception)
+        self.assertIn("genus", text)
+        self.assertIn(f"'{torus.name}'", text)
+        self.assertNotIn("sphere_map", text)
+        self.assertNotIn("mesh A", text)
+        self.assertEqual(len(bpy.data.objects), 2)
+
+    def test_sphere_mapping_sequence_of_three(self):
+        """Three objects on one resampled common mesh; the keyframed factor reaches each."""
+        from tests.core import nonstar_meshes
+        sampling = core("morph").sampling
+        u = mesh_object("U", *nonstar_meshes.u_block(), scale=0.2)
+        bpy.ops.mesh.primitive_uv_sphere_add(segments=24, ring_count=12, radius=1.0,
+                                             location=(2.0, 0.0, 0.5))
+        ball = bpy.context.object
+        ball.name = "V Ball"
+        bpy.ops.mesh.primitive_cube_add(size=1.5, location=(4.0, 0.0, 0.0))
+        cube = bpy.context.object
+        cube.name = "W Cube"
+        select([u, ball, cube], u)
+        report = []
+        op = fake_operator(report, method='SPHERE')
+        self.assertEqual(run_fake(op), {'FINISHED'})
+        obj = bpy.context.object
+        names = [kb.name for kb in obj.data.shape_keys.key_blocks]
+        self.assertEqual(names, ["U", "V Ball", "W Cube"])
+        faces = np.array([p.vertices[:] for p in obj.data.polygons])
+        keys = [key_points(obj, n) for n in names]
+        for points, source in zip(keys, (u, ball, cube)):
+            vs, fs = world_mesh(source)
+            diag = np.linalg.norm(vs.max(0) - vs.min(0))
+            self.assertLess(sampling.surface_distance(points, faces, vs, fs) / diag, 0.01,
+                            source.name)
+        info = [m for kind, m in report if kind == {'INFO'}]
+        self.assertTrue(any("resampled mesh of" in m and f"{len(faces):,} triangles" in m
+                            for m in info), report)
+        # the keyframed factor runs from the first (0) to the last (2) through the second
+        scene = self.scene
+        scene.frame_set(scene.frame_start)
+        self.assertAlmostEqual(obj["morph_factor"], 0.0)
+        self.assertClose(evaluated_positions(obj), keys[0], atol=1e-5)
+        scene.frame_set(scene.frame_end)
+        self.assertAlmostEqual(obj["morph_factor"], 2.0)
+        self.assertClose(evaluated_positions(obj), keys[2], atol=1e-5)
+        seen = {}
+        for frame in range(scene.frame_start, scene.frame_end + 1):
+            scene.frame_set(frame)
+            seen[frame] = obj["morph_factor"]
+        frame = min(seen, key=lambda k: abs(seen[k] - 1.0))
+        self.assertLessEqual(abs(seen[frame] - 1.0),
+                             2.0 / (scene.frame_end - scene.frame_start) + 1e-6)
+        scene.frame_set(frame)
+        f = seen[frame]
+        blend = ((1 - f) * keys[0] + f * keys[1] if f <= 1
+                 else (2 - f) * keys[1] + (f - 1) * keys[2])
+        self.assertClose(evaluated_positions(obj), blend, atol=1e-5, msg=f"frame {frame}")
+        obj.animation_data_clear()
+        for f, expected in ((1.0, keys[1]), (1.5, (keys[1] + keys[2]) / 2)):
+            obj["morph_factor"] = f
+            obj.update_tag()
+            self.assertClose(evaluated_positions(obj), expected, atol=1e-5, msg=str(f))
+
+    def test_auto_takes_sphere_mapping_for_a_sequence(self):
         from tests.core import nonstar_meshes
         u = mesh_object("U", *nonstar_meshes.u_block(), scale=0.2)
+        bpy.ops.mesh.primitive_uv_sphere_add(segments=16, ring_count=8, location=(3, 0, 0))
+        sphere = bpy.context.object
+        bpy.ops.mesh.primitive_cube_add(location=(6, 0, 0))
+        cube = bpy.context.object
         select([u, sphere, cube], u)
+        report = []
+        op = fake_operator(report, method='AUTO', slices=8, rays=8)
+        self.assertEqual(run_fake(op), {'FINISHED'})
+        obj = bpy.context.object
+        self.assertEqual(len(obj.data.shape_keys.key_blocks), 3)
+        self.assertTrue(any("Sphere Mapping" in m for _, m in report), report)
+
+    def test_resampled_common_mesh_through_the_operator(self):
+        sampling = core("morph").sampling
+        bpy.ops.mesh.primitive_uv_sphere_add(segments=48, ring_count=24, radius=1.0)
+        ball = bpy.context.object
+        bpy.ops.mesh.primitive_cube_add(size=1.6, location=(0.3, 0.0, 0.0))
+        cube = bpy.context.object
+        bpy.ops.object.modifier_add(type='SUBSURF')
+        cube.modifiers[-1].levels = 3
+        select([ball, cube], ball)
+        sizes = []
+        for topology, size in (('RESAMPLED', 0), ('EXACT', 0), ('RESAMPLED', 3000)):
+            report = []
+            op = fake_operator(report, method='SPHERE', topology=topology, size=size)
+            self.assertEqual(run_fake(op), {'FINISHED'})
+            obj = bpy.context.object
+            faces = np.array([p.vertices[:] for p in obj.data.polygons])
+            info = " ".join(m for _, m in report)
+            which = "exact overlay" if topology == 'EXACT' else "resampled mesh"
+            self.assertIn(f"{which} of {len(faces):,} triangles", info)
+            for name, source in ((ball.name, ball), (cube.name, cube)):
+                vs, fs = world_mesh(source)
+                diag = np.linalg.norm(vs.max(0) - vs.min(0))
+                self.assertLess(sampling.surface_distance(key_points(obj, name), faces, vs, fs)
+                                / diag, 0.01, f"{topology} {name}")
+            sizes.append(len(faces))
+            bpy.data.objects.remove(obj)
+            select([ball, cube], ball)
+        larger = max(len(world_mesh(o)[1]) for o in (ball, cube))
+        self.assertLessEqual(sizes[0], 2 * larger)
+        self.assertGreater(sizes[1], sizes[0])
+        self.assertLessEqual(sizes[2], 3000)
+
+    def test_memory_budget_refuses_with_the_size(self):
+        ops = addon_module("operators.morph_ops")
+        bpy.ops.mesh.primitive_uv_sphere_add(segments=24, ring_count=12)
+        ball = bpy.context.object
+        bpy.ops.mesh.primitive_cube_add(size=1.5)
+        cube = bpy.context.object
+        select([ball, cube], ball)
+        before = (len(bpy.data.objects), len(bpy.data.meshes))
+        saved = ops.MEMORY_BUDGET
+        ops.MEMORY_BUDGET = 1000
+        try:
+            for topology in ('EXACT', 'RESAMPLED'):
+                with self.assertRaises(RuntimeError) as caught:
+                    bpy.ops.morph.morph_objects(method='SPHERE', topology=topology)
+                text = str(caught.exception)
+                self.assertRegex(text, r"about [\d,]+ triangles")
+                self.assertIn("GB", text)
+                self.assertIn(f"'{ball.name}'", text)
+                self.assertEqual((len(bpy.data.objects), len(bpy.data.meshes)), before)
+        finally:
+            ops.MEMORY_BUDGET = saved
+
+    def test_out_of_memory_is_a_report(self):
+        ops = addon_module("operators.morph_ops")
+        bpy.ops.mesh.primitive_uv_sphere_add(segments=16, ring_count=8)
+        ball = bpy.context.object
+        bpy.ops.mesh.primitive_cube_add(size=1.5)
+        cube = bpy.context.object
+        select([ball, cube], ball)
+        before = (len(bpy.data.objects), len(bpy.data.meshes))
+        saved = ops.morphing.spherical.sequence_stages
+
+        def exhausted(*args, **kwargs):
+            yield "map 1"
+            raise MemoryError()
+        ops.morphing.spherical.sequence_stages = exhausted
+        try:
+            with self.assertRaises(RuntimeError) as caught:
+                bpy.ops.morph.morph_objects(method='SPHERE')
+        finally:
+            ops.morphing.spherical.sequence_stages = saved
+        self.assertIn("Out of memory", str(caught.exception))
+        self.assertNotIn("Traceback", str(caught.exception))
+        self.assertEqual((len(bpy.data.objects), len(bpy.data.meshes)), before)
+
+    def test_messages_name_the_objects(self):
+        base = add_cylinder(vertices=12, name="Tall")
+        other = add_cylinder(vertices=10, name="Short")
+        select([base, other], base)
         with self.assertRaises(RuntimeError) as caught:
-            bpy.ops.morph.morph_objects(method='AUTO', slices=8, rays=8)
-        self.assertIn("two objects at a time", str(caught.exception))
-        self.assertEqual(len(bpy.data.objects), 4)
+            bpy.ops.morph.morph_objects(method='SAME')
+        text = str(caught.exception)
+        self.assertIn("'Tall'", text)
+        self.assertIn("'Short'", text)
+        self.assertIn("topologies differ", text)
+        self.assertNotIn("correspond", text)
 
     def test_escape_cancels_and_leaves_nothing(self):
         import types
@@ -178,15 +351,7 @@ class TestMorphObjects(MorphTestCase):
         select([a, b, c], a)
         before = (len(bpy.data.objects), len(bpy.data.meshes))
         cls = bpy.types.MORPH_OT_morph_objects
-        op = types.SimpleNamespace(method='STAR', subdivisions=2, slices=8, rays=8,
-                                   mapping='AUTO', use_features=True, animate=True,
-                                   report=lambda *args: None)
-        for name in ("_start", "_step", "_sphere_step", "_add_target", "_abort", "_finish",
-                     "_options", "_features", "_build"):
-            setattr(op, name, types.MethodType(getattr(cls, name), op))
-        for name in ("step_errors", "failure_prefix", "cancel_message", "steps_per_tick"):
-            setattr(op, name, getattr(cls, name))
-        op._end_modal = lambda context: None
+        op = fake_operator([], method='STAR', subdivisions=2)
         self.assertTrue(op._start(bpy.context))
         self.assertFalse(op._step(bpy.context), "two objects to go: not done after one")
         event = types.SimpleNamespace(type='ESC', value='PRESS')
@@ -202,25 +367,31 @@ class TestMorphObjects(MorphTestCase):
         self.assertEqual(len(bpy.data.objects), before[0] + 1)
         obj = bpy.context.object
         self.assertEqual(len(obj.data.shape_keys.key_blocks), 3)
-        # Sphere mapping of two objects runs in stages (map A, map B, overlay): Esc between.
+        # Sphere mapping runs in stages (map each object, align, common mesh): Esc between.
         mesh = obj.data
         bpy.data.objects.remove(obj)
         bpy.data.meshes.remove(mesh)
-        select([a, b], a)
-        op.method = 'SPHERE'
-        self.assertTrue(op._start(bpy.context))
-        self.assertFalse(op._step(bpy.context), "after mapping A")
-        self.assertFalse(op._step(bpy.context), "after mapping B")
-        self.assertEqual(cls.modal(op, bpy.context, event), {'CANCELLED'})
-        self.assertEqual((len(bpy.data.objects), len(bpy.data.meshes)), before)
-        self.assertTrue(op._start(bpy.context))
-        steps = 1
-        while not op._step(bpy.context):
-            steps += 1
-        self.assertEqual(steps, 3)
-        self.assertEqual(op._finish(bpy.context), {'FINISHED'})
-        self.assertEqual([kb.name for kb in bpy.context.object.data.shape_keys.key_blocks],
-                         [a.name, b.name])
+        for objects, topology in (([a, b], 'EXACT'), ([a, b, c], 'AUTO')):
+            select(objects, a)
+            op.method = 'SPHERE'
+            op.topology = topology
+            self.assertTrue(op._start(bpy.context))
+            self.assertFalse(op._step(bpy.context), "after mapping the first")
+            self.assertFalse(op._step(bpy.context), "after mapping the second")
+            self.assertEqual(cls.modal(op, bpy.context, event), {'CANCELLED'})
+            self.assertEqual((len(bpy.data.objects), len(bpy.data.meshes)), before)
+            self.assertTrue(op._start(bpy.context))
+            steps = 1
+            while not op._step(bpy.context):
+                steps += 1
+            self.assertGreaterEqual(steps, len(objects) + 2)
+            self.assertEqual(op._finish(bpy.context), {'FINISHED'})
+            obj = bpy.context.object
+            self.assertEqual([kb.name for kb in obj.data.shape_keys.key_blocks],
+                             [o.name for o in objects])
+            mesh = obj.data
+            bpy.data.objects.remove(obj)
+            bpy.data.meshes.remove(mesh)
 
     def test_refusals_are_messages(self):
         bpy.ops.mesh.primitive_torus_add()
@@ -260,6 +431,30 @@ class TestInBetweens(MorphTestCase):
         with self.assertRaises(RuntimeError) as caught:
             bpy.ops.morph.in_between_targets(positions="0.5, 0.25, 1")
         self.assertIn("increase", str(caught.exception))
+
+
+    def test_in_between_targets_never_replaces_a_users_property(self):
+        obj = add_cylinder(vertices=8)
+        obj.shape_key_add(name="Basis", from_mix=False)
+        kb = obj.shape_key_add(name="Wide", from_mix=False)
+        co = rest_positions(obj)
+        co[:, 0] *= 2.0
+        kb.points.foreach_set("co", co.astype(np.float32).ravel())
+        obj["blend"] = "my notes"
+        activate(obj)
+        self.assertEqual(bpy.ops.morph.in_between_targets(), {'FINISHED'})
+        self.assertEqual(obj["blend"], "my notes")
+        self.assertIn("blend_1", obj.keys())
+        obj["blend_1"] = 1.0
+        obj.update_tag()
+        self.assertClose(evaluated_positions(obj), co, atol=1e-5)
+        # run again: its own slider is reused, the user's property still untouched
+        self.assertEqual(bpy.ops.morph.in_between_targets(), {'FINISHED'})
+        self.assertEqual(obj["blend"], "my notes")
+        self.assertNotIn("blend_2", obj.keys())
+        # a slider name free of properties is used as given
+        self.assertEqual(bpy.ops.morph.in_between_targets(slider="mix"), {'FINISHED'})
+        self.assertIn("mix", obj.keys())
 
 
 class TestCapture(MorphTestCase):

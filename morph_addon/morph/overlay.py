@@ -199,6 +199,19 @@ def _ranges(left, count):
 def _best(rows, score, size):
     """Per row the index (into ``rows``) of the highest score, -1 where a row has none."""
     out = np.full(size, -1, dtype=np.int64)
+    if rows.size and (rows[1:] >= rows[:-1]).all():
+        # rows already grouped (the usual case): per group maximum, first index holding it
+        starts = np.flatnonzero(np.r_[True, rows[1:] != rows[:-1]])
+        top = np.fmax.reduceat(score, starts)
+        count = np.diff(np.r_[starts, rows.size])
+        hit = np.flatnonzero(score == np.repeat(top, count))
+        first = np.r_[True, rows[hit][1:] != rows[hit][:-1]]
+        out[rows[hit[first]]] = hit[first]
+        # rows whose maximum is NaN (no hit): the first entry, as the sort would give
+        missing = rows[starts][out[rows[starts]] < 0]
+        if missing.size:
+            out[missing] = starts[out[rows[starts]] < 0]
+        return out
     if rows.size:
         order = _order(-score, rows)
         first = np.r_[True, rows[order][1:] != rows[order][:-1]]

@@ -5,40 +5,42 @@ overlay (:mod:`.overlay`, typically 10-30 times the inputs).
 
 Each object ``j`` is given with a fold-over free map of its vertices onto the unit sphere
 (all maps of one handedness, already aligned). The common triangulation lives on the
-sphere:
+sphere; the distances below are in each object's space, relative to its bounding-box
+diagonal, and the tolerance is ``TOLERANCE``:
 
-1. it starts as the first object's spherical triangulation (its vertices and faces);
-2. the vertices of the other objects are inserted (most important first: largest angle
-   defect or dihedral bend, so that corners and creases are kept), each located in the
-   triangle holding it and splitting it in three; a point nearer than ``SNAP`` times the
-   local edge to a first-object vertex is merged with it (paired feature vertices, pulled
-   onto each other, become one vertex); a point too near a side of its triangle is moved
-   towards the centre (its own object's position never moves: only where it lies on the
-   others);
+1. it starts as the spherical triangulation of the object with the most triangles (the
+   base: its vertices and faces, all kept);
+2. the other objects' vertices are inserted where they are needed: each is located in the
+   triangle holding it; in rounds, per triangle the point whose own position lies farthest
+   from the triangle's chord (on any object) is inserted if farther than half the
+   tolerance, splitting the triangle in three (points within it are left out: the chords
+   already carry them). A point too near a side is moved towards the centre on the sphere
+   (its own object's position never moves, only where it lies on the others). Linked
+   vertices (feature pairs, pulled onto each other) are always inserted, as one vertex;
 3. edges are flipped towards the spherical Delaunay triangulation (``x`` inside the
    circumcircle of ``(u, v, w)``: ``((v - u) x (w - u)) . (x - u) > 0``) where the flip
    keeps every spherical triangle positive, bends no object's surface by more than the
-   tolerance (distance between the two diagonals) and makes no triangle smaller than the
-   area bar on any object nor between consecutive objects;
-4. refinement: each triangle whose centroid ``c`` lies farther than the tolerance from
-   the surface (the point of the object at ``c`` against the chord's centroid) is split at
-   ``c``, then flips again, until none is or the size is reached.
+   tolerance (the distance between the two diagonals), folds no triangle over and leaves
+   none below the area bar on any object nor between consecutive objects;
+4. refinement: each edge is compared with the surfaces at ``_FRACTIONS`` of its length
+   (the point of the object at ``unit((1 - l) s_u + l s_v)`` against ``(1 - l) P_u + l
+   P_v``); edges straying farther than the tolerance are split there (2 to 4, the worst
+   first, one per triangle), or flipped when the other diagonal of their quad strays less
+   than half as far (a crease crossed at a vertex), then Delaunay flips again, until none
+   strays or the size is reached.
 
 Every vertex ``x`` of the result is mapped onto every object ``j``: a vertex of ``j`` is
 itself, any other point is located in ``j``'s spherical triangulation ``(a, b, c)`` and
 placed at ``(w_a J_i + w_b J_j + w_c J_k) / (w_a + w_b + w_c)``, ``w_a = det[x, b, c]``, ...
-(the central projection, as in the overlay): every vertex lies on every object's surface,
-every vertex of every object (within the size) is a vertex of the result, and the chords
-between them stay within about the tolerance of each surface.
+(the central projection, as in the overlay): every vertex lies on every object's surface
+and the chords between them stay within about the tolerance of each surface (the largest
+deviation found is returned in ``info``).
 """
-
-import math
 
 import numpy as np
 
 from .. import _validate
-from .star import sphere_directions
-from .overlay import SNAP, _Tri, _best, _bary, _dot, _locate, _near, _prepare, _tri_det, _unit
+from .overlay import _Tri, _best, _bary, _dot, _locate, _prepare, _tri_det, _unit
 
 __all__ = ["TOLERANCE", "AREA_BAR", "default_size", "resampled_topology", "resample_stages"]
 
@@ -50,12 +52,11 @@ AREA_BAR = 1e-10
 """Smallest triangle area a flip may leave, relative to the diagonal squared (ten times
 below it no triangle is ever accepted)."""
 
-_BASE = "first"
-_BASE_LEVEL = 2      # the starting triangulation: a twice subdivided icosahedron
 _NUDGE = 0.05        # an inserted point keeps at least this barycentric share of its triangle
-_FLIP_ROUNDS = 40
+_FLIP_ROUNDS = 16
+_FEW_FLIPS = 1e-3    # flipping stops once a round flips fewer than this share of the edges
 _REFINE_ROUNDS = 24
-_REFINE_FLIPS = 4
+_REFINE_FLIPS = 2
 _FRACTIONS = (0.5, 0.25, 0.75)   # where an edge's chord is compared with the surfaces
 
 
@@ -91,7 +92,10 @@ class _Mesh:
         self.f = f.copy()
         n = self.s.shape[0]
         self.own = [np.full(n, -1, dtype=np.int64) for _ in objects]
-        self.pos = [o.place(self.s, func) for o in objects]
+        self.pos = [None] + [o.place(self.s, func) for o in objects[1:]]
+        self.pos[0] = objects[0].v.copy()      # the base: its own vertices
+        a, b = f.reshape(-1), f[:, [1, 2, 0]].reshape(-1)
+        self.base_keys = np.unique(np.minimum(a, b) * np.int64(1 << 31) + np.maximum(a, b))
 
     def insert(self, p, tri, where, owns, force, objects, tolerance, room):
         """Insert the sphere points ``p`` lying in faces ``tri`` (several per face allowed)
@@ -215,11 +219,6 @@ def _edge_pairs(f, n):
     return order[pair], order[pair + 1]
 
 
-def _area2(p, f):
-    """Twice the triangle areas."""
-    return np.linalg.norm(np.cross(p[f[:, 1]] - p[f[:, 0]], p[f[:, 2]] - p[f[:, 0]]), axis=1)
-
-
 def _poses(mesh, objects):
     """Each object's positions and the midpoints of consecutive ones, with their scale."""
     out = [(p, o.diag) for p, o in zip(mesh.pos, objects)]
@@ -284,6 +283,8 @@ def _flip(mesh, objects, tolerance, rounds=_FLIP_ROUNDS):
         nf[f2[idx]] = np.stack((x[idx], v[idx], w[idx]), axis=1)
         mesh.f = nf
         total += idx.size
+        if idx.size < _FEW_FLIPS * h1.size:
+            break
     return total
 
 
@@ -312,18 +313,33 @@ def _split_round(mesh, objects, tolerance, room, cache, func):
         settled[hit] = cs[pos[hit]]
     todo = np.flatnonzero(dev < 0)
     if todo.size:
-        su, sv = s[u[todo]], s[v[todo]]
+        # an edge of the base's own triangulation is exact on the base
+        native = np.zeros(todo.size, dtype=bool)
+        if mesh.base_keys.size:
+            at = np.clip(np.searchsorted(mesh.base_keys, key[todo]), 0,
+                         mesh.base_keys.size - 1)
+            native = mesh.base_keys[at] == key[todo]
         best = np.zeros(todo.size)
         for lam in _FRACTIONS:
-            m = _unit((1.0 - lam) * su + lam * sv)
-            d = np.zeros(todo.size)
-            for p, o in zip(mesh.pos, objects):
-                true = o.place(m, func)
-                chord = (1.0 - lam) * p[u[todo]] + lam * p[v[todo]]
-                d = np.maximum(d, np.linalg.norm(true - chord, axis=1) / o.diag)
-            worse = d > best
-            best[worse] = d[worse]
-            frac[todo[worse]] = lam
+            # the quarter points only where the midpoint strays a little already (one
+            # crease crossing shows at the midpoint with at least half its depth)
+            rows = np.arange(todo.size) if lam == 0.5 else np.flatnonzero(
+                best > 0.25 * tolerance)
+            if not rows.size:
+                continue
+            e = todo[rows]
+            m = _unit((1.0 - lam) * s[u[e]] + lam * s[v[e]])
+            d = np.zeros(rows.size)
+            for j, (p, o) in enumerate(zip(mesh.pos, objects)):
+                sel = np.flatnonzero(~native[rows]) if j == 0 else np.arange(rows.size)
+                if not sel.size:
+                    continue
+                true = o.place(m[sel], func)
+                chord = (1.0 - lam) * p[u[e[sel]]] + lam * p[v[e[sel]]]
+                d[sel] = np.maximum(d[sel], np.linalg.norm(true - chord, axis=1) / o.diag)
+            worse = d > best[rows]
+            best[rows[worse]] = d[worse]
+            frac[e[worse]] = lam
         dev[todo] = best
     order = np.argsort(key)
     cache[:] = key[order], dev[order], frac[order], settled[order]
@@ -508,18 +524,15 @@ def resample_stages(vertices, faces, spheres, size=None, tolerance=TOLERANCE, li
     groups = [sorted((back[j], i) for j, i in g) for g in groups]
     target = default_size(face_counts) if size is None else \
         _validate.count(size, func, "size")
-    smallest = 20 * 4 ** _BASE_LEVEL
+    smallest = objects[0].f.shape[0]
     if target < smallest:
-        _validate.fail(func, f"size must be at least {smallest} triangles, got {target}")
+        _validate.fail(func, f"size must be at least {smallest} triangles (the larger "
+                             f"object's), got {target}")
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        if _BASE == "first":
-            base_s, base_f = objects[0].s, objects[0].f
-        else:
-            base_s, base_f = sphere_directions(_BASE_LEVEL)
+        base_s, base_f = objects[0].s, objects[0].f
         mesh = _Mesh(base_s, base_f, objects, func)
-        if _BASE == "first":
-            mesh.own[0] = np.arange(base_s.shape[0])
-            mesh.pos[0] = objects[0].v.copy()
+        mesh.own[0] = np.arange(base_s.shape[0])
+        mesh.pos[0] = objects[0].v.copy()
         # 2. every object's vertices, where needed; linked vertices (features) forced, one
         sizes = [o.v.shape[0] for o in objects]
         start = np.concatenate(([0], np.cumsum(sizes)))
@@ -533,23 +546,28 @@ def resample_stages(vertices, faces, spheres, size=None, tolerance=TOLERANCE, li
             rows = [int(start[j] + i) for j, i in group]
             head = rows[0]
             for (j, i), r in zip(group, rows):
-                if group[0][0] == 0 and _BASE == "first":
+                if group[0][0] == 0:
                     mesh.own[j][group[0][1]] = i      # merged with a base vertex
                 else:
                     owns[head, j] = i
                 if r != head:
                     keep[r] = False
             force[head] = True
-        if _BASE == "first":
-            keep[:sizes[0]] = False
+        keep[:sizes[0]] = False
         p, owns, force = p[keep], owns[keep], force[keep]
-        loc, _ = _locate(p, _Tri(base_s, base_f), func, "a vertex")
+        loc, _ = _locate(p, objects[0].tri, func, "a vertex")
         at = []
         for j, o in enumerate(objects):
             pos = np.empty((p.shape[0], 3))
             m = owns[:, j] >= 0
             pos[m] = o.v[owns[m, j]]
-            pos[~m] = o.place(p[~m], func)
+            if j == 0:
+                rows = np.flatnonzero(~m)
+                corners = o.f[loc[rows]]
+                w = _bary(p[rows], o.s[corners[:, 0]], o.s[corners[:, 1]], o.s[corners[:, 2]])
+                pos[rows] = np.einsum("kj,kjd->kd", w, o.v[corners])
+            else:
+                pos[~m] = o.place(p[~m], func)
             at.append(pos)
         yield "locate"
         room = (target - mesh.f.shape[0]) // 2
@@ -593,13 +611,15 @@ def resampled_topology(vertices, faces, spheres, size=None, tolerance=TOLERANCE,
     vertices, ``(F_j, 3)`` faces of a closed mesh (made outward here) and ``(N_j, 3)`` unit
     vectors mapping its vertices onto the sphere without fold-overs, aligned with each
     other (all of one handedness). ``size``: the largest triangle count of the result
-    (default :func:`default_size`, at least the first object's count): the first object's
-    vertices are all kept, then the other objects' (corners and creases first), then
-    triangles whose chords stray farther than ``tolerance`` (relative to the object's
-    bounding-box diagonal) from a surface are split. Returns new ``(points, faces)``:
-    ``points`` a list of ``(K, 3)`` float64 arrays, the common vertices on each object (the
-    first object's vertices ``0..N_0-1`` first, exactly; every kept vertex of another object
-    appears exactly in its array), ``faces (T, 3)`` int64, outward, closed, genus 0.
+    (default :func:`default_size`, at least the larger object's count): the vertices of the
+    object with the most triangles are all kept, then the other objects' where the chords
+    need them, then edges whose chords stray farther than ``tolerance`` (relative to the
+    object's bounding-box diagonal) from a surface are split. ``links``: groups of
+    ``(object, vertex)`` pairs that become one vertex (feature pairs). Returns new
+    ``(points, faces)``: ``points`` a list of ``(K, 3)`` float64 arrays, the common vertices
+    on each object (the base object's vertices first, exactly; every inserted vertex of an
+    object appears exactly in its array), ``faces (T, 3)`` int64, outward, closed, genus 0.
+    Bad input raises ValueError (counts, shapes, fold-overs, opposite handedness, links).
     """
     stages = resample_stages(vertices, faces, spheres, size=size, tolerance=tolerance,
                              links=links)

@@ -90,7 +90,7 @@ class _Check(unittest.TestCase):
             mins.append(float(rel.min()))
             self.assertGreater(mins[-1], AREA_BAR, f"{label}: t={t}")
         rel = M.triangle_areas(0.5 * (pa + pb), f) / diag ** 2
-        print(f"\n[overlay {label}] A {na} + B {len(vb64)} vertices -> K {len(pa)}, T {len(f)} "
+        print(f"\n[overlay {label}] A {na} + B {len(vb64)} vertices -> K {len(pa)}, T {len(f)}"
               f"; endpoint distance {dist_a:.1e} / {dist_b:.1e}; smallest "
               f"area / diag^2 at t=0,.25,.5,.75,1: {', '.join(f'{m:.1e}' for m in mins)}; "
               f"at t=.5 quantiles 0.1% {np.quantile(rel, 1e-3):.1e}, 1% "

@@ -701,6 +701,53 @@ def build_sphere_map(c):
     c.caption("object 2", 2.9, -0.2, -0.3)
 
 
+def _arch(c, name, colour):
+    """A column bent by Morph into an arch, then applied: not star-shaped."""
+    u = kit.column(c.p(0, 0, 0.3), radius=0.3, depth=2.6, cuts=40, name=name, colour=colour)
+    kit.deformer(u, 'BEND', bend_rate=math.pi / 2.6, bend_center=-1.3, bend_direction='X')
+    kit.activate(u)
+    assert bpy.ops.morph.apply_stack() == {'FINISHED'}
+    co = kit.vertices(u)
+    lo, hi = co.min(0), co.max(0)
+    u.location += Vector(c.p(0, 0, 1.0)) - (u.matrix_world @ Vector((lo + hi) / 2))
+    return u
+
+
+def _needs_sphere_sequence():
+    """Sphere mapping of three or more objects (a sequence) came later than pairs: the
+    exhibit is optional, skipped with a note when Morph Objects refuses it."""
+    return _has_method('SPHERE')()
+
+
+def build_sphere_sequence(c):
+    # Three objects none of the other methods takes together: an arch (not star-shaped),
+    # a sphere and a twisted bar, morphed through the Morph Objects operator in one go
+    # (the active object first, the others in name order), mapping each to a sphere.
+    first = _arch(c, "Sequence 1 arch", "source_a")
+    second = kit.uv_sphere(c.p(0, 0, 1.0), radius=0.85, name="Sequence 2 sphere",
+                           colour="source_b")
+    third = kit.bar(c.p(0, 0, 0.0), size=(0.7, 0.7, 2.0), cuts=30, name="Sequence 3 bar",
+                    colour="original")
+    kit.deformer(third, 'TWIST', twist_factor=1.4)
+    kit.activate(third)
+    assert bpy.ops.morph.apply_stack() == {'FINISHED'}
+    kit.activate(first, second, third)
+    result = bpy.ops.morph.morph_objects(method='SPHERE', animate=False)
+    assert result == {'FINISHED'}, result
+    morphed = bpy.context.object
+    # Factor 0 is object 1, 1 object 2, 2 object 3: there and back over the loop.
+    kit.key_custom(morphed, "morph_factor", [0.0, 1.0, 2.0, 1.0, 0.0])
+    bpy.ops.object.shade_smooth()
+    kit.paint(morphed, "morph")
+    for obj, x in ((first, -3.9), (second, -1.45), (third, 0.9)):
+        obj.location.x += x
+    morphed.location.x += 3.5
+    c.caption("object 1", -3.9, -0.2, -0.3)
+    c.caption("object 2", -1.45, -0.2, -0.3)
+    c.caption("object 3", 0.9, -0.2, -0.3)
+    c.caption("the morph: 1 to 2 to 3", 3.5, -0.2, -0.3)
+
+
 BLEND_TARGETS = (
     ("Twist", 'TWIST', {"twist_factor": 1.6}),
     ("Taper", 'TAPER', {"start_scale": 1.0, "end_scale": 0.15}),
@@ -806,5 +853,11 @@ EXHIBITS = [
             build_blend_space, ((0, 0, 1.3), 8.0, 12), still=13,
             needs=_has_kind('BLEND_SPACE'), spec="0"),
 ]
+
+# A later exhibit: numbered after the others (the pictures' names stay stable).
+EXHIBITS.append(
+    Exhibit("sphere_sequence", "Morph: a sequence of three by sphere mapping",
+            build_sphere_sequence, ((0, 0, 1.0), 10.4, 14), still=37,
+            needs=_needs_sphere_sequence, spec="6"))
 
 BY_KEY = {e.key: e for e in EXHIBITS}

@@ -52,7 +52,8 @@ ANIMATION_COLUMNS = 4
 #: Exhibits left out of the animation (it stays at 12 tiles, 3 rows of 4, and within the
 #: demo's time): the four global deformers are in the stack's tile together, the 2D grid
 #: moves like the polyline, the axial morph like the other morphs. Their stills stay.
-ANIMATION_LEAVES_OUT = {"taper", "twist", "bend", "matrix_field", "grid2d", "axial"}
+ANIMATION_LEAVES_OUT = {"taper", "twist", "bend", "matrix_field", "grid2d", "axial",
+                        "sphere_sequence"}
 QUICK_STILL = (320, 200)     # --quick: the stills' size, and two animation frames
 QUICK_TILE = (120, 76)
 
@@ -151,6 +152,9 @@ def render_gallery(scene, built, out, replace=True, size=gallery.STILL_SIZE, tid
             gallery.tidy_png(path)
         paths.append(path)
         print(f"Gallery: {os.path.basename(path)} ({time.monotonic() - t0:.1f} s)", flush=True)
+    if not paths:
+        print("Gallery: no exhibit was built: no contact sheet")
+        return paths
     sheet = gallery.contact_sheet(paths, os.path.join(out, "contact_sheet.png"), columns=4)
     if tidy:
         gallery.tidy_png(sheet)
@@ -161,6 +165,9 @@ def render_gallery(scene, built, out, replace=True, size=gallery.STILL_SIZE, tid
 def render_animation(scene, built, out, quick=False, mp4=True):
     animated = [b for b in built
                 if b.exhibit.animated and b.exhibit.key not in ANIMATION_LEAVES_OUT]
+    if not animated:
+        print("Animation: no animated exhibit was built: no animation")
+        return
     step = ANIMATION_STEP
     frames = list(range(kit.FRAMES[0], kit.FRAMES[1], step))
     if quick:

@@ -96,7 +96,9 @@ class TestDemoLeavesTheCheckoutClean(unittest.TestCase):
         out = self.proc.stdout + self.proc.stderr
         self.assertNotIn("Saved: '", out)
         self.assertNotIn("Video append frame", out)
-        self.assertEqual(out.count("Gallery: "), 18, out[-3000:])
+        built = out.count("Demo: built '")
+        self.assertGreaterEqual(built, 18)
+        self.assertEqual(out.count("Gallery: "), built, out[-3000:])
 
 
 if __name__ == "__main__":

@@ -11,7 +11,8 @@ object, a changed mesh); file load, undo and redo start from fresh caches.
 import bpy
 from bpy.app.handlers import persistent
 
-from . import ffd_ops, live
+from . import continuity, live
+from . import lattice as lattices_module
 
 
 @persistent
@@ -25,7 +26,7 @@ def on_frame_change(scene, depsgraph=None):
 
 @persistent
 def on_depsgraph_update(scene, depsgraph):
-    if live._busy:
+    if live.is_busy():
         return
     changed = set()
     lattices = set()
@@ -55,26 +56,17 @@ def on_depsgraph_update(scene, depsgraph):
 
 
 def keep_continuity(scene, edited, lattices=None):
-    """Joined lattices stay C0/C1 while either is edited or animated (see
-    ffd_ops.enforce); ``edited`` None: every joined pair (a frame change). ``lattices``:
-    the scene's lattice objects when the caller already has them."""
-    for a in (scene.objects if lattices is None else lattices):
-        partner = a.morph.continuity_partner if a.type == 'LATTICE' else None
-        if partner is None or not a.morph.continuity_live:
-            continue
-        if edited is None or a in edited or partner in edited:
-            with live.suspended():
-                try:
-                    ffd_ops.enforce(a)
-                    ffd_ops.continuity_problems.pop(a.name, None)
-                except (ValueError, ffd_ops.lattices.LatticeError) as exc:
-                    ffd_ops.continuity_problems[a.name] = str(exc)   # shown in the panel
+    """Joined lattices stay C0/C1 while either is edited or animated (``continuity``);
+    ``lattices``: the scene's lattice objects when the caller already has them."""
+    continuity.keep_continuity(scene.objects if lattices is None else lattices, edited,
+                               live.suspended)
 
 
 @persistent
 def on_reset(*_args):
     """After loading a file, undo or redo: caches refer to old data; rebuild them."""
     live.clear_all()
+    lattices_module.clear_cache()
     live.evaluate_all(force=True)
 
 
@@ -100,6 +92,52 @@ def on_render_done(*args):
     live.evaluate_all(_scene(args))
 
 
+#: files (paths) whose unbaked animated stacks were pointed out this session
+_told = set()
+#: what the last save found (the Bake & Apply panel shows it)
+travel_notice = {}
+
+
+def unbaked_animated(objects):
+    return [o for o in objects if o.type == 'MESH' and live.stack_is_animated(o)]
+
+
+@persistent
+def on_save(*_args):
+    """Saving a file with animated, unbaked stacks: tell the user once per file and
+    session that render machines need Morph, or a bake (the Bake button is in the panel)."""
+    found = unbaked_animated(bpy.data.objects)
+    path = bpy.data.filepath
+    travel_notice.clear()
+    if not found:
+        return
+    names = ", ".join(f"'{o.name}'" for o in found[:3]) + (" ..." if len(found) > 3 else "")
+    message = (f"Morph: {len(found)} animated stack(s) not baked ({names}): a machine that "
+               "renders this file needs the Morph extension, or bake them first (Morph tab > "
+               "Bake & Apply > Bake Morph Stack, or Object > Morph > Bake for Export)")
+    for o in found:
+        travel_notice[o.name] = message
+    if path in _told:
+        return
+    _told.add(path)
+    print(message)
+    if bpy.app.background:
+        return
+
+    def draw(menu, _context):
+        menu.layout.label(text=message[len("Morph: "):])
+        menu.layout.operator("morph.bake_for_export", icon='RENDER_ANIMATION')
+
+    def show():     # after the save has finished, in the window's own context
+        wm = bpy.context.window_manager
+        if wm is not None and wm.windows:
+            wm.popup_menu(draw, title="Morph: render machines need Morph or a bake",
+                          icon='INFO')
+        return None
+
+    bpy.app.timers.register(show, first_interval=0.1)
+
+
 HANDLERS = (
     ("frame_change_post", on_frame_change),
     ("depsgraph_update_post", on_depsgraph_update),
@@ -109,6 +147,7 @@ HANDLERS = (
     ("render_init", on_render_init),
     ("render_complete", on_render_done),
     ("render_cancel", on_render_done),
+    ("save_post", on_save),
 )
 
 
@@ -120,11 +159,33 @@ def _remove(handler_list, func):
             handler_list.remove(h)
 
 
+def _show_current_frame():
+    """Enabling Morph on an open file: every stack shows the current frame at once (not
+    only after the next frame change)."""
+    try:
+        scenes = list(bpy.data.scenes)
+    except AttributeError:          # restricted data while Blender starts: load_post does it
+        return None
+    live.clear_all()
+    # Animated Morph values could not be written while Morph's properties were not
+    # registered: evaluate the animation of the current frame again first.
+    scene = getattr(bpy.context, "scene", None)
+    if scene is not None:
+        try:
+            scene.frame_set(scene.frame_current, subframe=scene.frame_subframe)
+        except (RuntimeError, AttributeError, TypeError):
+            pass
+    for scene in scenes:
+        live.evaluate_all(scene, force=True)
+    return None
+
+
 def register():
     for name, func in HANDLERS:
         handler_list = getattr(bpy.app.handlers, name)
         _remove(handler_list, func)
         handler_list.append(func)
+    _show_current_frame()
 
 
 def unregister():

@@ -4,7 +4,7 @@
 import re
 
 import bpy
-from bpy.props import EnumProperty
+from bpy.props import BoolProperty, EnumProperty
 
 from . import animpaths, kinds, live
 
@@ -81,6 +81,15 @@ def add_deformer(obj, kind):
     return d
 
 
+def report_added(op, obj, d, message):
+    """Report an added deformer: INFO when it evaluates, WARNING with the reason when not."""
+    trouble = live.status(obj, d)
+    if trouble:
+        op.report({'WARNING'}, f"{message}, but it cannot evaluate yet: {trouble}")
+    else:
+        op.report({'INFO'}, message)
+
+
 def remove_deformer(obj, index):
     stack = obj.morph
     animpaths.remap_deformer_paths(obj, animpaths.remove_mapping(len(stack.deformers), index))
@@ -96,7 +105,7 @@ class MORPH_OT_add_deformer(bpy.types.Operator):
     bl_label = "Add Morph Deformer"
     bl_options = {'REGISTER', 'UNDO'}
 
-    kind: EnumProperty(name="Kind", items=kinds.enum_items(),
+    kind: EnumProperty(name="Kind", items=kinds.enum_items,
                        description="Technique of the new deformer")
 
     @classmethod
@@ -119,7 +128,7 @@ class MORPH_OT_add_deformer(bpy.types.Operator):
                                          "and press Assign Seeds")
                 return {'FINISHED'}
         live.evaluate_object(obj, force=True)
-        self.report({'INFO'}, f"Added {d.name}")
+        report_added(self, obj, d, f"Added {d.name}")
         return {'FINISHED'}
 
 
@@ -132,14 +141,75 @@ class _ActiveDeformerOperator:
         return editable_mesh_object(cls, context, need_deformer=True)
 
 
+def removable_controls(obj, d):
+    """Control objects of deformer ``d`` that Morph created and that no other deformer of
+    any object uses: Remove may delete them with the deformer."""
+    kind = kinds.KINDS.get(d.kind)
+    if kind is None:
+        return []
+    mine = []
+    for name in kind.controls:
+        control = getattr(d, name, None)
+        if control is not None and control.get(kinds.base.CREATED_MARK) and control not in mine:
+            mine.append(control)
+    if not mine:
+        return []
+    used = set()
+    for other in bpy.data.objects:
+        for x in other.morph.deformers:
+            if other == obj and x.uid == d.uid:
+                continue
+            k = kinds.KINDS.get(x.kind)
+            for name in (k.controls if k is not None else ()):
+                control = getattr(x, name, None)
+                if control is not None:
+                    used.add(control.name)
+    return [c for c in mine if c.name not in used]
+
+
+def delete_controls(controls):
+    for control in controls:
+        data = control.data
+        bpy.data.objects.remove(control)
+        if data is not None and data.users == 0:
+            for collection in (bpy.data.lattices, bpy.data.curves):
+                if data.name in collection and collection[data.name] == data:
+                    collection.remove(data)
+                    break
+
+
 class MORPH_OT_remove_deformer(_ActiveDeformerOperator, bpy.types.Operator):
     """Remove the active deformer from the Morph stack (its keyframes go with it)"""
     bl_idname = "morph.remove_deformer"
     bl_label = "Remove Morph Deformer"
 
+    remove_control: BoolProperty(
+        name="Remove Control Object", default=False,
+        description=("Also delete the lattice, grid, curve or Empty that Morph created for this "
+                     "deformer, when no other deformer uses it"),
+    )
+
+    def invoke(self, context, event):
+        obj = context.object
+        controls = removable_controls(obj, obj.morph.active)
+        if controls and context.window is not None:
+            self._names = ", ".join(f"'{c.name}'" for c in controls)
+            self.remove_control = True
+            return context.window_manager.invoke_props_dialog(self)
+        return self.execute(context)
+
+    def draw(self, _context):
+        self.layout.prop(self, "remove_control",
+                         text=f"Also delete {getattr(self, '_names', 'its control object')}")
+
     def execute(self, context):
         obj = context.object
+        controls = removable_controls(obj, obj.morph.active) if self.remove_control else []
         remove_deformer(obj, obj.morph.active_index)
+        if controls:
+            names = ", ".join(f"'{c.name}'" for c in controls)
+            delete_controls(controls)
+            self.report({'INFO'}, f"Removed the deformer and {names}")
         live.evaluate_object(obj, force=True)
         return {'FINISHED'}
 
@@ -233,6 +303,56 @@ class MORPH_OT_refresh_stack(bpy.types.Operator):
         return {'FINISHED'}
 
 
+class MORPH_OT_make_single_user(bpy.types.Operator):
+    """Give the active object a copy of its shared mesh, so its Morph stack deforms only it"""
+    bl_idname = "morph.make_single_user"
+    bl_label = "Make Single User"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def poll(cls, context):
+        if not editable_mesh_object(cls, context):
+            return False
+        if not live.mesh_users(context.object):
+            cls.poll_message_set(f"'{context.object.name}' does not share its mesh")
+            return False
+        return True
+
+    def execute(self, context):
+        obj = context.object
+        shared = obj.data
+        others = live.mesh_users(obj)
+        # The live key in the shared mesh is Morph's only if proven; its copy in the new
+        # mesh is then Morph's too (same fingerprint on the copied Key).
+        owned = live.live_key(obj) is not None
+        obj.data = shared.copy()
+        live.forget(obj)
+        keep = [o for o in others if o.morph.deformers]
+        if owned and not keep and others:
+            # Nobody left on the shared mesh has a stack: Morph's key there must go, or
+            # the other objects keep showing this object's result.
+            other = others[0]
+            kb = live.live_key(other) if other.morph.live_key else None
+            if kb is None:
+                keys = shared.shape_keys
+                name = obj.morph.live_key
+                candidate = keys.key_blocks.get(name) if keys is not None else None
+                if candidate is not None and live.ownership.holds(
+                        candidate, live.ownership.live_fingerprint(keys)):
+                    kb = candidate
+            if kb is not None:
+                other.shape_key_remove(kb)
+                live.ownership.clear_live_fingerprint(shared.shape_keys)
+            for o in others:
+                o.morph.live_key = ""
+                live.forget(o)
+        live.evaluate_object(obj, force=True)
+        for o in others:
+            live.evaluate_object(o, force=True)
+        self.report({'INFO'}, f"'{obj.name}' has its own mesh '{obj.data.name}' now")
+        return {'FINISHED'}
+
+
 class MORPH_MT_add_deformer(bpy.types.Menu):
     bl_idname = "MORPH_MT_add_deformer"
     bl_label = "Add Morph Deformer"
@@ -255,6 +375,7 @@ classes = (
     MORPH_OT_duplicate_deformer,
     MORPH_OT_bind_deformer,
     MORPH_OT_refresh_stack,
+    MORPH_OT_make_single_user,
     MORPH_MT_add_deformer,
 )
 

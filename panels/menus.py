@@ -24,6 +24,7 @@ class MORPH_MT_object(bpy.types.Menu):
         layout.menu("MORPH_MT_blend_space", icon='SHAPEKEY_DATA')
         layout.separator()
         layout.operator("morph.bake_stack", icon='RENDER_ANIMATION')
+        layout.operator("morph.bake_for_export", icon='EXPORT')
         layout.operator("morph.free_bake", icon='TRASH')
         layout.operator("morph.apply_stack", icon='CHECKMARK')
         layout.operator("morph.capture_shape_key", icon='SHAPEKEY_DATA')
@@ -31,6 +32,7 @@ class MORPH_MT_object(bpy.types.Menu):
         layout.separator()
         layout.operator("morph.morph_objects", icon='MOD_MESHDEFORM')
         layout.operator("morph.refresh_stack", icon='FILE_REFRESH')
+        layout.operator("morph.make_single_user", icon='UNLINKED')
 
 
 class MORPH_MT_lattice(bpy.types.Menu):

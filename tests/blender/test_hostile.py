@@ -58,7 +58,7 @@ for obj in bpy.data.objects:
     keys = obj.data.shape_keys
     evaluated = obj.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
     report[obj.name] = {{
-        "problems": live.problems(obj),
+        "problems": live.problems(obj) + live.notes(obj),
         "mesh": points(obj.data.vertices).tolist(),
         "reference": (points(keys.reference_key.points).tolist()
                       if keys is not None and keys.reference_key is not None else None),
@@ -256,7 +256,7 @@ class TestHostileExpressions(HostileFileCase, unittest.TestCase):
 
     @classmethod
     def build(cls, tmp):
-        kinds = addon_module("operators.kinds")
+        matrix_field = addon_module("operators.kinds.matrix_field")
         cls.markers = os.path.join(tmp, "markers")
         os.mkdir(cls.markers)
         cls.cases = {}
@@ -265,7 +265,7 @@ class TestHostileExpressions(HostileFileCase, unittest.TestCase):
             name = f"E{i:02d}"
             add_grid(x=3, y=3, size=2.0, name=name)
             d = add_deformer('MATRIX_FIELD')
-            entry = kinds.MATRIX_ENTRIES[i % 9]
+            entry = matrix_field.MATRIX_ENTRIES[i % 9]
             setattr(d, entry, source)
             cls.cases[name] = (label, entry, words)
         add_grid(x=3, y=3, size=2.0, name="Good")

@@ -80,6 +80,7 @@ class ObjectCache:
         self.rest_version = 0       # bumped when the rest shape changes
         self.live_pointer = None    # address of the key last written (this session only)
         self.live_count = None      # its vertex count then
+        self.edited_since_write = False   # an Edit Mode round trip since that write
         self.bindings = {}          # uid -> (key, input points, binding) of FFD/grid/polyline
         # What kinds derive and keep, under keys of their own ((name, uid) ...):
         self.derived = {}           # from vertex groups and the rest shape (dropped with them)
@@ -183,6 +184,13 @@ class EvalContext:
     def warn(self, d, message):
         """A non-fatal message for deformer ``d`` (it still applies)."""
         self.warnings[d.uid] = message
+
+    @property
+    def defer_binds(self):
+        """A callable ``(uid, key, points, bind) -> None`` when long bindings should be
+        handed to it (the Bind operator runs them with progress and Esc) instead of made
+        here; None: bind here (frame changes, renders, scripts)."""
+        return _bind_deferrals.get(object_key(self.obj))
 
 
 # -- reading (helpers in common) -------------------------------------------------
@@ -395,9 +403,12 @@ def _proven(obj, kb, keys, cache):
         if ownership.holds(kb, fp):
             return _settings_or_distinct(kb, keys, fp)
         n = len(obj.data.vertices)
-        return (cache is not None and cache.live_pointer == kb.as_pointer()
-                and ownership.fingerprint_count(fp) not in (None, n)
-                and cache.live_count not in (None, n) and kb.name == obj.morph.live_key)
+        if cache is None or cache.live_pointer != kb.as_pointer() or kb.name != obj.morph.live_key:
+            return False
+        if cache.edited_since_write:
+            return True         # rewritten by Blender's Edit Mode round trip, this session
+        return (ownership.fingerprint_count(fp) not in (None, n)
+                and cache.live_count not in (None, n))
     return kb != keys.reference_key and ownership.is_legacy_live_name(kb.name)
 
 
@@ -596,6 +607,34 @@ def ensure_live_key(obj):
 
 
 _sinks = {}     # object key -> callable receiving the result instead of the live key
+_bind_deferrals = {}   # object key -> callable taking long bindings (see EvalContext)
+
+
+class deferring_binds:
+    """``with live.deferring_binds(obj, take):`` long bindings met while evaluating ``obj``
+    are handed to ``take(uid, key, points, bind)`` instead of made (the deformer reports
+    that it is binding); ``store_binding`` puts the finished one in place."""
+
+    def __init__(self, obj, take):
+        self._key, self._take = object_key(obj), take
+
+    def __enter__(self):
+        _bind_deferrals[self._key] = self._take
+
+    def __exit__(self, *_exc):
+        _bind_deferrals.pop(self._key, None)
+
+
+def failed_binding(message):
+    """A binding that is not there, with the message the deformer shows instead."""
+    return _FailedBinding(message)
+
+
+def store_binding(obj, uid, key, points, binding):
+    """A binding made outside the evaluation (the Bind operator's worker thread)."""
+    cache = _caches.setdefault(object_key(obj), ObjectCache())
+    cache.bindings[uid] = (key, points, binding)
+    cache.signature = None
 
 
 class redirected:
@@ -656,6 +695,7 @@ def _write(obj, coords):
     if cache is not None:
         cache.live_pointer = kb.as_pointer()
         cache.live_count = len(coords)
+        cache.edited_since_write = False
     if not _in_frame_change:
         _own_writes.add(object_key(obj))
     # Tagging the Key is enough: it re-evaluates the object's mesh with the new key data
@@ -769,9 +809,13 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
         _set_status(okey, "", "Paused in Edit Mode: the stack shows again when you leave it")
         return
     if cache.mode != obj.mode:
-        # Leaving Edit/Weight Paint mode may have changed topology, seeds or weights.
+        # Leaving Edit/Weight Paint mode may have changed topology, seeds or weights, and
+        # Blender's edit-mesh round trip rewrites every shape key (e.g. an edited Basis
+        # moves the keys relative to it): Morph's own key, still at its place, stays Morph's.
         cache.drop_bindings()
         cache.touched = True
+        if cache.mode == 'EDIT':
+            cache.edited_since_write = True
         cache.mode = obj.mode
     group_names = tuple(g.name for g in obj.vertex_groups)
     if group_names != cache.group_names:
@@ -806,6 +850,15 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
         return
     deformers = active_deformers(source.morph, render)
     n = len(mesh.vertices)
+    if not deformers and (cache.touched or cache.reference is None
+                          or cache.reference.shape[0] != n):
+        # Not evaluating (baked, off): still know the rest shape a repair would restore.
+        try:
+            cache.rest, cache.reference = read_rest(obj, depsgraph)
+            cache.rest32 = None         # the next live evaluation reads it again
+            cache.touched = False
+        except RestProblem:
+            pass
     if not deformers:
         if live_key(obj) is not None and cache.signature != ("off", n):
             try:
@@ -827,7 +880,7 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
     if user_keys != cache.user_keys:
         cache.user_keys = user_keys
         cache.touched = True
-    if cache.touched or cache.rest is None or cache.rest.shape[0] != n:
+    if cache.touched or cache.rest32 is None or cache.rest.shape[0] != n:
         try:
             rest, ref = read_rest(obj, depsgraph, lambda name: cache.group(obj, name))
         except RestProblem as exc:

@@ -6,16 +6,18 @@ displacement of the control points from the undeformed lattice ``D_ijk = P_ijk -
 adds ``w sum_i A_i sum_j B_j sum_k C_k D_ijk`` to each point (``w = 1`` inside the box, the
 falloff weight outside). The three contractions are factored, one axis at a time:
 
-1. the two largest axes ``(a, b)`` are contracted together by one matrix product per block of
-   points: ``Y = (A_a (x) B_b) @ D'`` with the per-point outer products ``(c, |a| |b|)`` built
-   in the block and ``D'`` the displacement as an ``(|a| |b|, 3 |f|)`` matrix (``f`` the third
-   axis);
+1. the two largest axes ``(a, b)`` are contracted together by matrix products: per block of
+   points the outer products ``W = A_a (x) B_b`` are built as an ``(|a| |b|, c)`` array (one
+   column per point) and ``Y = D'^T @ W`` with ``D'^T`` the displacement as a
+   ``(3 |f|, |a| |b|)`` matrix (``f`` the third axis), in column blocks small enough that
+   the BLAS runs each product in the calling thread;
 2. the third axis ``f`` per point: ``sum_f C_f Y_f``.
 
 Multiply-adds per point: ``|a||b|`` (outer product) ``+ 3 |a||b||f|`` (matrix product)
 ``+ 3 |f|`` (last axis), with ``|x|`` the degree plus one. Blocks of points keep the
 temporaries in the core's cache; large inputs are split between threads
-(:func:`morph_addon.parallel.run_chunks`).
+(:func:`morph_addon.parallel.run_chunks`). The displacement is scaled to at most 1 and the
+result scaled back in float64.
 """
 
 import numpy as np
@@ -26,6 +28,9 @@ from .. import parallel
 # 2 * 65536 * 4 multiply-adds in the calling thread (larger ones wake its own threads, whose
 # hand-off costs milliseconds on a busy machine); the threads here are ours.
 _GEMM_MACS = 2 * 65536 * 4 - 1
+# Displacement entries below this fraction of the largest are dropped, by item size (far
+# below the rounding; keeps the products out of the subnormal range).
+_TINY_DELTA = {4: 1e-12, 8: 1e-150}
 # Bytes of the per-block outer-product buffer (the block size follows from it).
 _BLOCK_BYTES = 1 << 20
 _MIN_BLOCK, _MAX_BLOCK = 256, 8192
@@ -34,7 +39,7 @@ _MIN_BLOCK, _MAX_BLOCK = 256, 8192
 MIN_PARALLEL = 32768
 # Multiply-adds per point below which one thread is used: the small lattices' work is
 # memory-bound and a second thread measured no faster (bench/ffd_core.py --threads 1,2).
-MIN_PARALLEL_MACS = 2000
+MIN_PARALLEL_MACS = 1000
 
 THREADS = None
 """Threads used by :func:`displace` (None: :data:`morph_addon.parallel.WORKERS`)."""
@@ -59,7 +64,8 @@ def sizes(degrees, itemsize):
     """``(block, sub)``: points per block of the element-wise steps and per matrix product."""
     a, b, f = plan(degrees)
     k = (degrees[a] + 1) * (degrees[b] + 1)
-    sub = max(16, _GEMM_MACS // (k * 3 * (degrees[f] + 1)))
+    # a multiple of 16 columns (the float32 kernels' register blocking; measured faster)
+    sub = max(16, _GEMM_MACS // (k * 3 * (degrees[f] + 1)) // 16 * 16)
     block = min(_MAX_BLOCK, max(_MIN_BLOCK, _BLOCK_BYTES // (k * itemsize)))
     sub = min(sub, block)
     return max(sub, (block // sub) * sub), sub
@@ -82,9 +88,15 @@ def displace(tables, delta, out, rows=None, weight=None, threads=None):
     a, b, f = plan(degrees)
     ta, tb, tf = tables[a], tables[b], tables[f]
     sa, sb, sf = ta.shape[0], tb.shape[0], tf.shape[0]
-    # D'^T: rows (i_f, xyz), columns (i_a, i_b)
-    dmat = np.ascontiguousarray(
-        np.transpose(delta, (f, 3, a, b)).reshape(sf * 3, sa * sb), dtype=dtype)
+    # D'^T: rows (i_f, xyz), columns (i_a, i_b), scaled to at most 1 with entries below
+    # _TINY_DELTA of the largest set to 0: no subnormal products with the tables' entries
+    # (which are 0 or above 1e-10 in float32, see binding._TINY)
+    scale = float(np.abs(delta).max())
+    if scale == 0.0:
+        return out
+    dmat = np.transpose(delta, (f, 3, a, b)).reshape(sf * 3, sa * sb) / scale
+    dmat[np.abs(dmat) < _TINY_DELTA[dtype.itemsize]] = 0.0
+    dmat = np.ascontiguousarray(dmat, dtype=dtype)
     block, sub = sizes(degrees, dtype.itemsize)
 
     def run(lo, hi, wbuf, ybuf, dbuf, tbuf):
@@ -104,9 +116,10 @@ def displace(tables, delta, out, rows=None, weight=None, threads=None):
         for k in range(1, sf):
             np.multiply(cf[k], y[3 * k:3 * k + 3], out=tmp)
             d += tmp
-        moved = d.T                                          # (c, 3)
-        if weight is not None:
-            moved = moved * weight[lo:hi, None]
+        if weight is None:
+            moved = d.T * scale                              # (c, 3) float64
+        else:
+            moved = d.T * (scale * weight[lo:hi, None])
         if rows is None:
             out[lo:hi] += moved
         else:

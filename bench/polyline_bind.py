@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Benchmark of polyline binding and deformation (SPEC.md section 3), plain Python + numpy.
+"""Benchmark of polyline binding and deformation (techniques §3), plain Python + numpy.
 
 Run with ``.venv/bpy-5.3.0/bin/python bench/polyline_bind.py`` (``--sizes 262144,1048576``,
 ``--polyline 10000``, ``--quick`` for a small check). For each vertex count N (a square

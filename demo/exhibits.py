@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""The demo's exhibits: one per technique of SPEC.md, each built through Morph's operators
+"""The demo's exhibits: one per technique of docs/techniques.md, each built through Morph's operators
 in its own collection around an origin, with its labels and a camera framing it.
 
 ``EXHIBITS`` is the table; an entry whose add-on feature is missing (``needs``) is skipped
@@ -30,7 +30,7 @@ class Exhibit:
     ``animated`` whether it moves over FRAMES; ``needs()`` returns why it cannot be built
     with this add-on ("" when it can). An exhibit with ``needs`` (a feature that may not
     have landed) is optional: if it fails to build, it is skipped with a note. ``spec``:
-    the section of SPEC.md it shows."""
+    the section of docs/techniques.md it shows."""
 
     def __init__(self, key, title, build, view, still=MID, animated=True, needs=None,
                  spec=""):
@@ -137,7 +137,7 @@ def _has_kind(kind):
     return needs
 
 
-# ------------------------------------------------------------------------ SPEC 1: warp
+# ------------------------------------------------------------------------ techniques §1: warp
 
 def build_warp(c):
     for x, k, word in ((-3.3, -2, "elastic"), (0.0, 0, "linear"), (3.3, 2, "rigid")):
@@ -160,7 +160,7 @@ def build_warp(c):
         c.caption(f"k = {k}: {word}", x, -1.9)
 
 
-# ------------------------------------------------------------------------ SPEC 2: grid
+# ------------------------------------------------------------------------ techniques §2: grid
 
 def _grid_sheet(c, x, name, colour, line):
     obj = kit.sheet(c.p(x), size=3.0, subdivisions=20, name=name, colour=colour)
@@ -192,7 +192,7 @@ def build_grid2d(c):
     c.caption("grid moved: bilinear per cell", 2.2, -2.1)
 
 
-# ------------------------------------------------------------------------ SPEC 3: polyline
+# ------------------------------------------------------------------------ techniques §3: polyline
 
 def _strip(c, y, name, colour, line):
     obj = kit.sheet(c.p(0.0, y), size=1.0, subdivisions=48, name=name, colour=colour,
@@ -221,7 +221,7 @@ def build_polyline(c):
     c.caption("polyline edited: vertices keep d and r = d2/d1", 0.0, -1.75)
 
 
-# ------------------------------------------------------------------------ SPEC 4: global
+# ------------------------------------------------------------------------ techniques §4: global
 
 def _pair(c, make, spacing=1.35):
     """The original (grey) and the deformed copy of the same shape, side by side."""
@@ -283,7 +283,7 @@ def build_stack(c):
     c.caption("twist, then taper, then bend", 1.0, -0.2, -0.35)
 
 
-# ------------------------------------------------------------------------ SPEC 5: FFD
+# ------------------------------------------------------------------------ techniques §5: FFD
 
 def _ffd(obj, resolution, **kw):
     kit.activate(obj)
@@ -541,7 +541,7 @@ def fcurves(id_data):
     return curves
 
 
-# ------------------------------------------------------------------------ SPEC 6: morphing
+# ------------------------------------------------------------------------ techniques §6: morphing
 
 def _morph(first, second, method, **options):
     kit.activate(first, second)

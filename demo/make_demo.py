@@ -4,7 +4,7 @@ and labelled.
 
 Run it with ``python dev.py demo`` (which builds the extension zip, passes it in
 MORPH_ZIP, isolates the Blender user folder and prints where the zip is). It installs the
-zip as a user would, builds one scene with one exhibit per technique of SPEC.md laid out
+zip as a user would, builds one scene with one exhibit per technique of docs/techniques.md laid out
 on a grid (``exhibits.py``; each in its own collection, with its labels and camera), saves
 it as ``demo/morph_demo.blend``, then renders with Workbench into ``demo/gallery/`` (not
 tracked by git: the checkout stays clean):

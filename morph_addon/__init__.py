@@ -5,7 +5,7 @@ This package holds the mathematics of the add-on and nothing Blender-specific: i
 imports ``bpy``, ``mathutils``, ``bmesh`` or ``scipy``, only numpy and the standard library,
 so it runs and is tested outside Blender. Every function takes arrays and returns NEW arrays
 (inputs are never modified) and raises ``ValueError`` for bad input. The formulas follow
-``SPEC.md``:
+``docs/techniques.md``:
 
 * :mod:`.global_deform` - global deformations ``p' = M(p) p`` (section 4): taper, twist,
   Barr's bend and arbitrary matrix fields;

@@ -1,10 +1,10 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """Blend spaces: blend-shape weights from a position in a 1D or 2D parameter space
-(SPEC.md section 0, blend shapes).
+(techniques §0, blend shapes).
 
-SPEC 0 mixes the targets ``T_i`` of one object with its base ``B`` by weights ``w_i``::
+techniques §0 mixes the targets ``T_i`` of one object with its base ``B`` by weights ``w_i``::
 
-    P = B + sum_i w_i (T_i - B)                                               (SPEC 0)
+    P = B + sum_i w_i (T_i - B)                                               (techniques §0)
 
 A *blend space* places every target at a point ``p_i`` of a parameter space and derives the
 weights from one control position ``q`` there:
@@ -38,7 +38,7 @@ is the same nearest-hull-point rule, since the hull of a collinear set is a segm
 Refused with ``ValueError("<function>: <problem>")``: fewer than 2 points, more than
 ``MAX_POINTS``, non-finite or too large (> 1e75) coordinates, and duplicate points (closer
 than ``DUPLICATE_TOLERANCE`` times the extent: two targets at one place have no defined mix).
-Weights are float64; nothing is modified in place. :func:`mix` applies SPEC 0 to vertex
+Weights are float64; nothing is modified in place. :func:`mix` applies techniques §0 to vertex
 arrays, :func:`default_layout` gives the starting points a user can then move.
 """
 
@@ -163,7 +163,7 @@ def _line(norm):
 
 def is_collinear(points):
     """True when the 2D ``points`` (K, 2) all lie on one line, within COLLINEAR_TOLERANCE of
-    their extent (SPEC.md section 0, blend space: such a set is blended in 1D along its line)."""
+    their extent (techniques §0, blend space: such a set is blended in 1D along its line)."""
     _, norm, _, _ = _prepared(points, "is_collinear")
     return _line(norm)[2] <= COLLINEAR_TOLERANCE
 
@@ -275,7 +275,7 @@ def _lawson(tris, pts):
 
 
 def triangulate(points):
-    """Delaunay triangulation of the blend-space target points (SPEC.md section 0, blend space).
+    """Delaunay triangulation of the blend-space target points (techniques §0, blend space).
 
     ``points`` (K, 2), 2 <= K <= MAX_POINTS, finite, no duplicates. Returns (T, 3) int64
     vertex indices, each triangle counter-clockwise, covering the convex hull of the points;
@@ -419,7 +419,7 @@ def _weights_triangles(norm, tris, q):
 
 
 def weights(points, triangles, query):
-    """Blend weights at ``query`` in a 2D blend space (SPEC.md section 0, barycentric interpolation).
+    """Blend weights at ``query`` in a 2D blend space (techniques §0, barycentric interpolation).
 
     ``points`` (K, 2) target points, ``triangles`` (T, 3) from :func:`triangulate` (an empty
     array for a collinear set), ``query`` (2,) or (Q, 2). Returns (K,) or (Q, K) float64
@@ -455,7 +455,7 @@ def weights(points, triangles, query):
 
 
 def weights_1d(positions, x):
-    """Blend weights at ``x`` in a 1D blend space (SPEC.md section 0, piecewise-linear interpolation).
+    """Blend weights at ``x`` in a 1D blend space (techniques §0, piecewise-linear interpolation).
 
     ``positions`` (K,) target positions (any order, no duplicates), ``x`` a number or (Q,).
     Between the neighbours ``x_j < x_(j+1)`` around x the weights are ``1 - t`` and ``t``,
@@ -485,7 +485,7 @@ def weights_1d(positions, x):
 # ------------------------------------------------------------------------------------- mix
 
 def mix(co, offsets, w):
-    """SPEC.md section 0: ``co + sum_i w_i offsets_i`` with ``offsets_i = T_i - B`` (the blend shapes).
+    """techniques §0: ``co + sum_i w_i offsets_i`` with ``offsets_i = T_i - B`` (the blend shapes).
 
     ``co`` (N, 3) the points the mix is added to (the base B itself gives
     ``B + sum_i w_i (T_i - B)``), ``offsets`` (K, N, 3), ``w`` (K,). Targets of weight 0 are
@@ -514,7 +514,7 @@ def mix(co, offsets, w):
 
 
 def default_layout(count, dimensions=2, centre_first=True):
-    """Starting points of ``count`` blend-space targets (SPEC.md section 0), (count, 2); the
+    """Starting points of ``count`` blend-space targets (techniques §0), (count, 2); the
     user moves them afterwards.
 
     1D: ``(i, 0)`` for i = 0 .. count - 1 (evenly spaced along X). 2D: on the unit circle at

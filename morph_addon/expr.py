@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Safe compiler for user-written expressions, e.g. matrix-field entries (SPEC.md section 4).
+"""Safe compiler for user-written expressions, e.g. matrix-field entries (techniques §4).
 
 Expressions come from .blend files that strangers share, so they are NEVER given to
 ``eval``/``exec``/``compile``. The source is parsed with ``ast.parse(source, mode="eval")``
@@ -291,7 +291,7 @@ _TOKEN = object()
 
 
 class Expression:
-    """A compiled, safe expression (e.g. one matrix-field entry of ``M(p)``, SPEC.md section 4);
+    """A compiled, safe expression (e.g. one matrix-field entry of ``M(p)``, techniques §4);
     call it with keyword values for its variables.
 
     ``expr(x=..., y=...)`` evaluates in float64 (``np.errstate(all="ignore")``) and returns a
@@ -342,7 +342,7 @@ class Expression:
 
 
 def compile_expression(source, variables=DEFAULT_VARIABLES):
-    """Compile ``source`` into a safe :class:`Expression` (SPEC.md section 4, matrix fields).
+    """Compile ``source`` into a safe :class:`Expression` (techniques §4, matrix fields).
 
     See the module docstring for the accepted grammar. Raises ValueError naming what was
     refused, e.g. ``"compile_expression: name 'os' is not allowed"``. Results are cached
@@ -360,7 +360,7 @@ def compile_expression(source, variables=DEFAULT_VARIABLES):
 
 class MatrixExpression:
     """Nine compiled expressions ``m00 .. m22`` (row-major) forming a user matrix field
-    ``M(p)`` for ``p' = M(p) p`` (SPEC.md section 4).
+    ``M(p)`` for ``p' = M(p) p`` (techniques §4).
 
     ``mexpr(co, t=0.0)`` evaluates every entry with ``x, y, z = co[:, 0], co[:, 1], co[:, 2]``
     and the time ``t`` and returns a NEW float64 array of shape ``(N, 3, 3)``, ready for
@@ -451,7 +451,7 @@ def _compile_matrix(entries, variables):
 
 def compile_matrix(entries, variables=DEFAULT_VARIABLES):
     """Compile the nine entries (row-major ``m00, m01, ..., m22``; 3 rows of 3 also accepted)
-    of a user matrix field ``M(p)`` for ``p' = M(p) p`` (SPEC.md section 4).
+    of a user matrix field ``M(p)`` for ``p' = M(p) p`` (techniques §4).
 
     ``variables`` are the names the entries may use: the point's ``x, y, z`` and the time
     ``t`` (bound by ``MatrixExpression(co, t)``), plus any extra parameter names (e.g. the

@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Global deformations ``p' = M(p) p`` (SPEC.md section 4): taper, twist, bend, matrix fields.
+"""Global deformations ``p' = M(p) p`` (techniques §4): taper, twist, bend, matrix fields.
 
 All functions take an ``(N, 3)`` coordinate array and return a NEW array of the same shape
 (float32 in -> float32 out, float64 in -> float64 out, integer in -> float64 out); the input is
@@ -109,7 +109,7 @@ def _all_finite(*arrays):
 
 
 def taper(co, axis=2, start_scale=1.0, end_scale=0.0, limits=None):
-    """Taper along ``axis`` (SPEC.md section 4, "Taper").
+    """Taper along ``axis`` (techniques §4, "Taper").
 
     With ``z = co[:, axis]`` and ``z_c`` = z clamped into ``[zmin, zmax]``::
 
@@ -194,7 +194,7 @@ def taper(co, axis=2, start_scale=1.0, end_scale=0.0, limits=None):
 
 
 def twist(co, k, axis=2, limits=None):
-    """Twist about ``axis`` with twist factor ``k`` (SPEC.md section 4, "Twist").
+    """Twist about ``axis`` with twist factor ``k`` (techniques §4, "Twist").
 
     ``theta = k * z`` with ``z = co[:, axis]`` (clamped into ``limits = (lo, hi)`` when given;
     either end may be infinite for a one-sided bound). For ``axis=2``, exactly as the source::
@@ -242,7 +242,7 @@ def twist(co, k, axis=2, limits=None):
 
 
 def bend(co, k, center=0.0, limits=None, axis=2, direction=0):
-    """Barr's (1984) global bend (SPEC.md section 4, "bend (Barr 1984)").
+    """Barr's (1984) global bend (techniques §4, "bend (Barr 1984)").
 
     Parameters:
         co: ``(N, 3)`` coordinates.
@@ -357,7 +357,7 @@ def bend(co, k, center=0.0, limits=None, axis=2, direction=0):
 
 
 def matrix_field(co, fn):
-    """Apply a point-dependent matrix, ``p' = M(p) p`` (SPEC.md section 4).
+    """Apply a point-dependent matrix, ``p' = M(p) p`` (techniques §4).
 
     ``fn(co)`` receives the validated coordinates as a read-only ``(N, 3)`` float array (the
     input's float dtype) and must return the matrices, shape ``(N, 3, 3)`` or a single

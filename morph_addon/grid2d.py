@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Two-dimensional grid deformation (SPEC.md section 2).
+"""Two-dimensional grid deformation (techniques §2).
 
 A grid of ``counts = (nx, ny)`` cells with origin ``O = (ox, oy)`` and cell size
 ``h = (hx, hy)`` is axis-aligned at rest, so local -> global is a scale plus a translation::
@@ -10,20 +10,20 @@ A grid of ``counts = (nx, ny)`` cells with origin ``O = (ox, oy)`` and cell size
 
 After the user moves the grid vertices ``P_ij`` every point is rebuilt by bilinear
 interpolation in its cell, with ``P00 = P_(i,j)`` the cell corner with the smallest
-coordinates, ``u`` along the grid's first axis and ``v`` along its second (the SPEC's
+coordinates, ``u`` along the grid's first axis and ``v`` along its second (the the techniques'
 **Decision**: the equations, not the source's weights, are authoritative)::
 
     P_u0 = (1 - u) P00 + u P10
     P_u1 = (1 - u) P01 + u P11
     P_uv = (1 - v) P_u0 + v P_u1
 
-Worked example (SPEC.md section 2): origin (20, 12), unit cells, point (25.6, 14.7) has local
+Worked example (techniques §2): origin (20, 12), unit cells, point (25.6, 14.7) has local
 coordinates (5.6, 2.7), cell (5, 2) and ``(u, v) = (0.6, 0.7)``.
 
 Grids are arrays of shape ``(nx + 1, ny + 1, 2)`` indexed ``[i, j]`` (``i`` along x). Cell
 borders and points outside the grid follow the rules documented in :func:`bind`. An optional
 Catmull-Rom bicubic reconstruction is offered by :func:`deform` (``method="bicubic"``); the
-bilinear one of the SPEC is the default. Every function returns NEW float64 arrays (float32,
+bilinear one of the docs/techniques.md is the default. Every function returns NEW float64 arrays (float32,
 float64 and integer inputs are accepted), never modifies its inputs, and raises
 ``ValueError("<function>: <problem>")`` for bad input.
 """
@@ -45,7 +45,7 @@ __all__ = [
 ]
 
 METHODS = ("bilinear", "bicubic")
-"""Reconstruction methods of :func:`deform`; ``"bilinear"`` is SPEC.md section 2's."""
+"""Reconstruction methods of :func:`deform`; ``"bilinear"`` is techniques §2's."""
 
 MAX_COUNT = 1 << 20
 """Largest number of cells along one grid axis (keeps every index far inside int64)."""
@@ -136,7 +136,7 @@ def _frozen(arr):
 # ---------------------------------------------------------------------------------- binding
 
 class GridBinding:
-    """Points bound to a grid: integer cells and in-cell coordinates (SPEC.md section 2).
+    """Points bound to a grid: integer cells and in-cell coordinates (techniques §2).
 
     ``GridBinding(cell, uv, counts)``: ``cell`` ``(N, 2)`` integers with
     ``0 <= cell[:, a] < counts[a]``, ``uv`` ``(N, 2)`` finite in-cell coordinates ``(u, v)``
@@ -179,17 +179,17 @@ class GridBinding:
         self._counts = counts
 
     cell = property(lambda self: self._cell,
-                    doc="(N, 2) int64 cell indices (i, j) (SPEC.md section 2), read-only.")
+                    doc="(N, 2) int64 cell indices (i, j) (techniques §2), read-only.")
     uv = property(lambda self: self._uv,
-                  doc="(N, 2) float64 in-cell coordinates (u, v) (SPEC.md section 2).")
+                  doc="(N, 2) float64 in-cell coordinates (u, v) (techniques §2).")
     counts = property(lambda self: self._counts,
-                      doc="Cells per axis (nx, ny) (SPEC.md section 2).")
+                      doc="Cells per axis (nx, ny) (techniques §2).")
     n_points = property(lambda self: self._cell.shape[0],
-                        doc="Number of bound points (SPEC.md section 2).")
+                        doc="Number of bound points (techniques §2).")
 
     @property
     def inside(self):
-        """(N,) bool, ``0 <= u, v <= 1``: inside the grid, not extrapolated (SPEC.md section 2)."""
+        """(N,) bool, ``0 <= u, v <= 1``: inside the grid, not extrapolated (techniques §2)."""
         return ((self._uv >= 0.0) & (self._uv <= 1.0)).all(axis=1)
 
     def __repr__(self):
@@ -199,7 +199,7 @@ class GridBinding:
 # ------------------------------------------------------------------------------ functions
 
 def rest_grid(origin, cell_size, counts):
-    """The undeformed grid ``G_ij = O + (i hx, j hy)`` (SPEC.md section 2).
+    """The undeformed grid ``G_ij = O + (i hx, j hy)`` (techniques §2).
 
     Axis-aligned, so local -> global is a scale plus a translation. ``origin``: ``(2,)``;
     ``cell_size``: a positive number or a pair ``(hx, hy)``; ``counts = (nx, ny)``: positive
@@ -222,7 +222,7 @@ def rest_grid(origin, cell_size, counts):
 
 
 def bind(points, origin, cell_size, counts):
-    """Bind 2-D points to a rest grid: cell and in-cell coordinates (SPEC.md section 2).
+    """Bind 2-D points to a rest grid: cell and in-cell coordinates (techniques §2).
 
     Local coordinates ``(a, b) = ((x - ox) / hx, (y - oy) / hy)``; the cell is
     ``(i, j) = (floor(a), floor(b))`` clamped to ``0..nx-1`` and ``0..ny-1``, and
@@ -311,9 +311,9 @@ def _bicubic(cell, uv, grid):
 
 
 def deform(binding, grid, method="bilinear"):
-    """Rebuild bound points from moved grid vertices (SPEC.md section 2).
+    """Rebuild bound points from moved grid vertices (techniques §2).
 
-    ``method="bilinear"`` (default, the SPEC's): with ``(i, j) = binding.cell`` and
+    ``method="bilinear"`` (default, the the techniques'): with ``(i, j) = binding.cell`` and
     ``(u, v) = binding.uv``, ``P00 = grid[i, j]`` (the corner with the smallest coordinates
     at rest), ``P10 = grid[i+1, j]``, ``P01 = grid[i, j+1]``, ``P11 = grid[i+1, j+1]``::
 

@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Polyline deformation (SPEC.md section 3).
+"""Polyline deformation (techniques §3).
 
 The user draws an open polyline ``Q_0 .. Q_(M-1)`` (``M >= 2`` points, ``K = M - 1``
 segments) on the object; points are bound to it and follow it when its points move.
@@ -150,7 +150,7 @@ def _flat(value, func, name, kind):
 # ---------------------------------------------------------------------------------- binding
 
 class PolylineBinding:
-    """Points bound to a polyline: segment, signed distance and ratio (SPEC.md section 3).
+    """Points bound to a polyline: segment, signed distance and ratio (techniques §3).
 
     ``PolylineBinding(segment, d, r, n_vertices)``: 1-D arrays of one length; ``segment``
     integers in ``0..n_vertices-2``; ``d`` the signed distance from the segment's line
@@ -193,22 +193,22 @@ class PolylineBinding:
         self._m = n_vertices
 
     segment = property(lambda self: self._segment,
-                       doc="(N,) int64 segment numbers (SPEC.md section 3), read-only.")
+                       doc="(N,) int64 segment numbers (techniques §3), read-only.")
     d = property(lambda self: self._d,
                  doc="(N,) signed distances from the segment's line, positive to the left "
-                     "(SPEC.md section 3).")
+                     "(techniques §3).")
     r = property(lambda self: self._r,
-                 doc="(N,) ratios d2 / d1 along the parallel line (SPEC.md section 3).")
+                 doc="(N,) ratios d2 / d1 along the parallel line (techniques §3).")
     n_vertices = property(lambda self: self._m,
-                          doc="Number of polyline points (SPEC.md section 3).")
+                          doc="Number of polyline points (techniques §3).")
     n_segments = property(lambda self: self._m - 1,
-                          doc="Number of polyline segments (SPEC.md section 3).")
+                          doc="Number of polyline segments (techniques §3).")
     n_points = property(lambda self: self._segment.shape[0],
-                        doc="Number of bound points (SPEC.md section 3).")
+                        doc="Number of bound points (techniques §3).")
 
     @property
     def enclosed(self):
-        """(N,) bool, ``0 <= r <= 1``: between its segment's boundary lines (SPEC.md section 3)."""
+        """(N,) bool, ``0 <= r <= 1``: between its segment's boundary lines (techniques §3)."""
         return (self._r >= 0.0) & (self._r <= 1.0)
 
     def __repr__(self):
@@ -218,7 +218,7 @@ class PolylineBinding:
 # ------------------------------------------------------------------------------ functions
 
 def boundary_slopes(polyline):
-    """Slopes ``(c_A, c_B)`` of every segment's boundary lines (SPEC.md section 3).
+    """Slopes ``(c_A, c_B)`` of every segment's boundary lines (techniques §3).
 
     For segment ``k`` the first boundary line is ``s = c_A[k] d`` and the second
     ``s = L_k + c_B[k] d`` in the segment's frame (``s`` along the segment from its start,
@@ -698,7 +698,7 @@ def _bind_exhaustive(p, fr, progress=None):
 
 
 def bind(points, polyline, progress=None):
-    """Bind 2-D points to a polyline: ``segment``, ``d``, ``r`` (SPEC.md section 3).
+    """Bind 2-D points to a polyline: ``segment``, ``d``, ``r`` (techniques §3).
 
     Boundary lines: the angle bisectors at interior polyline points (the perpendicular where
     neighbouring segments are collinear) and the perpendiculars to the end segments at the two
@@ -812,7 +812,7 @@ def bind_cost(n_points, n_polyline):
 
 
 def deform(binding, polyline):
-    """Rebuild bound points from a moved polyline (SPEC.md section 3).
+    """Rebuild bound points from a moved polyline (techniques §3).
 
     For each point, on its (moved) segment ``k`` with start ``A'``, unit direction ``t'``,
     left normal ``n'``, length ``L'`` and boundary slopes ``c_A'``, ``c_B'``: the line

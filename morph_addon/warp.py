@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Pulling seed vertices with attenuated displacement, "warp" (SPEC.md section 1).
+"""Pulling seed vertices with attenuated displacement, "warp" (techniques §1).
 
 The user moves the seed vertices by ``D``; every vertex moves by ``S(i) D`` where ``i`` is its
 distance to the nearest seed (by default the minimum number of edges, the hop distance) and
@@ -61,7 +61,7 @@ def _falloff(i, n, k):
 
 
 def falloff(i, n, k):
-    """Warp falloff ``S(i)`` (SPEC.md section 1), vectorised over ``i``.
+    """Warp falloff ``S(i)`` (techniques §1), vectorised over ``i``.
 
     ``S(i) = 1 - (i/(n+1))**(k+1)`` for ``k >= 0``, ``S(i) = (1 - i/(n+1))**(-k+1)`` for
     ``k < 0``; ``S(i) = 0`` where ``i > n`` or ``i < 0`` (``-1`` marks unreachable vertices).
@@ -79,7 +79,7 @@ def falloff(i, n, k):
 
 
 def pull_weights(distance, n, k):
-    """Per-vertex pull factor ``S(distance)`` (SPEC.md section 1), 0 where ``distance < 0``.
+    """Per-vertex pull factor ``S(distance)`` (techniques §1), 0 where ``distance < 0``.
 
     Same formula as :func:`falloff`. Lets a caller cache :func:`distance` and re-apply
     ``co + pull_weights(d, n, k)[:, None] * D`` cheaply when only ``D`` changes.
@@ -160,7 +160,7 @@ def _hop_distance(edges, vertex_count, seeds, limit):
 
 
 def hop_distance(edges, vertex_count, seeds, max_hops=None):
-    """Hop distance ``i`` of SPEC.md section 1: the minimum number of edges to the nearest seed.
+    """Hop distance ``i`` of techniques §1: the minimum number of edges to the nearest seed.
 
     ``edges``: ``(M, 2)`` integer vertex indices (undirected). ``vertex_count``: number of
     vertices. ``seeds``: integer vertex indices or a bool mask of length ``vertex_count``.
@@ -241,7 +241,7 @@ def _edge_length_distance(p, edges, seeds, limit):
 
 def edge_length_distance(co, edges, seeds, max_distance=None):
     """Geodesic distance along edges (sum of edge lengths of the shortest edge path) to the
-    nearest seed: the "edge-length geodesic" metric offered by SPEC.md section 1.
+    nearest seed: the "edge-length geodesic" metric offered by techniques §1.
 
     Dijkstra's algorithm (heapq), O((V + E) log V). Returns float64 ``(N,)``: 0 at the seeds,
     -1 where unreachable or farther than ``max_distance`` (None = unbounded, else ``>= 0``).
@@ -282,7 +282,7 @@ def _euclidean_distance(p, seeds):
 
 def euclidean_distance(co, seeds):
     """Straight-line distance from every vertex to the nearest seed (the "Euclidean" metric
-    offered by SPEC.md section 1): ``min_s |p - p_s|``.
+    offered by techniques §1): ``min_s |p - p_s|``.
 
     Brute force in bounded-memory blocks (O(N * seeds) time). Returns float64 ``(N,)``;
     all -1 when there is no seed.
@@ -307,7 +307,7 @@ def _mean_edge_length(p, edges, func):
 
 def mean_edge_length(co, edges):
     """Mean Euclidean length of the edges, ``sum |p_a - p_b| / M`` (the unit that turns
-    GEODESIC and EUCLIDEAN distances into "about n edges", SPEC.md section 1).
+    GEODESIC and EUCLIDEAN distances into "about n edges", techniques §1).
 
     Raises ValueError when there are no edges or all have zero length.
     """
@@ -336,7 +336,7 @@ def _distance(p, edges, seeds, metric, max_steps, func):
 
 
 def distance(co, edges, seeds, metric="HOPS", max_steps=None):
-    """The falloff's ``i`` of SPEC.md section 1 for every vertex, float64 ``(N,)``.
+    """The falloff's ``i`` of techniques §1 for every vertex, float64 ``(N,)``.
 
     ``metric``: ``"HOPS"`` (required default): hop count, see :func:`hop_distance`;
     ``"GEODESIC"``: :func:`edge_length_distance` / :func:`mean_edge_length`;
@@ -355,7 +355,7 @@ def distance(co, edges, seeds, metric="HOPS", max_steps=None):
 
 
 def pull(co, edges, seeds, displacement, n, k, metric="HOPS"):
-    """Warp (SPEC.md section 1): ``co' = co + S(i)[:, None] * D``.
+    """Warp (techniques §1): ``co' = co + S(i)[:, None] * D``.
 
     ``i`` is :func:`distance` with ``metric``, ``S`` the :func:`falloff` with reach ``n`` and
     shape ``k``, ``D = displacement`` (a 3-vector, or ``(N, 3)`` per-vertex vectors). The seeds
@@ -389,7 +389,7 @@ def _displace(arr, weights, d, moving, func):
 
 
 def displace(co, weights, displacement, moving=None):
-    """The pull itself (SPEC.md section 1): ``co' = co + weights[:, None] * D``.
+    """The pull itself (techniques §1): ``co' = co + weights[:, None] * D``.
 
     ``weights`` ``(N,)`` are the per-vertex factors ``S(i)`` (e.g. :func:`pull_weights` of a
     cached :func:`distance`), ``D = displacement`` a 3-vector or ``(N, 3)`` per-vertex

@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Blend spaces (SPEC 0, blend shapes): the mesh's shape keys placed at points of a 1D or 2D
+"""Blend spaces (techniques §0, blend shapes): the mesh's shape keys placed at points of a 1D or 2D
 space and mixed by one keyframable position, as a BLEND_SPACE deformer of the Morph stack.
 
 The deformer adds ``sum_i w_i (T_i - B)`` to what the stack receives (``kinds.BlendSpace``),

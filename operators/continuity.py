@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Joined lattices (SPEC 5, continuity): a lattice's partner is kept C0 or C1 across
+"""Joined lattices (techniques §5, continuity): a lattice's partner is kept C0 or C1 across
 their common face while either is edited or animated (the frame and depsgraph handlers
 call ``keep_continuity``; the Join Lattices operator calls ``enforce`` once)."""
 

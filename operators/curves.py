@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Curve objects as control polylines (SPEC 3): the first spline, of type POLY, in
+"""Curve objects as control polylines (techniques §3): the first spline, of type POLY, in
 the curve's local XY plane. Keyframed points and curve shape keys both count (the
 depsgraph does not apply curve shape keys to spline points, so they are mixed here)."""
 

@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""FFD operators (SPEC 5): add a control lattice, change its degree, drag a point of
+"""FFD operators (techniques §5): add a control lattice, change its degree, drag a point of
 the deformed mesh, simulate jiggling control points, join two lattices with C0/C1
 continuity."""
 

@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Blender Lattice objects as Sederberg-Parry control lattices (SPEC 5).
+"""Blender Lattice objects as Sederberg-Parry control lattices (techniques §5).
 
 A Blender lattice stores its undeformed grid (``points[].co``, the box
 [-0.5, 0.5]^3 in lattice space) and the user's control points (``points[].co_deform``)
@@ -141,7 +141,7 @@ def state(lattice_obj, depsgraph):
 def cage_lines(control_world, samples=16):
     """The Bezier-deformed cage: every grid line of the lattice (s along the first axis
     at t = j/m, u = k/n, and likewise for the other two axes) mapped by the Bernstein
-    volume X(s,t,u) of SPEC 5. Returns (L, samples, 3) world points; since the map
+    volume X(s,t,u) of techniques §5. Returns (L, samples, 3) world points; since the map
     differs from Blender's own lattice interpolation, this is what users should see."""
     control = np.asarray(control_world, dtype=np.float64)
     degrees = [n - 1 for n in control.shape[:3]]

@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""3D morphing (SPEC 6) and blend shapes (SPEC 0) in Blender.
+"""3D morphing (techniques §6) and blend shapes (techniques §0) in Blender.
 
 "Morph Objects" builds one new mesh whose shape keys are the selected objects on one
 common topology (the correspondence problem), so the interpolation is Blender's own

@@ -1,6 +1,6 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """Add a 2D grid (a flat Lattice) or a control polyline (a Poly curve) to a mesh, as a
-GRID2D or POLYLINE deformer (SPEC 2 and 3)."""
+GRID2D or POLYLINE deformer (techniques §2 and 3)."""
 
 import bpy
 import numpy as np

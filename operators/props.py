@@ -174,7 +174,7 @@ class MorphStack(bpy.types.PropertyGroup):
         default="", options={'HIDDEN'},
     )
 
-    # --- on Lattice objects: continuity with an adjacent lattice (SPEC 5) ---
+    # --- on Lattice objects: continuity with an adjacent lattice (techniques §5) ---
     continuity_partner: PointerProperty(
         type=bpy.types.Object, name="Joined Lattice", poll=_lattice_poll,
         description="Adjacent lattice whose common face is kept continuous with this one",

@@ -1,6 +1,6 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """Seed-vertex warp in Edit Mode: assign a warp deformer's seeds, and the
-interactive pull tool (SPEC 1) for modelling."""
+interactive pull tool (techniques §1) for modelling."""
 
 import bmesh
 import bpy

@@ -3,12 +3,12 @@
 popover, "Morph" section; saved with the scene):
 
 * FFD cages: Blender draws a lattice with its own interpolation; Morph's FFD is the
-  Bernstein map of SPEC 5, which differs, so the true deformed iso-lines are drawn on top
+  Bernstein map of techniques §5, which differs, so the true deformed iso-lines are drawn on top
   (a child lattice of a hierarchy is drawn moved by its parent, as it acts);
-* warp falloff: the vertices a warp moves, coloured by their S(i) (SPEC 1), red at the
+* warp falloff: the vertices a warp moves, coloured by their S(i) (techniques §1), red at the
   seed (S = 1) through yellow to blue at the edge of the reach;
 * polyline boundary lines: the bisectors and end perpendiculars through the polyline's
-  points that decide which segment a vertex belongs to (SPEC 3)."""
+  points that decide which segment a vertex belongs to (techniques §3)."""
 
 import bpy
 import numpy as np

@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Free-form deformation, FFD (Sederberg and Parry 1986), SPEC.md section 5.
+"""Free-form deformation, FFD (Sederberg and Parry 1986), techniques §5.
 
 A parallelepiped with origin ``P0`` and edge vectors ``S, T, U`` (not necessarily orthogonal)
 gives every point ``P`` local coordinates ``(s, t, u)``::
@@ -19,7 +19,7 @@ shape and each must be in ``1..MAX_DEGREE``. Flattened control points (``(l+1)(m
 rows, e.g. the columns of :meth:`FFD.weights_matrix`) are in C order of ``(i, j, k)``, i.e.
 ``control_points.reshape(-1, 3)``.
 
-The package's modules follow SPEC.md section 5:
+The package's modules follow techniques §5:
 
 * :mod:`.volume`: local coordinates, the lattice, the Bernstein basis, the map and its
   derivative;

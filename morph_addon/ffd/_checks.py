@@ -1,7 +1,7 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Input checks and constants shared by the FFD modules (SPEC.md section 5).
+"""Input checks and constants shared by the FFD modules (techniques §5).
 
-Validation of the SPEC.md section 5 inputs: degrees ``1..MAX_DEGREE``, a non-degenerate
+Validation of the techniques §5 inputs: degrees ``1..MAX_DEGREE``, a non-degenerate
 parallelepiped ``P0, S, T, U``, control-point arrays ``(l+1, m+1, n+1, 3)``; bad input raises
 ``ValueError("<function>: <problem>")``.
 """
@@ -14,7 +14,7 @@ import numpy as np
 from .. import _validate
 
 MAX_DEGREE = 16
-"""Highest supported Bernstein degree along one lattice axis (SPEC.md section 5)."""
+"""Highest supported Bernstein degree along one lattice axis (techniques §5)."""
 
 INSIDE_TOLERANCE = 1e-9
 """A point is inside the lattice when ``-tol <= s, t, u <= 1 + tol`` (parameter units).

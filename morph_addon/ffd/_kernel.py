@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""The per-frame FFD evaluation from per-axis Bernstein tables (SPEC.md section 5).
+"""The per-frame FFD evaluation from per-axis Bernstein tables (techniques §5).
 
 For bound points with per-axis tables ``A = B^l(s)``, ``B = B^m(t)``, ``C = B^n(u)`` and the
 displacement of the control points from the undeformed lattice ``D_ijk = P_ijk - P_rest_ijk``,

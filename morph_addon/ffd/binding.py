@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""The cached FFD binding for animation, its outside rule and memory (SPEC.md section 5).
+"""The cached FFD binding for animation, its outside rule and memory (techniques §5).
 
 Points are bound once to a lattice (local coordinates and per-axis Bernstein tables); every
 frame the Bernstein volume ``X(s,t,u) = sum_i B_i^l(s) sum_j B_j^m(t) sum_k B_k^n(u) P_ijk``
@@ -40,7 +40,7 @@ def _bind_scratch_bytes(degrees):
 
 
 def binding_bytes(n_vertices, degrees, dtype=np.float32, points_dtype=np.float64):
-    """Upper bound of the bytes an :class:`FFD` binding allocates (SPEC.md section 5).
+    """Upper bound of the bytes an :class:`FFD` binding allocates (techniques §5).
 
     For ``n_vertices`` points of dtype ``points_dtype`` bound to a lattice of ``degrees``
     ``(l, m, n)`` with tables of ``dtype`` (the :class:`FFD` argument): the arrays the binding
@@ -67,7 +67,7 @@ def binding_bytes(n_vertices, degrees, dtype=np.float32, points_dtype=np.float64
 
 
 def apply(points, origin, S, T, U, control_points, outside="KEEP", falloff=0.0):
-    """One-shot FFD of world points, with the outside rule of :class:`FFD` (SPEC.md section 5).
+    """One-shot FFD of world points, with the outside rule of :class:`FFD` (techniques §5).
 
     ``local_coords`` then ``X(s,t,u)`` for points inside the box; points outside follow
     ``outside`` exactly as documented in :class:`FFD` (``"KEEP"``: unchanged; ``"FALLOFF"``:
@@ -83,7 +83,7 @@ def apply(points, origin, S, T, U, control_points, outside="KEEP", falloff=0.0):
 
 
 class FFD:
-    """A cached FFD binding of fixed points to a lattice, for animation (SPEC.md section 5).
+    """A cached FFD binding of fixed points to a lattice, for animation (techniques §5).
 
     ``FFD(points, origin, S, T, U, degrees, outside="KEEP", falloff=0.0, dtype=np.float32)``
     computes the local coordinates ``(s, t, u)`` of the ``(N, 3)`` ``points`` once (seed
@@ -169,38 +169,38 @@ class FFD:
     # ---------------------------------------------------------------------- attributes
     @property
     def stu(self):
-        """Local coordinates (N, 3) float64, read-only (SPEC.md section 5 formulas)."""
+        """Local coordinates (N, 3) float64, read-only (techniques §5 formulas)."""
         return _frozen(_local(_validate.as_f64(self._p), self._origin, self._S, self._T,
                               self._U, "FFD.stu"))
 
     @property
     def inside(self):
-        """(N,) bool: ``-1e-9 <= s, t, u <= 1 + 1e-9`` (SPEC.md section 5), read-only."""
+        """(N,) bool: ``-1e-9 <= s, t, u <= 1 + 1e-9`` (techniques §5), read-only."""
         return self._inside
 
     @property
     def degrees(self):
-        """``(l, m, n)`` (SPEC.md section 5)."""
+        """``(l, m, n)`` (techniques §5)."""
         return self._degrees
 
     @property
     def rest_control_points(self):
-        """Undeformed lattice ``P0 + (i/l) S + (j/m) T + (k/n) U`` (SPEC.md section 5)."""
+        """Undeformed lattice ``P0 + (i/l) S + (j/m) T + (k/n) U`` (techniques §5)."""
         return self._rest.copy()
 
-    origin = property(lambda self: self._origin, doc="Box origin P0 (SPEC.md section 5).")
-    S = property(lambda self: self._S, doc="Edge vector S (SPEC.md section 5).")
-    T = property(lambda self: self._T, doc="Edge vector T (SPEC.md section 5).")
-    U = property(lambda self: self._U, doc="Edge vector U (SPEC.md section 5).")
-    outside = property(lambda self: self._outside, doc="Outside rule (SPEC.md section 5).")
-    falloff = property(lambda self: self._falloff, doc="Falloff distance (SPEC.md section 5).")
+    origin = property(lambda self: self._origin, doc="Box origin P0 (techniques §5).")
+    S = property(lambda self: self._S, doc="Edge vector S (techniques §5).")
+    T = property(lambda self: self._T, doc="Edge vector T (techniques §5).")
+    U = property(lambda self: self._U, doc="Edge vector U (techniques §5).")
+    outside = property(lambda self: self._outside, doc="Outside rule (techniques §5).")
+    falloff = property(lambda self: self._falloff, doc="Falloff distance (techniques §5).")
     dtype = property(lambda self: self._dtype,
-                     doc="dtype of the cached tables (SPEC.md section 5).")
-    n_points = property(lambda self: self._n, doc="Number of bound points (SPEC.md section 5).")
+                     doc="dtype of the cached tables (techniques §5).")
+    n_points = property(lambda self: self._n, doc="Number of bound points (techniques §5).")
 
     @property
     def nbytes(self):
-        """Bytes held by the cache (points, tables, masks; SPEC.md section 5), per point about
+        """Bytes held by the cache (points, tables, masks; techniques §5), per point about
         ``3 p + 1 + (l+m+n+3) d`` for point and table item sizes ``p``, ``d``."""
         arrays = [self._p, self._inside, self._rows, self._weight, *self._tables]
         if self._n == 0:
@@ -213,7 +213,7 @@ class FFD:
 
     # ---------------------------------------------------------------------- deformation
     def deform(self, control_points):
-        """Deformed points for new control points (SPEC.md section 5), a new (N, 3) float64 array.
+        """Deformed points for new control points (techniques §5), a new (N, 3) float64 array.
 
         ``X(s,t,u) = sum_i B_i^l(s) sum_j B_j^m(t) sum_k B_k^n(u) P_ijk`` from the cached
         tables for inside points, as ``p + sum B (P - P_rest)``; outside points follow the
@@ -264,7 +264,7 @@ class FFD:
         return w_full, const, ok
 
     def weights_matrix(self, indices=None):
-        """Full FFD weights ``B_i^l(s) B_j^m(t) B_k^n(u)`` per point (SPEC.md section 5), on demand.
+        """Full FFD weights ``B_i^l(s) B_j^m(t) B_k^n(u)`` per point (techniques §5), on demand.
 
         Returns a new float64 array ``(len(indices), (l+1)(m+1)(n+1))`` (all points when
         ``indices`` is None), columns in C order of ``(i, j, k)``, so that for inside points

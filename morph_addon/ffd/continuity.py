@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Continuity between adjacent FFD blocks (SPEC.md section 5, "Continuity").
+"""Continuity between adjacent FFD blocks (techniques §5, "Continuity").
 
 Like Bezier patches, two FFD blocks sharing a face are joined C0 (shared face layer of control
 points) or C1 (matching first derivatives per world unit across the face).
@@ -28,7 +28,7 @@ def _pair(A, B, axis, func):
 
 
 def enforce_continuity(A, B, axis, order, keep="A", lengths=(1.0, 1.0)):
-    """Join two adjacent FFD blocks with C0 or C1 continuity across their face (SPEC.md section 5).
+    """Join two adjacent FFD blocks with C0 or C1 continuity across their face (techniques §5).
 
     ``A`` ``(lA+1, mA+1, nA+1, 3)`` and ``B`` meet across a face perpendicular to ``axis``:
     A's last layer of control points along ``axis`` is the common face with B's first layer
@@ -86,7 +86,7 @@ def enforce_continuity(A, B, axis, order, keep="A", lengths=(1.0, 1.0)):
 
 
 def continuity_jump(A, B, axis, lengths=(1.0, 1.0), samples=7):
-    """Largest position and derivative jumps across two blocks' common face (SPEC.md section 5).
+    """Largest position and derivative jumps across two blocks' common face (techniques §5).
 
     On a ``samples x samples`` grid of the two face parameters in ``[0, 1]`` (A at parameter
     1 along ``axis``, B at 0; see :func:`enforce_continuity` for the layout) returns

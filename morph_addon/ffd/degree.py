@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Degree change of an FFD lattice by least squares (SPEC.md section 5).
+"""Degree change of an FFD lattice by least squares (techniques §5).
 
 New control points of other degrees whose Bernstein volume best matches the old one.
 """
@@ -16,7 +16,7 @@ def _nodes(q):
 
 
 def resample(control_points, new_degrees, samples_per_degree=3):
-    """Control points of new degrees that best match an FFD's Bezier volume (SPEC.md section 5).
+    """Control points of new degrees that best match an FFD's Bezier volume (techniques §5).
 
     Least squares on a tensor grid of parameters: along each axis ``q = samples_per_degree *
     max(old, new degree) + 1`` Chebyshev-Lobatto nodes ``(1 - cos(pi i / (q-1))) / 2`` (both

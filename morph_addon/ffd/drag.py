@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Direct manipulation of an FFD, "drag a point" (Hsu, Hughes and Kaufman 1992; SPEC.md section 5).
+"""Direct manipulation of an FFD, "drag a point" (Hsu, Hughes and Kaufman 1992; techniques §5).
 
 The minimum-norm control-point change moving chosen deformed points to targets.
 """
@@ -11,7 +11,7 @@ from ._checks import _control_points, _indices
 from .binding import FFD
 
 def drag_points(ffd, indices, targets, control_points):
-    """Direct manipulation of an FFD (Hsu, Hughes and Kaufman 1992; SPEC.md section 5).
+    """Direct manipulation of an FFD (Hsu, Hughes and Kaufman 1992; techniques §5).
 
     The minimum-norm change ``dP`` of the control points (Frobenius norm over all control
     points) that moves the deformed points ``indices`` of the binding ``ffd`` to ``targets``

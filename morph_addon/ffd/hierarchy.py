@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Hierarchical FFDs (SPEC.md section 5, "Composition").
+"""Hierarchical FFDs (techniques §5, "Composition").
 
 A coarse deformation is also applied to the control points of its child deformations,
 ``v' = parent(child(v))``; a child's control points live in its parent's undeformed space, so a
@@ -14,7 +14,7 @@ from .binding import FFD
 from .volume import _rest
 
 def freeze_boundary(control_points, rest):
-    """Reset the outer layer of control points to ``rest`` (SPEC.md section 5, hierarchy).
+    """Reset the outer layer of control points to ``rest`` (techniques §5, hierarchy).
 
     Every control point ``P_ijk`` with ``i in {0, l}``, ``j in {0, m}`` or ``k in {0, n}``
     is set to ``rest_ijk``; inner ones are kept. With the outer layer at rest the Bernstein
@@ -38,7 +38,7 @@ def freeze_boundary(control_points, rest):
 
 
 class HierarchicalFFD:
-    """Hierarchical FFD: a tree of lattices, coarse parents and fine children (SPEC.md section 5).
+    """Hierarchical FFD: a tree of lattices, coarse parents and fine children (techniques §5).
 
     ``HierarchicalFFD(origin, S, T, U, degrees, outside="KEEP", falloff=0.0,
     control_points=None)`` is a root lattice; :meth:`add_child` adds a finer lattice whose box
@@ -79,7 +79,7 @@ class HierarchicalFFD:
 
     def add_child(self, origin, S, T, U, degrees, outside="KEEP", falloff=0.0,
                   control_points=None):
-        """Add and return a finer child lattice (SPEC.md section 5).
+        """Add and return a finer child lattice (techniques §5).
 
         Its box and control points are given in this lattice's undeformed space.
         """
@@ -89,25 +89,25 @@ class HierarchicalFFD:
         self._children.append(child)
         return child
 
-    degrees = property(lambda self: self._degrees, doc="(l, m, n) (SPEC.md section 5).")
-    origin = property(lambda self: self._origin, doc="Box origin P0 (SPEC.md section 5).")
-    S = property(lambda self: self._S, doc="Edge vector S (SPEC.md section 5).")
-    T = property(lambda self: self._T, doc="Edge vector T (SPEC.md section 5).")
-    U = property(lambda self: self._U, doc="Edge vector U (SPEC.md section 5).")
-    outside = property(lambda self: self._outside, doc="Outside rule (SPEC.md section 5).")
-    falloff = property(lambda self: self._falloff, doc="Falloff distance (SPEC.md section 5).")
-    parent = property(lambda self: self._parent, doc="Parent lattice or None (SPEC.md section 5).")
+    degrees = property(lambda self: self._degrees, doc="(l, m, n) (techniques §5).")
+    origin = property(lambda self: self._origin, doc="Box origin P0 (techniques §5).")
+    S = property(lambda self: self._S, doc="Edge vector S (techniques §5).")
+    T = property(lambda self: self._T, doc="Edge vector T (techniques §5).")
+    U = property(lambda self: self._U, doc="Edge vector U (techniques §5).")
+    outside = property(lambda self: self._outside, doc="Outside rule (techniques §5).")
+    falloff = property(lambda self: self._falloff, doc="Falloff distance (techniques §5).")
+    parent = property(lambda self: self._parent, doc="Parent lattice or None (techniques §5).")
     children = property(lambda self: tuple(self._children),
-                        doc="Child lattices, in order of addition (SPEC.md section 5).")
+                        doc="Child lattices, in order of addition (techniques §5).")
 
     @property
     def rest_control_points(self):
-        """Undeformed lattice ``P0 + (i/l) S + (j/m) T + (k/n) U`` (SPEC.md section 5)."""
+        """Undeformed lattice ``P0 + (i/l) S + (j/m) T + (k/n) U`` (techniques §5)."""
         return _rest(self._origin, self._S, self._T, self._U, self._degrees)
 
     @property
     def control_points(self):
-        """Control points, in the parent's undeformed space (SPEC.md section 5); read-only."""
+        """Control points, in the parent's undeformed space (techniques §5); read-only."""
         return self._cp
 
     @control_points.setter
@@ -116,7 +116,7 @@ class HierarchicalFFD:
         self._cp = _frozen(cp.copy())
 
     def local_deform(self, points):
-        """This lattice's own map only, ``X(s,t,u)`` with its outside rule (SPEC.md section 5).
+        """This lattice's own map only, ``X(s,t,u)`` with its outside rule (techniques §5).
 
         ``points`` ``(N, 3)`` in the parent's undeformed space; returns new ``(N, 3)`` float64.
         """
@@ -128,7 +128,7 @@ class HierarchicalFFD:
         return binding._deform(self._cp)
 
     def deform(self, points):
-        """The composed map of this lattice's subtree, finest first (SPEC.md section 5).
+        """The composed map of this lattice's subtree, finest first (techniques §5).
 
         ``v' = self(c_k(... c_1(v)))`` with ``c_i`` the children's subtree maps.
 
@@ -145,7 +145,7 @@ class HierarchicalFFD:
         return self._local_map(p, func)
 
     def displayed_control_points(self):
-        """Control points as displayed, ``parent(P_ijk)`` (SPEC.md section 5).
+        """Control points as displayed, ``parent(P_ijk)`` (techniques §5).
 
         For the root these are its own control points; for a child
         ``grandparent(parent(P_ijk))`` and so on (each ancestor's own map, parent first).
@@ -198,7 +198,7 @@ def _level_map(level, index, func):
 
 
 def deform_hierarchy(points, levels):
-    """Compose FFD levels, finest first: ``v' = parent(child(v))`` (SPEC.md section 5).
+    """Compose FFD levels, finest first: ``v' = parent(child(v))`` (techniques §5).
 
     ``levels`` is a non-empty sequence, finest first; each level acts in the undeformed
     space of the next one and is one of:

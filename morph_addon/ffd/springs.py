@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Control points driven by a physical simulation (SPEC.md section 5, "Animating FFDs" (c)).
+"""Control points driven by a physical simulation (techniques §5, "Animating FFDs" (c)).
 
 Damped springs pulling each control point to its animated target.
 """
@@ -13,9 +13,9 @@ from ._checks import _MAX_SUBSTEPS
 
 def simulate_springs(targets, dt, mass=1.0, stiffness=50.0, damping=5.0, gravity=(0.0, 0.0, 0.0),
                      substeps=4, initial=None):
-    """Damped springs pulling control points to animated targets (SPEC.md section 5, (c)).
+    """Damped springs pulling control points to animated targets (techniques §5, (c)).
 
-    The third way of animating FFDs in SPEC.md section 5: control points as the result of a
+    The third way of animating FFDs in techniques §5: control points as the result of a
     physical simulation.
 
     ``targets`` ``(F, K, 3)``: where each of K control points would be at each of F frames

@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Local coordinates, the lattice and the Bernstein volume (SPEC.md section 5).
+"""Local coordinates, the lattice and the Bernstein volume (techniques §5).
 
 ``s = (T x U).(P - P0) / ((T x U).S)`` (likewise t, u), the lattice
 ``P_ijk = P0 + (i/l) S + (j/m) T + (k/n) U``, the Bernstein basis
@@ -88,7 +88,7 @@ def _rest(o, s, t, u, degrees):
 
 
 def local_coords(points, origin, S, T, U):
-    """Local coordinates ``(s, t, u)`` in a parallelepiped (SPEC.md section 5).
+    """Local coordinates ``(s, t, u)`` in a parallelepiped (techniques §5).
 
     The box has origin ``P0 = origin`` and edge vectors ``S, T, U`` (any three linearly
     independent vectors, not necessarily orthogonal)::
@@ -110,7 +110,7 @@ def local_coords(points, origin, S, T, U):
 
 
 def lattice_points(origin, S, T, U, l, m, n):
-    """The undeformed lattice ``P_ijk = P0 + (i/l) S + (j/m) T + (k/n) U`` (SPEC.md section 5).
+    """The undeformed lattice ``P_ijk = P0 + (i/l) S + (j/m) T + (k/n) U`` (techniques §5).
 
     Returns a new float64 array of shape ``(l+1, m+1, n+1, 3)``; ``l, m, n`` are the degrees
     (numbers of divisions of S, T, U), integers in ``1..MAX_DEGREE``. Raises ValueError for a
@@ -123,7 +123,7 @@ def lattice_points(origin, S, T, U, l, m, n):
 
 
 def bernstein(degree, t):
-    """Bernstein basis ``B_i^n(t) = C(n,i) t^i (1-t)^(n-i)``, ``i = 0..n`` (SPEC.md section 5).
+    """Bernstein basis ``B_i^n(t) = C(n,i) t^i (1-t)^(n-i)``, ``i = 0..n`` (techniques §5).
 
     ``degree`` (``n``) is an integer in ``1..MAX_DEGREE``; ``t`` a finite scalar or array.
     Returns a new float64 array of shape ``t.shape + (n+1,)`` (``(N, n+1)`` for a 1-D ``t``).
@@ -141,7 +141,7 @@ def bernstein(degree, t):
 
 
 def deform(stu, control_points):
-    """The FFD map (SPEC.md section 5).
+    """The FFD map (techniques §5).
 
     ``X(s,t,u) = sum_i B_i^l(s) sum_j B_j^m(t) sum_k B_k^n(u) P_ijk``.
 
@@ -161,7 +161,7 @@ def deform(stu, control_points):
 
 
 def derivative(stu, control_points, axis):
-    """Partial derivative of the FFD map in parameter space (SPEC.md section 5).
+    """Partial derivative of the FFD map in parameter space (techniques §5).
 
     ``dX/ds`` (``axis=0``), ``dX/dt`` (1) or ``dX/du`` (2).
 

@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Interpolating 3D shapes, morphing (SPEC.md section 6).
+"""Interpolating 3D shapes, morphing (techniques §6).
 
 Morphing two objects splits into the **correspondence problem** (build models of both on one
 common topology) and the **interpolation problem** (``p(t) = (1 - t) A' + t B'``). The

@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Choosing a morphing method (SPEC.md section 6).
+"""Choosing a morphing method (techniques §6).
 
 Every method builds two models of the objects on one common topology (the correspondence
 problem) and interpolates them linearly, ``p(t) = (1 - t) A' + t B'`` (the interpolation
@@ -43,7 +43,7 @@ def _run(name, va, fa, vb, fb, options, func):
 
 
 def correspond(vertices_a, faces_a, vertices_b, faces_b, method="auto", **options):
-    """Two models of A and B on one common topology (SPEC.md section 6).
+    """Two models of A and B on one common topology (techniques §6).
 
     Returns new ``(points_a (K, 3), points_b (K, 3), faces (T, 3), method)`` where ``method``
     is the one used; ``(1 - t) points_a + t points_b`` is the morph at ``t`` (so the two
@@ -81,7 +81,7 @@ def _correspond(vertices_a, faces_a, vertices_b, faces_b, method, options, func)
 
 
 def morph(vertices_a, faces_a, vertices_b, faces_b, t=0.5, method="auto", **options):
-    """The intermediate object at ``t``: ``p(t) = (1 - t) A' + t B'`` (SPEC.md section 6).
+    """The intermediate object at ``t``: ``p(t) = (1 - t) A' + t B'`` (techniques §6).
 
     ``A'``, ``B'`` and the common faces are those of :func:`correspond` with the same
     ``method`` (``"auto"``, ``"same"``, ``"star"``, ``"axial"`` or ``"sphere"``) and ``options``; ``t`` in

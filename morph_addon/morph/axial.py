@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Morphing by axial slices (SPEC.md section 6).
+"""Morphing by axial slices (techniques §6).
 
 Each object gets an axis: a line ``o + h a`` (``a`` a unit vector; default the principal
 axis of its vertices, :func:`principal_axis`). The object's part of the axis is the segment
@@ -67,7 +67,7 @@ def _principal(v, func, label=""):
 
 
 def principal_axis(vertices):
-    """Principal axis of a point set, by principal component analysis (SPEC.md section 6).
+    """Principal axis of a point set, by principal component analysis (techniques §6).
 
     ``origin = mean(p)`` and ``direction`` the unit eigenvector of the largest eigenvalue of
     the scatter matrix ``sum (p - origin)(p - origin)^T``, signed so that its largest
@@ -277,7 +277,7 @@ def _count_option(value, func, name, minimum):
 
 def axial_targets(vertices_a, faces_a, vertices_b, faces_b, slices=32, rays=64, axis_a=None,
                   axis_b=None, reference=None, margin=DEFAULT_MARGIN, _func="axial_targets"):
-    """The two endpoint models of an axial-slice morph on one topology (SPEC.md section 6).
+    """The two endpoint models of an axial-slice morph on one topology (techniques §6).
 
     ``A'_ij = c^A_i + r^A_ij w^A_j`` (and likewise for B) plus the two end points of each
     axis segment; returns new ``(points_a (K, 3), points_b (K, 3), faces (T, 3))`` with
@@ -309,7 +309,7 @@ def axial_targets(vertices_a, faces_a, vertices_b, faces_b, slices=32, rays=64, 
 
 def axial_morph(vertices_a, faces_a, vertices_b, faces_b, t, slices=32, rays=64, axis_a=None,
                 axis_b=None, reference=None, margin=DEFAULT_MARGIN):
-    """Morph two closed meshes by corresponding axial slices (SPEC.md section 6).
+    """Morph two closed meshes by corresponding axial slices (techniques §6).
 
     ``p_ij(t) = (1 - t) (c^A_i + r^A_ij w^A_j) + t (c^B_i + r^B_ij w^B_j)`` for ``slices``
     planes at axis parameters ``u_i = margin + (1 - 2 margin) i / (slices - 1)`` and ``rays``

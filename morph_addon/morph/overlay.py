@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Common topology of two sphere-mapped meshes: the overlay (SPEC.md section 6, "Mapping to
+"""Common topology of two sphere-mapped meshes: the overlay (techniques §6, "Mapping to
 a sphere"; Kent, Carlson and Parent 1992, Alexa 2002).
 
 Both objects are given with an embedding of their vertices on the unit sphere that covers
@@ -544,7 +544,7 @@ def _triangulate(polys, s):
 
 def common_topology(vertices_a, faces_a, sphere_a, vertices_b, faces_b, sphere_b):
     """Two models of A and B on one common topology, the overlay of their sphere maps
-    (SPEC.md section 6, "Mapping to a sphere").
+    (techniques §6, "Mapping to a sphere").
 
     ``vertices_x (N, 3)`` and ``faces_x (F, 3)`` are a closed, consistently oriented mesh
     (made outward here) and ``sphere_x (N, 3)`` unit vectors: an embedding of its vertices

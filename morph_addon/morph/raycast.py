@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Ray casting from one origin: the farthest hit per ray (SPEC.md section 6, star-shaped
+"""Ray casting from one origin: the farthest hit per ray (techniques §6, star-shaped
 sampling).
 
 Internal to :mod:`.star` (its :func:`~.star.ray_mesh_hits` is the public, validated entry

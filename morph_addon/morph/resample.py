@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""A resampled common topology of sphere-mapped meshes (SPEC.md section 6, "Mapping to a
+"""A resampled common topology of sphere-mapped meshes (techniques §6, "Mapping to a
 sphere"): a well-shaped spherical triangulation of a chosen size instead of the exact
 overlay (:mod:`.overlay`, typically 10-30 times the inputs).
 
@@ -604,7 +604,7 @@ def resample_stages(vertices, faces, spheres, size=None, tolerance=TOLERANCE, li
 
 
 def resampled_topology(vertices, faces, spheres, size=None, tolerance=TOLERANCE, links=()):
-    """Two or more objects on one resampled common topology (SPEC.md section 6, "Mapping
+    """Two or more objects on one resampled common topology (techniques §6, "Mapping
     to a sphere"; see the module for the construction).
 
     ``vertices``, ``faces``, ``spheres``: sequences (one entry per object) of ``(N_j, 3)``

@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Morphing meshes of the same topology (SPEC.md section 6).
+"""Morphing meshes of the same topology (techniques §6).
 
 When two models share their topology (the same vertex count and the identical face list)
 the correspondence is given by the vertex indices and the interpolation is
@@ -35,7 +35,7 @@ def _count(value, func, name):
 
 
 def same_topology(faces_a, faces_b, vertex_count_a=None, vertex_count_b=None):
-    """Whether two meshes have the same topology, and why not (SPEC.md section 6).
+    """Whether two meshes have the same topology, and why not (techniques §6).
 
     Same topology means identical face lists (the same ``(F, 3)`` vertex indices, row by
     row, in the same order) and, when both counts are given, the same number of vertices.
@@ -53,7 +53,7 @@ def same_topology(faces_a, faces_b, vertex_count_a=None, vertex_count_b=None):
 
 
 def interpolate_same(vertices_a, vertices_b, faces_a, faces_b, t):
-    """Interpolate corresponding vertices ``p_i(t) = (1 - t) a_i + t b_i`` (SPEC.md section 6).
+    """Interpolate corresponding vertices ``p_i(t) = (1 - t) a_i + t b_i`` (techniques §6).
 
     Both meshes must have the same topology (see :func:`same_topology`); otherwise ValueError
     says how they differ. ``t`` in ``[0, 1]``. Returns new ``(vertices (N, 3) float64,

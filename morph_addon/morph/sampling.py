@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Surface sampling and point-to-surface distances, to measure morphs (SPEC.md section 6).
+"""Surface sampling and point-to-surface distances, to measure morphs (techniques §6).
 
 The endpoint fidelity of a morph is the symmetric (two-sided, sampled Hausdorff) distance
 
@@ -25,7 +25,7 @@ def _areas(v, f):
 
 
 def triangle_areas(vertices, faces):
-    """Triangle areas ``|(b - a) x (c - a)| / 2`` (SPEC.md section 6); new ``(F,)`` float64."""
+    """Triangle areas ``|(b - a) x (c - a)| / 2`` (techniques §6); new ``(F,)`` float64."""
     func = "triangle_areas"
     v, f = _mesh.mesh(vertices, faces, func)
     return _areas(v, f)
@@ -45,7 +45,7 @@ def _sample(v, f, count, seed):
 
 
 def sample_surface(vertices, faces, count, seed=0):
-    """Points spread uniformly by area over a triangle mesh (SPEC.md section 6).
+    """Points spread uniformly by area over a triangle mesh (techniques §6).
 
     A triangle is chosen with probability proportional to its area, then the point
     ``(1 - sqrt r1) a + sqrt r1 (1 - r2) b + sqrt r1 r2 c`` for uniform ``r1, r2`` (uniform
@@ -155,7 +155,7 @@ def _distance(p, v, f):
 
 
 def point_mesh_distance(points, vertices, faces):
-    """Distance from each point to the nearest point of a triangle mesh (SPEC.md section 6).
+    """Distance from each point to the nearest point of a triangle mesh (techniques §6).
 
     Per triangle the distance is the distance to the plane when the projection
     ``q - ((q - a) . n / |n|^2) n`` has barycentric coordinates in ``[0, 1]``, else the
@@ -171,7 +171,7 @@ def point_mesh_distance(points, vertices, faces):
 
 
 def surface_distance(vertices_a, faces_a, vertices_b, faces_b, samples=2000, seed=0):
-    """Symmetric sampled distance between two meshes (SPEC.md section 6).
+    """Symmetric sampled distance between two meshes (techniques §6).
 
     ``D = max(max_{p in S_A} dist(p, B), max_{q in S_B} dist(q, A))`` where ``S_X`` is
     ``samples`` area-uniform points of X (:func:`sample_surface`) plus X's vertices and

@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Mapping a closed genus-0 mesh onto the unit sphere without fold-overs (SPEC.md section 6,
+"""Mapping a closed genus-0 mesh onto the unit sphere without fold-overs (techniques §6,
 "Mapping to a sphere").
 
 For objects that are neither star-shaped nor have a star-shaped axis, both objects are mapped
@@ -1150,7 +1150,7 @@ def _run(name, m, opts):
 
 def sphere_map(vertices, faces, method="auto", **options):
     """Unit vectors ``s_i`` mapping a closed genus-0 mesh onto the sphere with no fold-overs
-    (SPEC.md section 6, "Mapping to a sphere").
+    (techniques §6, "Mapping to a sphere").
 
     Every outward-oriented triangle keeps its orientation: ``det[s_a, s_b, s_c] > DEGENERATE``
     (:func:`fold_overs` is 0). ``method``: ``"central"`` (projection from a kernel point; only
@@ -1218,7 +1218,7 @@ def _unit_rows(value, func, name):
 
 
 def fold_overs(sphere_points, faces):
-    """Number of triangles that are inverted or degenerate on the sphere (SPEC.md section 6).
+    """Number of triangles that are inverted or degenerate on the sphere (techniques §6).
 
     A triangle ``(a, b, c)`` (outward-oriented) of a sphere embedding is fine when the triple
     product of its normalised points ``det[s_a, s_b, s_c] = s_a . (s_b x s_c)`` is greater
@@ -1233,7 +1233,7 @@ def fold_overs(sphere_points, faces):
 
 
 def area_ratios(sphere_points, faces):
-    """Spherical area of each triangle relative to the mean ``4 pi / F`` (SPEC.md section 6).
+    """Spherical area of each triangle relative to the mean ``4 pi / F`` (techniques §6).
 
     The signed area (spherical excess) of the geodesic triangle on unit vectors ``a, b, c`` is
     ``E = 2 atan2(det[a, b, c], 1 + a.b + b.c + c.a)`` (Van Oosterom and Strackee); the ratios
@@ -1328,7 +1328,7 @@ def _pull(s, f, idx, targets, width, steps=32, halvings=8):
 
 
 def align_features(sphere_a, sphere_b, pairs, faces_a=None):
-    """Rotate embedding A so that paired feature vertices best meet B's (SPEC.md section 6).
+    """Rotate embedding A so that paired feature vertices best meet B's (techniques §6).
 
     ``pairs`` ``(K, 2)`` integer rows ``(vertex of A, vertex of B)``. The rotation ``R``
     (proper: ``det R = +1``) minimising ``sum_k |R a_k - b_k|^2`` is Kabsch's: with

@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Morphing by mapping to a sphere (SPEC.md section 6, "Mapping to a sphere").
+"""Morphing by mapping to a sphere (techniques §6, "Mapping to a sphere").
 
 For genus-0 objects that are neither star-shaped nor have an axis: both objects are mapped
 onto the unit sphere with no overlaps (:func:`.sphere.sphere_map`), optionally aligned so
@@ -80,7 +80,7 @@ def _prefixed(func, call, *args, **kwargs):
 
 def sphere_targets(vertices_a, faces_a, vertices_b, faces_b, mapping="auto", features=None,
                    pull_features=True, topology="exact", size=None, _func="sphere_targets"):
-    """Both objects on one common topology by mapping to a sphere (SPEC.md section 6).
+    """Both objects on one common topology by mapping to a sphere (techniques §6).
 
     ``mapping``: the :func:`.sphere.sphere_map` method for both objects (``"auto"``,
     ``"central"``, ``"polar"``, ``"tutte"`` or ``"flow"``). ``features``: optional ``(K, 2)``
@@ -152,7 +152,7 @@ def _pairs_list(features, count, func):
 def sequence_stages(vertices, faces, mapping="auto", features=None, pull_features=True,
                     notes=None, topology="auto", size=None, estimate=None,
                     _func="sphere_sequence"):
-    """Two or more objects on one common topology by mapping to a sphere (SPEC.md section
+    """Two or more objects on one common topology by mapping to a sphere (docs/techniques.md section
     6), in stages: a generator yielding the name of each stage done (``"map 1"`` ...
     ``"map N"``, ``"align"``, then those of the common topology); its return value
     (``StopIteration.value``) is ``(points, faces, info)``: ``points`` a list of ``(K, 3)``
@@ -236,7 +236,7 @@ def sequence_stages(vertices, faces, mapping="auto", features=None, pull_feature
 
 def sphere_sequence(vertices, faces, mapping="auto", features=None, pull_features=True,
                     topology="auto", size=None):
-    """Two or more objects on one common topology by mapping to a sphere (SPEC.md section
+    """Two or more objects on one common topology by mapping to a sphere (docs/techniques.md section
     6): :func:`sequence_stages` run to the end. Returns ``(points, faces, info)``; the
     morph between objects ``j`` and ``j + 1`` at ``t`` is ``(1 - t) points[j] + t
     points[j + 1]``."""
@@ -251,7 +251,7 @@ def sphere_sequence(vertices, faces, mapping="auto", features=None, pull_feature
 
 def sphere_morph(vertices_a, faces_a, vertices_b, faces_b, t, mapping="auto", features=None,
                  pull_features=True):
-    """The intermediate object at ``t`` of the sphere-mapping morph (SPEC.md section 6):
+    """The intermediate object at ``t`` of the sphere-mapping morph (techniques §6):
     ``p(t) = (1 - t) A' + t B'`` on the overlay of :func:`sphere_targets`. Returns new
     ``(vertices (K, 3) float64, faces (T, 3) int64)``."""
     func = "sphere_morph"

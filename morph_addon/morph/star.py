@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Morphing star-shaped polyhedra (SPEC.md section 6).
+"""Morphing star-shaped polyhedra (techniques §6).
 
 A closed polyhedron is star-shaped when some point sees all of it; the set of such points,
 the **kernel**, is the intersection of the inner half-spaces of its faces::
@@ -229,7 +229,7 @@ def _kernel(v, f, func, label=""):
 
 
 def kernel_point(vertices, faces):
-    """A point strictly inside the kernel of a closed star-shaped mesh (SPEC.md section 6).
+    """A point strictly inside the kernel of a closed star-shaped mesh (techniques §6).
 
     The kernel is ``{x : n_f . (x - p_f) <= 0 for all faces f}`` (outward unit normals
     ``n_f``); the returned point is its Chebyshev centre, the solution of the linear
@@ -249,7 +249,7 @@ def kernel_point(vertices, faces):
 
 
 def is_star_shaped(vertices, faces, centre):
-    """Whether ``centre`` sees the whole mesh, and how many faces block (SPEC.md section 6).
+    """Whether ``centre`` sees the whole mesh, and how many faces block (techniques §6).
 
     ``centre`` is in the kernel when ``n_f . (c - p_f) < 0`` for every face (outward unit
     normals; degenerate faces are skipped); here strictly, by ``STRICT`` times the
@@ -299,7 +299,7 @@ def _icosphere(level):
 
 
 def sphere_directions(subdivisions):
-    """Unit directions of a subdivided icosahedron and its triangles (SPEC.md section 6).
+    """Unit directions of a subdivided icosahedron and its triangles (techniques §6).
 
     Level 0 is the icosahedron (12 directions, 20 triangles); each level splits every
     triangle into four at its edge midpoints, pushed onto the unit sphere: ``K = 10 * 4^s + 2``
@@ -340,7 +340,7 @@ def _directions(value, func, name="dirs"):
 
 
 def ray_mesh_hits(vertices, faces, origin, dirs):
-    """Distance along each ray ``origin + r d`` to its farthest hit (SPEC.md section 6).
+    """Distance along each ray ``origin + r d`` to its farthest hit (techniques §6).
 
     Vectorised Moller-Trumbore ray-triangle intersection: with ``e1 = v1 - v0``,
     ``e2 = v2 - v0``, ``w = origin - v0``, ``det = -d . (e1 x e2)``,
@@ -717,7 +717,7 @@ def _adaptive(items):
 
 
 def star_directions(meshes, centres=None):
-    """Ray directions sampling star-shaped meshes, and their triangles (SPEC.md section 6).
+    """Ray directions sampling star-shaped meshes, and their triangles (techniques §6).
 
     ``meshes``: a sequence of ``(vertices, faces)`` closed meshes (two for a morph, more
     for a sequence of morphs sharing one sampling); ``centres``: one point per mesh in its
@@ -806,7 +806,7 @@ def _level(subdivisions, func):
 
 def star_targets(vertices_a, faces_a, vertices_b, faces_b, subdivisions=None, centre_a=None,
                  centre_b=None, directions=None, _func="star_targets"):
-    """The two endpoint models of a star-shaped morph on one topology (SPEC.md section 6).
+    """The two endpoint models of a star-shaped morph on one topology (techniques §6).
 
     ``A'_d = c_A + r_A(d) d`` and ``B'_d = c_B + r_B(d) d`` for the directions ``d`` of
     :func:`star_directions` (``subdivisions=None``, the default: rays through the corners
@@ -843,7 +843,7 @@ def star_targets(vertices_a, faces_a, vertices_b, faces_b, subdivisions=None, ce
 
 def star_morph(vertices_a, faces_a, vertices_b, faces_b, t, subdivisions=None, centre_a=None,
                centre_b=None):
-    """Morph two star-shaped closed meshes by rays from kernel points (SPEC.md section 6).
+    """Morph two star-shaped closed meshes by rays from kernel points (techniques §6).
 
     ``p_d(t) = (1 - t) (c_A + r_A(d) d) + t (c_B + r_B(d) d)`` for the ``K`` unit directions
     ``d``, ``r_X(d)`` the distance from ``c_X`` to the surface of X along ``d``

@@ -1,6 +1,6 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Topology of triangle meshes: edges, boundary, manifoldness, components, genus (SPEC.md
-section 6).
+"""Topology of triangle meshes: edges, boundary, manifoldness, components, genus (techniques
+§6).
 
 For a closed, connected, orientable, manifold triangle mesh with ``V`` vertices, ``E``
 edges and ``F`` faces the Euler characteristic is ``chi = V - E + F = 2 - 2 g`` where ``g``
@@ -56,7 +56,7 @@ def _faces_only(f, func):
 
 
 def edges(faces):
-    """The undirected edges of a triangle mesh (SPEC.md section 6).
+    """The undirected edges of a triangle mesh (techniques §6).
 
     ``faces``: ``(F, 3)`` vertex indices. Returns a new ``(E, 2)`` int64 array of the distinct
     edges ``(u, v)`` with ``u < v``, rows sorted; ``E`` is the ``E`` of ``chi = V - E + F``.
@@ -66,7 +66,7 @@ def edges(faces):
 
 
 def boundary_edge_count(faces):
-    """Number of boundary edges, used by exactly one face (SPEC.md section 6).
+    """Number of boundary edges, used by exactly one face (techniques §6).
 
     0 for a closed surface; an open mesh (a hole, a cut) has boundary edges.
     """
@@ -75,7 +75,7 @@ def boundary_edge_count(faces):
 
 
 def nonmanifold_edge_count(faces):
-    """Number of non-manifold edges, shared by more than two faces (SPEC.md section 6)."""
+    """Number of non-manifold edges, shared by more than two faces (techniques §6)."""
     f = _faces_only(faces, "nonmanifold_edge_count")
     return int(np.count_nonzero(_mesh.half_edge_counts(f)[1] > 2))
 
@@ -107,7 +107,7 @@ def _fans(f):
 
 
 def nonmanifold_vertex_count(faces):
-    """Number of non-manifold vertices (faces forming several fans), SPEC.md section 6.
+    """Number of non-manifold vertices (faces forming several fans), techniques §6.
 
     Faces around a vertex are grouped through the edges (incident to it) that exactly two of
     them share; a manifold vertex has one group. Requires no non-manifold edges (ValueError).
@@ -121,7 +121,7 @@ def nonmanifold_vertex_count(faces):
 
 
 def connected_components(vertices, faces):
-    """Connected components of a mesh: one label per vertex (SPEC.md section 6).
+    """Connected components of a mesh: one label per vertex (techniques §6).
 
     Two vertices are connected when a chain of face edges joins them. Returns a new ``(N,)``
     int64 array of labels ``0..C-1`` numbered in order of each component's lowest vertex
@@ -134,7 +134,7 @@ def connected_components(vertices, faces):
 
 
 def euler_characteristic(vertices, faces):
-    """Euler characteristic ``chi = V - E + F`` (SPEC.md section 6).
+    """Euler characteristic ``chi = V - E + F`` (techniques §6).
 
     ``V`` counts the vertices used by at least one face (loose vertices are ignored), ``E``
     the distinct edges, ``F`` the faces. ``chi = 2 - 2 g`` for a closed connected orientable
@@ -182,7 +182,7 @@ def _genus(v, f, func):
 
 
 def genus(vertices, faces):
-    """Genus ``g = (2 - chi) / 2``, ``chi = V - E + F``, of a closed mesh, SPEC.md section 6.
+    """Genus ``g = (2 - chi) / 2``, ``chi = V - E + F``, of a closed mesh, techniques §6.
 
     The mesh must be closed (no boundary edges), manifold (no edge shared by more than two
     faces, no vertex where several fans touch), connected, consistently oriented and without
@@ -195,7 +195,7 @@ def genus(vertices, faces):
 
 
 def validate_closed_genus0(vertices, faces):
-    """Check that a mesh is a closed connected manifold of genus 0 (SPEC.md section 6).
+    """Check that a mesh is a closed connected manifold of genus 0 (techniques §6).
 
     The conditions of :func:`genus` plus ``g = 0`` (``chi = 2``); returns None or raises
     ValueError (e.g. ``"validate_closed_genus0: genus is 1 (chi = 0), not 0"``).

@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Bend (SPEC 4): Barr's (1984) global bend, the axis curves toward Direction with
+"""Bend (techniques §4): Barr's (1984) global bend, the axis curves toward Direction with
 curvature k from Bend Center on."""
 
 from bpy.props import EnumProperty, FloatProperty
@@ -14,7 +14,7 @@ class Bend(Kind):
     number = 2
     label = "Bend"
     icon = 'MOD_CURVE'
-    description = "Barr's bend: the axis curves toward Direction with curvature k (SPEC 4)"
+    description = "Barr's bend: the axis curves toward Direction with curvature k (techniques §4)"
     params = ('axis', 'bend_direction', 'bend_rate', 'bend_center', 'use_limits',
               'limit_min', 'limit_max')
     finite_output = True

@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Blend Space (SPEC 0, blend shapes): shape keys placed at points of a 1D or 2D space,
+"""Blend Space (techniques §0, blend shapes): shape keys placed at points of a 1D or 2D space,
 mixed by one keyframable position: P = B + sum w_i (T_i - B), with barycentric weights
 over the targets' Delaunay triangulation (piecewise linear in 1D)."""
 
@@ -77,7 +77,7 @@ class BlendSpace(Kind):
     label = "Blend Space"
     icon = 'SHAPEKEY_DATA'
     description = ("Shape keys placed at points of a 1D or 2D space, mixed by one keyframable "
-                   "position: P = B + sum w_i (T_i - B) with barycentric weights (SPEC 0)")
+                   "position: P = B + sum w_i (T_i - B) with barycentric weights (techniques §0)")
     params = ('blend_dimensions', 'blend_position')
     uses_frame = False
     add_operator = "morph.add_blend_space"

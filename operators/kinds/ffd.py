@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""FFD (SPEC 5): Sederberg-Parry free-form deformation, a trivariate Bernstein (Bezier)
+"""FFD (techniques §5): Sederberg-Parry free-form deformation, a trivariate Bernstein (Bezier)
 map controlled by a real Blender Lattice object: its box (object transform, shear
 included) is the undeformed parallelepiped, its points' deformed positions the control
 points. Deformation tools from two lattices, hierarchies (a child lattice acts before its
@@ -25,7 +25,7 @@ class FreeForm(Kind):
     label = "FFD"
     icon = 'LATTICEDATA'
     description = ("Sederberg-Parry free-form deformation: a trivariate Bernstein (Bezier) "
-                   "map controlled by a Blender Lattice object (SPEC 5)")
+                   "map controlled by a Blender Lattice object (techniques §5)")
     params = ('ffd_outside', 'ffd_falloff')
     uses_frame = False
     add_operator = "morph.add_ffd"

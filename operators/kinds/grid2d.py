@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""2D Grid (SPEC 2): bilinear deformation by a grid of cells, a flat Blender Lattice
+"""2D Grid (techniques §2): bilinear deformation by a grid of cells, a flat Blender Lattice
 (points W = 1) in its local XY plane:
 P = (1-v)((1-u)P00 + uP10) + v((1-u)P01 + uP11); the normal coordinate is carried."""
 
@@ -19,7 +19,7 @@ class Grid2D(Kind):
     label = "2D Grid"
     icon = 'MESH_GRID'
     description = ("Bilinear deformation by a grid of cells (a flat Blender Lattice, "
-                   "points W = 1) in its local XY plane (SPEC 2)")
+                   "points W = 1) in its local XY plane (techniques §2)")
     params = ()
     uses_frame = False
     add_operator = "morph.add_grid2d"

@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Matrix Field (SPEC 4): any point-dependent matrix, p' = M(p) p, with nine safe
+"""Matrix Field (techniques §4): any point-dependent matrix, p' = M(p) p, with nine safe
 expressions in x, y, z, t (seconds), a, b, c."""
 
 from bpy.props import FloatProperty, StringProperty
@@ -30,7 +30,7 @@ class MatrixField(Kind):
     number = 3
     label = "Matrix Field"
     icon = 'MOD_LATTICE'
-    description = "p' = M(p) p with nine expressions in x, y, z, t, a, b, c (SPEC 4)"
+    description = "p' = M(p) p with nine expressions in x, y, z, t, a, b, c (techniques §4)"
     params = MATRIX_ENTRIES + ('param_a', 'param_b', 'param_c')
     finite_output = True
     properties = {**{f"m{r}{c}": _matrix_entry(r, c) for r in range(3) for c in range(3)},

@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Polyline (SPEC 3): vertices keep their place relative to a polyline's segments (a Poly
+"""Polyline (techniques §3): vertices keep their place relative to a polyline's segments (a Poly
 curve) as it is edited: each vertex belongs to a segment (the boundary lines are the
 bisectors between segments and the perpendiculars at the ends), with its signed distance
 d and ratio r = d2/d1 kept. Bind records the polyline in a rigid frame of its plane; the
@@ -38,7 +38,7 @@ class Polyline(Kind):
     label = "Polyline"
     icon = 'IPO_LINEAR'
     description = ("Vertices keep their position relative to a polyline's segments "
-                   "(a Poly curve) as it is edited (SPEC 3)")
+                   "(a Poly curve) as it is edited (techniques §3)")
     params = ()
     uses_frame = False
     add_operator = "morph.add_polyline"

@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Taper (SPEC 4): scale across the axis by s(z) = (max z - z) / (max z - min z), or from
+"""Taper (techniques §4): scale across the axis by s(z) = (max z - z) / (max z - min z), or from
 Start to End Scale: x' = s x, y' = s y."""
 
 from bpy.props import FloatProperty
@@ -14,7 +14,7 @@ class Taper(Kind):
     label = "Taper"
     icon = 'MOD_SIMPLEDEFORM'
     description = ("Scale across the axis by s(z) = (max z - z) / (max z - min z) "
-                   "(SPEC 4), or from Start to End Scale")
+                   "(techniques §4), or from Start to End Scale")
     params = ('axis', 'start_scale', 'end_scale', 'use_limits', 'limit_min', 'limit_max')
     finite_output = True
     # s(z) = start + (end - start) (z - zmin) / (zmax - zmin)

@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Twist (SPEC 4): rotate about the axis by theta = k z:
+"""Twist (techniques §4): rotate about the axis by theta = k z:
 x' = x cos kz - y sin kz, y' = x sin kz + y cos kz."""
 
 from bpy.props import FloatProperty
@@ -13,7 +13,7 @@ class Twist(Kind):
     number = 1
     label = "Twist"
     icon = 'MOD_SCREW'
-    description = "Rotate about the axis by theta = k z (SPEC 4)"
+    description = "Rotate about the axis by theta = k z (techniques §4)"
     params = ('axis', 'twist_factor', 'use_limits', 'limit_min', 'limit_max')
     finite_output = True
     properties = {

@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Warp (SPEC 1): seed vertices move by D, a vertex i edges away by S(i) D with
+"""Warp (techniques §1): seed vertices move by D, a vertex i edges away by S(i) D with
 S(i) = 1 - (i/(n+1))^(k+1) (k >= 0), (1 - i/(n+1))^(1-k) (k < 0). The distances i are
 computed once per seeds/metric/rest shape and kept in the object's cache; only the
 pull is redone when D changes."""
@@ -27,7 +27,7 @@ class Warp(Kind):
     number = 4
     label = "Warp"
     icon = 'MOD_WARP'
-    description = "Seeds move by D, vertices i edges away by S(i) D (SPEC 1)"
+    description = "Seeds move by D, vertices i edges away by S(i) D (techniques §1)"
     params = ('seed_group', 'displacement', 'reach', 'shape', 'metric')
     needs_binding = True
     finite_output = True        # warp.displace refuses a non-finite result

@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""The blend space (SPEC 0) as a Morph deformer: shape keys at points of a 1D or 2D space,
+"""The blend space (techniques §0) as a Morph deformer: shape keys at points of a 1D or 2D space,
 mixed by a keyframable position (or a control Empty), compared with the numpy core:
 evaluated = base + sum_i w_i (key_i - base)."""
 

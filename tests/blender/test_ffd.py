@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""FFD with real Blender lattices (SPEC 5): the evaluated mesh equals the numpy core's
+"""FFD with real Blender lattices (techniques §5): the evaluated mesh equals the numpy core's
 trivariate Bernstein map of the lattice's world-space control points, for keyframed
 points, lattice shape keys, a moving tool (a), an object moving through the tool (b),
 simulated points (c), drag-a-point, resolution changes, continuity, hierarchy and the

@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Morph Objects (SPEC 6) and Capture as Shape Key (SPEC 0) in Blender: shape keys on a
+"""Morph Objects (techniques §6) and Capture as Shape Key (techniques §0) in Blender: shape keys on a
 common topology, driven by a keyframable morph factor that plays without the add-on."""
 
 import os

@@ -1,6 +1,6 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Viewport overlays: the warp's moved vertices coloured by S(i) (SPEC 1), the polyline's
-boundary lines (SPEC 3), the toggles in the Viewport Overlays popover. Background mode
+"""Viewport overlays: the warp's moved vertices coloured by S(i) (techniques §1), the polyline's
+boundary lines (techniques §3), the toggles in the Viewport Overlays popover. Background mode
 has no viewport, so the geometry the draw callback would send to the GPU is checked."""
 
 import types

@@ -1,7 +1,7 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """2D grid (a flat Blender Lattice) and polyline (a Poly curve) deformers: the evaluated
 mesh equals the numpy core's bilinear grid map and polyline reconstruction, in the control
-object's local XY plane, with the normal coordinate carried unchanged (SPEC 2 and 3)."""
+object's local XY plane, with the normal coordinate carried unchanged (techniques §2 and 3)."""
 
 import math
 import os
@@ -236,7 +236,7 @@ class TestPolyline(MorphTestCase):
 
     def test_scaled_object_rigid_motion_and_edges_in_world(self):
         """On a rotated, non-uniformly scaled object, rotating the polyline rigidly in its
-        plane moves the mesh rigidly in the world (SPEC 3: rigid-motion covariance)."""
+        plane moves the mesh rigidly in the world (techniques §3: rigid-motion covariance)."""
         obj = self.strip()
         obj.scale = (1.0, 3.0, 1.0)
         obj.rotation_euler = (0.3, 0.0, 0.4)

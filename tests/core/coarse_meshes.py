@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Coarse, sharp test meshes and a two-sided Hausdorff distance (SPEC.md section 6).
+"""Coarse, sharp test meshes and a two-sided Hausdorff distance (techniques §6).
 
 Every generator returns ``(vertices (N, 3) float64, faces (F, 3) int64)``, closed and
 oriented outward. The star-shaped ones are radial graphs seen from the origin (every face

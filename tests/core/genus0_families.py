@@ -1,6 +1,6 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Families of closed genus-0 triangle meshes that defeat the cheaper sphere mappings (SPEC.md
-section 6, "Mapping to a sphere"), generated with numpy.
+"""Families of closed genus-0 triangle meshes that defeat the cheaper sphere mappings (techniques
+§6, "Mapping to a sphere"), generated with numpy.
 
 Every generator returns ``(vertices (N, 3) float64, faces (F, 3) int64)``: a closed, manifold,
 connected, genus-0 simplicial complex oriented outward (positive signed volume), with no

@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Genus-0 test meshes that are not star-shaped (SPEC.md section 6, mapping to a sphere),
+"""Genus-0 test meshes that are not star-shaped (techniques §6, mapping to a sphere),
 plus convex ones, generated with numpy.
 
 Every generator returns ``(vertices (N, 3) float64, faces (F, 3) int64)``: a closed, manifold,

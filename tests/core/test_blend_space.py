@@ -1,6 +1,6 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """Tests of morph_addon.blend_space: blend-shape weights from a 1D or 2D position
-(SPEC.md section 0, blend shapes)."""
+(techniques §0, blend shapes)."""
 
 import unittest
 import warnings

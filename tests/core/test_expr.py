@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Tests of morph_addon.expr, the safe matrix-field expression compiler (SPEC.md section 4)."""
+"""Tests of morph_addon.expr, the safe matrix-field expression compiler (techniques §4)."""
 
 import ast
 import math

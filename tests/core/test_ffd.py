@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Tests of morph_addon.ffd, free-form deformation (SPEC.md section 5)."""
+"""Tests of morph_addon.ffd, free-form deformation (techniques §5)."""
 
 import inspect
 import math
@@ -1001,13 +1001,13 @@ class TestDocs(unittest.TestCase):
             if not (callable(obj)):
                 continue
             with self.subTest(name=name):
-                self.assertRegex(inspect.getdoc(obj) or "", r"SPEC\.md section 5")
+                self.assertRegex(inspect.getdoc(obj) or "", r"techniques §5")
         for cls in (ffd.FFD, ffd.HierarchicalFFD):
             for name, member in vars(cls).items():
                 if name.startswith("_"):
                     continue
                 with self.subTest(cls=cls.__name__, member=name):
-                    self.assertRegex(inspect.getdoc(member) or "", r"SPEC\.md section 5")
+                    self.assertRegex(inspect.getdoc(member) or "", r"techniques §5")
 
     def test_all_names_exist(self):
         for name in ("local_coords", "lattice_points", "MAX_DEGREE", "bernstein", "deform",

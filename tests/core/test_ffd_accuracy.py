@@ -1,6 +1,6 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """FFD accuracy: an undeformed lattice leaves points where they are, anywhere and at any
-degree, and the float32 path's rounding (SPEC.md section 5; issue 14 item 4)."""
+degree, and the float32 path's rounding (techniques §5; issue 14 item 4)."""
 
 import unittest
 

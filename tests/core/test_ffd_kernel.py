@@ -1,6 +1,6 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """The FFD per-frame kernel (factored per-axis contraction, blocks, threads) against a
-brute-force Bernstein sum (SPEC.md section 5; issue 15), and morph_addon.parallel."""
+brute-force Bernstein sum (techniques §5; issue 15), and morph_addon.parallel."""
 
 import math
 import threading

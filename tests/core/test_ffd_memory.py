@@ -1,6 +1,6 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """FFD binding memory: per-axis tables (grows with the degree sum), the estimate
-``ffd.binding_bytes`` and a clean MemoryError (SPEC.md section 5; issue 12 item 4)."""
+``ffd.binding_bytes`` and a clean MemoryError (techniques §5; issue 12 item 4)."""
 
 import tracemalloc
 import unittest

@@ -1,6 +1,6 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """The FFD package layout (issue 13): every ``ffd.X`` used in the repository exists, each
-module names the SPEC section it implements, and no docstring carries a timing."""
+module names the docs/techniques.md section it implements, and no docstring carries a timing."""
 
 import ast
 import importlib
@@ -88,7 +88,7 @@ class TestPackage(unittest.TestCase):
     def test_modules_name_their_spec_section(self):
         for module in _modules():
             with self.subTest(module=module.__name__):
-                self.assertRegex(inspect.getdoc(module) or "", r"SPEC\.md section 5")
+                self.assertRegex(inspect.getdoc(module) or "", r"techniques §5")
 
     def test_no_timings_in_docstrings(self):
         for module in _modules():

@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Seeded fuzzing of the sphere-mapping guarantee (SPEC.md section 6, "Mapping to a sphere"):
+"""Seeded fuzzing of the sphere-mapping guarantee (techniques §6, "Mapping to a sphere"):
 random members of the :mod:`.genus0_families` (combs with fan and ladder caps, star prisms,
 spirals, legs with slivers, random simplicial spheres), randomly moved, scaled, turned
 inward, given as float32, or broken into non-simplicial input. Every valid one must map with

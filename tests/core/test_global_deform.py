@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Tests of morph_addon.global_deform (SPEC.md section 4) and of package hygiene."""
+"""Tests of morph_addon.global_deform (techniques §4) and of package hygiene."""
 
 import ast
 import importlib.util
@@ -486,7 +486,7 @@ class TestPackage(unittest.TestCase):
                 with self.subTest(function=name):
                     self.assertIn(name, module.__all__)
                     doc = inspect.getdoc(getattr(module, name)) or ""
-                    self.assertRegex(doc, r"SPEC\.md section [0-9]")
+                    self.assertRegex(doc, r"techniques §[0-9]")
 
 
 if __name__ == "__main__":

@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Tests of morph_addon.grid2d, two-dimensional grid deformation (SPEC.md section 2)."""
+"""Tests of morph_addon.grid2d, two-dimensional grid deformation (techniques §2)."""
 
 import unittest
 
@@ -86,7 +86,7 @@ class TestBind(unittest.TestCase):
 
 class TestDeform(unittest.TestCase):
     def test_seed_example_weights(self):
-        # Move the four corners of cell (5, 2) by known amounts: the equations of SPEC.md
+        # Move the four corners of cell (5, 2) by known amounts: the equations of docs/techniques.md
         # section 2 weight them (1-u)(1-v) = 0.12 on P00, u(1-v) = 0.18 on P10,
         # (1-u)v = 0.28 on P01, uv = 0.42 on P11.
         b = grid2d.bind([A], ORIGIN, 1.0, COUNTS)

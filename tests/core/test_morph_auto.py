@@ -1,6 +1,6 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """Tests of morph_addon.morph.morph / correspond (method choice) and package hygiene
-(SPEC.md section 6)."""
+(techniques §6)."""
 
 import ast
 import inspect
@@ -110,15 +110,15 @@ class TestMorphPackage(unittest.TestCase):
 
     def test_public_docstrings(self):
         self.assertIn("morph", morph_addon.__all__)
-        self.assertRegex(inspect.getdoc(M), r"SPEC\.md section 6")
+        self.assertRegex(inspect.getdoc(M), r"techniques §6")
         for module, names in self.PUBLIC.items():
-            self.assertRegex(inspect.getdoc(module), r"SPEC\.md\s+section 6")
+            self.assertRegex(inspect.getdoc(module), r"techniques\s+§6")
             for name in names:
                 with self.subTest(function=name):
                     self.assertIn(name, module.__all__)
                     self.assertIn(name, M.__all__)
                     self.assertRegex(inspect.getdoc(getattr(module, name)) or "",
-                                     r"SPEC\.md\s+section 6")
+                                     r"techniques\s+§6")
 
 
 if __name__ == "__main__":

@@ -1,6 +1,6 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """Tests of morph_addon.morph.overlay: the common topology of two sphere-mapped meshes
-(SPEC.md section 6, "Mapping to a sphere").
+(techniques §6, "Mapping to a sphere").
 
 The sphere maps are made here from star-shaped test meshes by central projection
 ``normalize(v - centre)`` (fold-over free), or are the unit directions of (perturbed)

@@ -1,6 +1,6 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """Tests of morph_addon.morph.resample: a resampled common topology of sphere-mapped meshes
-at a chosen size (SPEC.md section 6, "Mapping to a sphere"), and of sequences of objects
+at a chosen size (techniques §6, "Mapping to a sphere"), and of sequences of objects
 by mapping to a sphere (morph_addon.morph.spherical.sphere_sequence).
 
 The bars: both endpoints within 1% of the bounding-box diagonal (the sampled two-sided

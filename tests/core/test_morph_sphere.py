@@ -1,6 +1,6 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """Tests of morph_addon.morph.sphere: mapping genus-0 meshes onto the sphere without fold-overs
-(SPEC.md section 6, "Mapping to a sphere"), and of the test meshes in nonstar_meshes."""
+(techniques §6, "Mapping to a sphere"), and of the test meshes in nonstar_meshes."""
 
 import math
 import time

@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Morphing by mapping to a sphere (SPEC.md section 6): both objects on the sphere, their
+"""Morphing by mapping to a sphere (techniques §6): both objects on the sphere, their
 overlay as the common topology, mapped back onto both. The meshes are generated
 (tests/core/nonstar_meshes.py, test_morph_meshes.py), not hand-picked."""
 

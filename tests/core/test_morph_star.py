@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Tests of morph_addon.morph.star and .sampling (SPEC.md section 6)."""
+"""Tests of morph_addon.morph.star and .sampling (techniques §6)."""
 
 import math
 import time

@@ -1,6 +1,6 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Star-shaped sampling keeps the corners and creases of coarse, sharp meshes (SPEC.md
-section 6): the two-sided Hausdorff distance between each endpoint and its object stays
+"""Star-shaped sampling keeps the corners and creases of coarse, sharp meshes (techniques
+§6): the two-sided Hausdorff distance between each endpoint and its object stays
 below 1% of the object's bounding-box diagonal, and the common mesh is a valid closed
 triangle mesh."""
 

@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Tests of morph_addon.morph.topology and .same (SPEC.md section 6)."""
+"""Tests of morph_addon.morph.topology and .same (techniques §6)."""
 
 import unittest
 

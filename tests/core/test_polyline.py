@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Tests of morph_addon.polyline, polyline deformation (SPEC.md section 3)."""
+"""Tests of morph_addon.polyline, polyline deformation (techniques §3)."""
 
 import math
 import time
@@ -251,7 +251,7 @@ class TestContinuity(unittest.TestCase):
         ys = np.linspace(-6.0, 9.5, 32)
         start = np.stack((np.zeros_like(ys), ys), axis=1)        # x = 0, normal (1, 0)
         # (near x = 0 the two segments' regions meet in the point (0, 10) where the cut of
-        # segment 0 shrinks to nothing: the SPEC's construction itself is not continuous there)
+        # segment 0 shrinks to nothing: the the techniques' construction itself is not continuous there)
         xs = np.concatenate((np.linspace(-6.0, -0.5, 12), np.linspace(0.5, 9.5, 19)))
         end = np.stack((xs, np.full_like(xs, 10.0)), axis=1)     # y = 10, normal (0, 1)
         rng = np.random.default_rng(5)

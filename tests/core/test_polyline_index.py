@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""polyline.bind's indexed search against the exhaustive rule it replaces (SPEC.md section 3).
+"""polyline.bind's indexed search against the exhaustive rule it replaces (techniques §3).
 
 ``_reference_bind`` is a frozen copy of the exhaustive binding bind used before the index
 (every point tested against every segment). The indexed search must give the same segment,

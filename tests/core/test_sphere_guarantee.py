@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""The guarantee behind ``sphere_map(..., method="auto")`` (SPEC.md section 6, "Mapping to a
+"""The guarantee behind ``sphere_map(..., method="auto")`` (techniques §6, "Mapping to a
 sphere"): every closed, connected, orientable genus-0 simplicial complex maps with zero
 fold-overs; meshes that are not simplicial complexes are refused by name. The families are
 those of :mod:`.genus0_families` (combs, star prisms, spirals, legs with slivers, random

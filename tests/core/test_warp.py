@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Tests of morph_addon.warp: falloff, distances and pull (SPEC.md section 1)."""
+"""Tests of morph_addon.warp: falloff, distances and pull (techniques §1)."""
 
 import collections
 import math

@@ -45,11 +45,14 @@ BYTES_PER_TRIANGLE = {"exact": 1000, "resampled": 1500}
 CORE_METHOD = {'AUTO': "auto", 'SAME': "same", 'STAR': "star", 'AXIAL': "axial",
                'SPHERE': "sphere"}
 MAPPINGS = (
-    ('AUTO', "Auto", "The first mapping that gives no fold-over: central, polar, Tutte, flow"),
+    ('AUTO', "Auto", "The first mapping that gives no fold-over: central, polar, Tutte, "
+                     "gnomonic (never fails on a valid genus-0 mesh), flow"),
     ('CENTRAL', "Central Projection", "Project from a point of the kernel (star-shaped only)"),
     ('POLAR', "Polar", "Harmonic latitude and longitude between two poles, latitude by area "
                        "(long, branching and coiled shapes)"),
     ('TUTTE', "Tutte", "Tutte embedding, inverse stereographic projection, Moebius centring"),
+    ('GNOMONIC', "Gnomonic", "Tutte embedding away from a tree, gnomonic projection: "
+                             "fold-free for every genus-0 mesh"),
     ('FLOW', "Curvature Flow", "Conformalized mean curvature flow onto a sphere"),
 )
 FEATURE_PREFIX = "Feature"
@@ -128,9 +131,12 @@ class MORPH_OT_morph_objects(SteppedOperator, bpy.types.Operator):
 
     method: EnumProperty(name="Method", items=METHODS, default='AUTO',
                          description="How the correspondence between the objects is built")
-    subdivisions: IntProperty(name="Star Resolution", default=4, min=1, max=6,
+    subdivisions: IntProperty(name="Star Resolution", default=0, min=0, max=6,
                               description="Icosahedron subdivisions of the ray directions "
-                                          "(star-shaped): 10 * 4^n + 2 vertices")
+                                          "(star-shaped): 10 * 4^n + 2 rays; 0: Auto, rays "
+                                          "following the objects' resolution and through their "
+                                          "corners and sharp edges (two objects; a sequence "
+                                          "uses 4, the same rays for every object)")
     slices: IntProperty(name="Slices", default=32, min=2, max=512,
                         description="Slices along the axis (axial method)")
     rays: IntProperty(name="Rays per Slice", default=64, min=3, max=1024,
@@ -173,14 +179,16 @@ class MORPH_OT_morph_objects(SteppedOperator, bpy.types.Operator):
         sphere = {"mapping": self.mapping.lower()}
         if features is not None:
             sphere["features"] = features
+        subdivisions = self.subdivisions or (
+            None if len(getattr(self, "_others", ()) or ()) <= 1 else 4)
         if method == "star":
-            return {"subdivisions": self.subdivisions}
+            return {"subdivisions": subdivisions}
         if method == "axial":
             return {"slices": self.slices, "rays": self.rays}
         if method == "sphere":
             return sphere
         if method == "auto":
-            return {"subdivisions": self.subdivisions, "slices": self.slices, "rays": self.rays,
+            return {"subdivisions": subdivisions, "slices": self.slices, "rays": self.rays,
                     **sphere}
         return {}
 

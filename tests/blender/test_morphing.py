@@ -238,7 +238,9 @@ class TestMorphObjects(MorphTestCase):
 
     def test_auto_takes_sphere_mapping_for_a_sequence(self):
         from tests.core import nonstar_meshes
-        u = mesh_object("U", *nonstar_meshes.u_block(), scale=0.2)
+        # A helix: no kernel point sees it all and its slices cut it in separate outlines,
+        # so neither star-shaped nor axial sampling takes the sequence.
+        u = mesh_object("U", *nonstar_meshes.helix(rings=60), scale=0.5)
         bpy.ops.mesh.primitive_uv_sphere_add(segments=16, ring_count=8, location=(3, 0, 0))
         sphere = bpy.context.object
         bpy.ops.mesh.primitive_cube_add(location=(6, 0, 0))

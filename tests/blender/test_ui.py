@@ -207,6 +207,7 @@ class TestSidebar(MorphTestCase):
             log = []
             panel = Drawer(log)
             panel.method = method
+            panel.topology = 'AUTO'
             panel.bl_rna = _operator_rna("morph.morph_objects")
             cls.draw(panel, bpy.context)
             drawn = {e[1] for e in log if e[0] == "prop"}

@@ -54,7 +54,14 @@ from typing import Callable
 REPO = Path(__file__).resolve().parent
 VENV_ROOT = REPO / ".venv"
 DIST = REPO / "dist"
-ADDON_MODULE = "bl_ext.user_default.morph"
+def _manifest_id(repo=os.path.dirname(os.path.abspath(__file__))):
+    """The extension's id, spelled once: in blender_manifest.toml."""
+    with open(os.path.join(repo, "blender_manifest.toml"), encoding="utf-8") as fh:
+        return re.search(r'^id\s*=\s*"([^"]+)"', fh.read(), re.MULTILINE).group(1)
+
+
+# The add-on's module: extensions of the "user_default" repository are bl_ext.user_default.<id>.
+ADDON_MODULE = "bl_ext.user_default." + _manifest_id()
 IS_WINDOWS = os.name == "nt"
 
 

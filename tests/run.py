@@ -25,6 +25,7 @@ Prints ``BLENDER-TESTS: <P> passed, <F> failed, <S> skipped`` (``DEMO-TESTS`` wi
 """
 
 import os
+import re
 import sys
 
 # A Blender binary imports bpy before it runs a --python script; plain Python hasn't.
@@ -36,7 +37,14 @@ import subprocess  # noqa: E402
 import tempfile  # noqa: E402
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-ADDON = "bl_ext.user_default.morph"
+def _manifest_id(repo=os.path.dirname(os.path.dirname(os.path.abspath(__file__)))):
+    """The extension's id, spelled once: in blender_manifest.toml."""
+    with open(os.path.join(repo, "blender_manifest.toml"), encoding="utf-8") as fh:
+        return re.search(r'^id\s*=\s*"([^"]+)"', fh.read(), re.MULTILINE).group(1)
+
+
+# The add-on's module: extensions of the "user_default" repository are bl_ext.user_default.<id>.
+ADDON = "bl_ext.user_default." + _manifest_id()
 USER_DIR_VARS = (
     # Blender reads these before BLENDER_USER_RESOURCES: drop them when isolating.
     "BLENDER_USER_CONFIG", "BLENDER_USER_SCRIPTS", "BLENDER_USER_EXTENSIONS",

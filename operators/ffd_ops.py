@@ -146,14 +146,7 @@ class MORPH_OT_add_ffd(bpy.types.Operator):
         if self.to_active and (active is None or active.kind != 'FFD'):
             self.report({'ERROR'}, "The active deformer is not an FFD")
             return {'CANCELLED'}
-        n = len(obj.data.vertices)
-        try:
-            budget.check(budget.ffd_binding_bytes(n, [r - 1 for r in self.resolution]),
-                         f"Binding '{obj.name}' ({n:,} vertices) to a "
-                         f"{'x'.join(map(str, self.resolution))} lattice",
-                         "choose fewer lattice points")
-        except budget.OverBudget as exc:
-            self.report({'ERROR'}, f"Nothing added: {exc}")
+        if not self._within_budget(len(obj.data.vertices), f"'{obj.name}' ("):
             return {'CANCELLED'}
         lat = d = None
         try:
@@ -193,14 +186,7 @@ class MORPH_OT_add_ffd(bpy.types.Operator):
         thin = max(float(size.max()) * 0.05, 1e-3)
         size = np.maximum(size, thin) * (1.0 + self.margin)
         world = Matrix.Translation(Vector((lo + hi) / 2.0)) @ Matrix.Diagonal(Vector((*size, 1.0)))
-        largest = max(len(o.data.vertices) for o in meshes)
-        try:
-            budget.check(budget.ffd_binding_bytes(largest, [r - 1 for r in self.resolution]),
-                         f"Binding {largest:,} vertices to a "
-                         f"{'x'.join(map(str, self.resolution))} lattice",
-                         "choose fewer lattice points")
-        except budget.OverBudget as exc:
-            self.report({'ERROR'}, f"Nothing added: {exc}")
+        if not self._within_budget(max(len(o.data.vertices) for o in meshes), "("):
             return {'CANCELLED'}
         obj = context.object
         collection = obj.users_collection[0] if obj.users_collection else context.scene.collection
@@ -225,6 +211,18 @@ class MORPH_OT_add_ffd(bpy.types.Operator):
         else:
             self.report({'INFO'}, message)
         return {'FINISHED'}
+
+    def _within_budget(self, n, who):
+        """Refuse (reported) a binding of ``n`` vertices above the memory budget."""
+        try:
+            budget.check(budget.ffd_binding_bytes(n, [r - 1 for r in self.resolution]),
+                         f"Binding {who}{n:,} vertices) to a "
+                         f"{'x'.join(map(str, self.resolution))} lattice",
+                         "choose fewer lattice points")
+        except budget.OverBudget as exc:
+            self.report({'ERROR'}, f"Nothing added: {exc}")
+            return False
+        return True
 
     @staticmethod
     def _roll_back(obj, lat, d):

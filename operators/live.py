@@ -514,13 +514,7 @@ def _rescue_reference(obj, cache, kb):
     """Morph's live key became the reference key in this session (the Basis was deleted,
     or the live key was moved to the top): make it the Basis again with the rest shape
     Morph knows, and hand it over to the user."""
-    n = len(obj.data.vertices)
-    restored = (cache.reference is not None and cache.reference.shape[0] == n
-                and bool(np.isfinite(cache.reference).all()))
-    if restored:
-        flat = np.ascontiguousarray(cache.reference, dtype=np.float32).ravel()
-        kb.points.foreach_set("co", flat)
-        obj.data.vertices.foreach_set("co", flat)
+    restored = _restore_rest(obj, cache, kb)
     if ownership.is_legacy_live_name(kb.name):
         kb.name = "Basis"
     obj.morph.live_key = ""
@@ -529,6 +523,19 @@ def _rescue_reference(obj, cache, kb):
     return ("The Morph shape key had become the reference key: "
             + ("the rest shape was restored" if restored else
                "it is now the Basis (the rest shape before it could not be recovered)"))
+
+
+def _restore_rest(obj, cache, kb):
+    """Write the rest shape Morph knows (this session) into key ``kb`` and the mesh; False
+    when it is not known (or not finite)."""
+    n = len(obj.data.vertices)
+    if cache.reference is None or cache.reference.shape[0] != n or not np.isfinite(
+            cache.reference).all():
+        return False
+    flat = np.ascontiguousarray(cache.reference, dtype=np.float32).ravel()
+    kb.points.foreach_set("co", flat)
+    obj.data.vertices.foreach_set("co", flat)
+    return True
 
 
 def _rescue_bake_reference(obj, cache):
@@ -542,13 +549,7 @@ def _rescue_bake_reference(obj, cache):
     entry = next(((name, fp) for name, fp in entries if name == ref.name), None)
     if entry is None or (entry[1] and not ownership.holds(ref, entry[1])):
         return None
-    n = len(obj.data.vertices)
-    restored = (cache.reference is not None and cache.reference.shape[0] == n
-                and bool(np.isfinite(cache.reference).all()))
-    if restored:
-        flat = np.ascontiguousarray(cache.reference, dtype=np.float32).ravel()
-        ref.points.foreach_set("co", flat)
-        obj.data.vertices.foreach_set("co", flat)
+    restored = _restore_rest(obj, cache, ref)
     stack.bake_keys = ownership.format_bake_entries([e for e in entries if e != entry])
     ref.name = "Basis"
     cache.touched = True

@@ -61,7 +61,11 @@ def _manifest_id(repo=os.path.dirname(os.path.abspath(__file__))):
 
 
 # The add-on's module: extensions of the "user_default" repository are bl_ext.user_default.<id>.
-ADDON_MODULE = "bl_ext.user_default." + _manifest_id()
+# (None where this file runs without the checkout: the packaged-core step copies it alone.)
+try:
+    ADDON_MODULE = "bl_ext.user_default." + _manifest_id()
+except OSError:
+    ADDON_MODULE = None
 IS_WINDOWS = os.name == "nt"
 
 

@@ -584,9 +584,16 @@ def _result_applied(obj, cache):
     return cache.applied_notice
 
 
-def ensure_live_key(obj):
-    """The stack's live key, checked; a new one when there is none that is Morph's."""
-    kb = live_key(obj)
+def ensure_live_key(obj, settled=False):
+    """The stack's live key, checked; a new one when there is none that is Morph's.
+    ``settled``: ``_verify_live_key`` just ran, so a claim still standing is proven (it is
+    not proven a second time)."""
+    if settled:
+        kb = claimed_key(obj)
+        if kb is not None and kb == obj.data.shape_keys.reference_key:
+            kb = None
+    else:
+        kb = live_key(obj)
     if kb is not None:
         return kb
     stack = obj.morph
@@ -688,7 +695,7 @@ def _write(obj, coords):
         sink(coords)
         return None
     notice = _verify_live_key(obj, _caches.get(object_key(obj)))
-    kb = ensure_live_key(obj)
+    kb = ensure_live_key(obj, settled=True)
     keys = obj.data.shape_keys
     _enforce_live_key_settings(kb, keys)
     kb.points.foreach_set("co", coords.ravel())

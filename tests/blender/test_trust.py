@@ -604,6 +604,29 @@ class TestMessages(MorphTestCase):
         self.assertIsInstance(obj.morph.status, str)
 
 
+class TestStaleMessages(MorphTestCase):
+
+    def test_polyline_message_follows_the_spline_type(self):
+        obj = add_grid(x=10, y=4, size=2.0)
+        activate(obj)
+        self.assertEqual(bpy.ops.morph.add_polyline(source='LINE', points=4), {'FINISHED'})
+        d = obj.morph.active
+        spline = d.curve_object.data.splines[0]
+        settle()
+        self.assertEqual(d.status, "")
+        spline.type = 'BEZIER'
+        settle()
+        self.assertIn("Bezier", d.status)
+        spline.type = 'NURBS'          # still refused, for another reason: said so
+        settle()
+        self.assertIn("Nurbs", d.status)
+        self.assertNotIn("Bezier", d.status)
+        spline.type = 'POLY'           # (the conversions added points: it asks for a Bind)
+        settle()
+        self.assertNotIn("Nurbs", d.status)
+        self.assertNotIn("Poly spline", d.status)
+
+
 class TestEnableShowsTheCurrentFrame(unittest.TestCase):
 
     def test_enabling_on_an_open_file_evaluates_at_once(self):

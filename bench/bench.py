@@ -23,7 +23,7 @@ per frame and ns per vertex are compared with the previous ``docs/benchmarks.jso
 
 Measured once, not per size: ray sampling (``ray_mesh_hits``, 40k rays from the centre of a
 ~100k-triangle star-shaped mesh) next to ``mathutils.bvhtree.BVHTree`` on the same rays;
-star-shaped morphing of a ~100k-vertex pair (``morph_addon.morph.correspond(method="star")``,
+star-shaped morphing of a ~100k-vertex pair (``morph_addon.morphing.correspond(method="star")``,
 what Morph Objects runs); sphere mapping (``sphere_map``) of a ~100k-vertex mesh that is not
 star-shaped; and a sphere-mapped morph of a ~100k-vertex non-star-shaped pair
 (``correspond(method="sphere")``). Every row is checked against its target (``TARGETS``).
@@ -539,7 +539,7 @@ def ray_sampling(runs):
     ~100k-triangle star-shaped mesh; medians of ``runs`` runs, in ms."""
     from mathutils import Vector
     from mathutils.bvhtree import BVHTree
-    star = importlib.import_module(f"{ADDON}.morph_addon.morph.star")
+    star = importlib.import_module(f"{ADDON}.morph_addon.morphing.star")
     v, f = bumpy_sphere()
     dirs, _ = star.sphere_directions(6)
     origin = np.zeros(3)
@@ -591,7 +591,7 @@ def _timed(row, call):
 def star_morph_pair():
     """Star-shaped correspondence of a ~100k-vertex pair of bumpy spheres, as Morph Objects
     runs it (``correspond(method="star")`` with its default resolution, 4 subdivisions)."""
-    morphing = importlib.import_module(f"{ADDON}.morph_addon.morph")
+    morphing = importlib.import_module(f"{ADDON}.morph_addon.morphing")
     va, fa = bumpy_sphere(224, 448, (5, 4, 13))
     vb, fb = bumpy_sphere(224, 448, (3, 6, 7))
     row = {"what": "star-shaped Morph Objects, bumpy-sphere pair", "vertices": int(len(va)),
@@ -607,7 +607,7 @@ def star_morph_pair():
 def sphere_mapping():
     """``sphere_map`` of a ~100k-vertex non-star-shaped helix tube (one run, seconds) and
     the fold-overs of its result."""
-    morphing = importlib.import_module(f"{ADDON}.morph_addon.morph")
+    morphing = importlib.import_module(f"{ADDON}.morph_addon.morphing")
     v, f = _nonstar().helix(seg=64, rings=1545, cap_rings=16)
     row = {"what": "sphere_map, helix tube (not star-shaped)", "vertices": int(len(v)),
            "target_s": ONCE_TARGETS_S["sphere_map"]}
@@ -621,7 +621,7 @@ def sphere_mapping():
 def sphere_morph_pair():
     """Sphere-mapped correspondence of a ~100k-vertex non-star-shaped pair (helix tube and
     bent tube): ``correspond(method="sphere")``, both maps and the overlay."""
-    morphing = importlib.import_module(f"{ADDON}.morph_addon.morph")
+    morphing = importlib.import_module(f"{ADDON}.morph_addon.morphing")
     va, fa = _nonstar().helix(seg=64, rings=1545, cap_rings=16)
     vb, fb = _nonstar().bent_tube(seg=64, rings=1545, cap_rings=16)
     row = {"what": "sphere-mapped morph, helix tube and bent tube", "vertices": int(len(va)),

@@ -607,7 +607,7 @@ def build_star(c):
     bevel.segments, bevel.width = 3, 0.2
     kit.paint(b, "source_b")
     morphed = _morph(a, b, 'STAR', subdivisions=4)
-    dirs, _tris = _addon_module("morph_addon.morph").sphere_directions(2)
+    dirs, _tris = _addon_module("morph_addon.morphing").sphere_directions(2)
     for obj, index, dx in ((a, 0, -2.6), (b, 1, 2.6)):
         samples = _key_points(morphed, index)
         centre = _ray_centre(samples[:len(dirs)], dirs)

@@ -22,7 +22,7 @@ so it runs and is tested outside Blender. Every function takes arrays and return
 * :mod:`.blend_space` - blend shapes (section 0): targets at points of a 1D or 2D
   parameter space, Delaunay triangulation and barycentric weights, the mix
   ``v = v_base + sum_i w_i (v_i - v_base)``;
-* :mod:`.morph` - interpolating 3D shapes (section 6), a sub-package: topology checks and
+* :mod:`.morphing` - interpolating 3D shapes (section 6), a sub-package: topology checks and
   genus, same-topology interpolation, star-shaped morphing (kernel point by linear
   programming, rays from a subdivided icosahedron), axial slices, and ``morph`` choosing
   the method.
@@ -31,6 +31,6 @@ Internal imports are relative, because the package is imported both as ``morph_a
 as ``bl_ext.<repository>.<extension>.morph_addon`` inside Blender.
 """
 
-from . import blend_space, expr, ffd, global_deform, grid2d, morph, polyline, warp
+from . import blend_space, expr, ffd, global_deform, grid2d, morphing, polyline, warp
 
-__all__ = ["blend_space", "expr", "ffd", "global_deform", "grid2d", "morph", "polyline", "warp"]
+__all__ = ["blend_space", "expr", "ffd", "global_deform", "grid2d", "morphing", "polyline", "warp"]

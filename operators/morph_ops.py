@@ -13,7 +13,7 @@ import bpy
 import numpy as np
 from bpy.props import BoolProperty, EnumProperty, IntProperty
 
-from ..morph_addon import morph as morphing
+from ..morph_addon import morphing
 from . import kinds, live
 from .stack_ops import editable_mesh_object
 from .stepped import SteppedOperator
@@ -324,7 +324,7 @@ class MORPH_OT_morph_objects(SteppedOperator, bpy.types.Operator):
                     features = [x if x is not None else np.zeros((0, 2), np.int64)
                                 for x in features]
             self._notes = []
-            self._stages = morphing.spherical.sequence_stages(
+            self._stages = morphing.sphere_morphing.sequence_stages(
                 [self._source[0]] + [m[0] for m in self._meshes],
                 [self._source[1]] + [m[1] for m in self._meshes],
                 mapping=self.mapping.lower(), features=features, notes=self._notes,

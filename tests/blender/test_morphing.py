@@ -315,17 +315,17 @@ class TestMorphObjects(MorphTestCase):
         cube = bpy.context.object
         select([ball, cube], ball)
         before = (len(bpy.data.objects), len(bpy.data.meshes))
-        saved = ops.morphing.spherical.sequence_stages
+        saved = ops.morphing.sphere_morphing.sequence_stages
 
         def exhausted(*args, **kwargs):
             yield "map 1"
             raise MemoryError()
-        ops.morphing.spherical.sequence_stages = exhausted
+        ops.morphing.sphere_morphing.sequence_stages = exhausted
         try:
             with self.assertRaises(RuntimeError) as caught:
                 bpy.ops.morph.morph_objects(method='SPHERE')
         finally:
-            ops.morphing.spherical.sequence_stages = saved
+            ops.morphing.sphere_morphing.sequence_stages = saved
         self.assertIn("Out of memory", str(caught.exception))
         self.assertNotIn("Traceback", str(caught.exception))
         self.assertEqual((len(bpy.data.objects), len(bpy.data.meshes)), before)

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from morph_addon.morph import sampling
+from morph_addon.morphing import sampling
 
 
 def _outward(v, f):
@@ -149,7 +149,7 @@ def hausdorff(va, fa, vb, fb, samples=20000, seed=0):
     """Two-sided Hausdorff distance between two triangle meshes, from dense samples:
     ``max(max_{p in S_A} dist(p, B), max_{q in S_B} dist(q, A))`` with ``S_X`` the vertices
     of X and ``samples`` area-uniform points on it, ``dist`` the exact point-to-triangle
-    distance (morph_addon.morph.sampling.surface_distance)."""
+    distance (morph_addon.morphing.sampling.surface_distance)."""
     return sampling.surface_distance(va, fa, vb, fb, samples=samples, seed=seed)
 
 

@@ -27,7 +27,9 @@ import warnings
 import numpy as np
 
 from morph_addon import blend_space, expr, ffd, global_deform, grid2d, polyline, warp
-from morph_addon.morph import axial, overlay, same, sphere, spherical, star, topology
+from morph_addon.morphing import axial, overlay, same, star, topology
+from morph_addon.morphing import sphere_mapping as sphere
+from morph_addon.morphing import sphere_morphing as spherical
 
 BASE_SEED = int(os.environ.get("MORPH_FUZZ_SEED", "20240611"))
 _LONG = os.environ.get("MORPH_FUZZ_LONG", "")

@@ -16,7 +16,7 @@ import unittest
 
 import numpy as np
 
-from morph_addon.morph import sphere as S
+from morph_addon.morphing import sphere_mapping as S
 
 from . import genus0_families as G
 

@@ -454,7 +454,7 @@ class TestPackage(unittest.TestCase):
 
     def test_all_and_docstrings(self):
         self.assertEqual(sorted(morph_addon.__all__),
-                         ["blend_space", "expr", "ffd", "global_deform", "grid2d", "morph",
+                         ["blend_space", "expr", "ffd", "global_deform", "grid2d", "morphing",
                           "polyline", "warp"])
         public = {
             morph_addon.ffd: ["local_coords", "lattice_points", "bernstein", "deform",
@@ -467,7 +467,7 @@ class TestPackage(unittest.TestCase):
             expr: ["compile_expression", "compile_matrix"],
             morph_addon.grid2d: ["GridBinding", "rest_grid", "bind", "deform"],
             morph_addon.polyline: ["PolylineBinding", "boundary_slopes", "bind", "deform"],
-            morph_addon.morph: ["edges", "boundary_edge_count", "nonmanifold_edge_count",
+            morph_addon.morphing: ["edges", "boundary_edge_count", "nonmanifold_edge_count",
                                 "nonmanifold_vertex_count", "connected_components",
                                 "euler_characteristic", "genus", "validate_closed_genus0",
                                 "same_topology", "interpolate_same", "kernel_point",

@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Tests of morph_addon.morph.morph / correspond (method choice) and package hygiene
+"""Tests of morph_addon.morphing.morph / correspond (method choice) and package hygiene
 (techniques §6)."""
 
 import ast
@@ -10,7 +10,7 @@ import unittest
 import numpy as np
 
 import morph_addon
-from morph_addon import morph as M
+from morph_addon import morphing as M
 
 from . import test_morph_meshes as meshes
 
@@ -109,7 +109,7 @@ class TestMorphPackage(unittest.TestCase):
                         self.assertIn(name, self.ALLOWED)
 
     def test_public_docstrings(self):
-        self.assertIn("morph", morph_addon.__all__)
+        self.assertIn("morphing", morph_addon.__all__)
         self.assertRegex(inspect.getdoc(M), r"techniques §6")
         for module, names in self.PUBLIC.items():
             self.assertRegex(inspect.getdoc(module), r"techniques\s+§6")

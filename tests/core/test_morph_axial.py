@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Tests of morph_addon.morph.axial, morphing by axial slices (techniques §6)."""
+"""Tests of morph_addon.morphing.axial, morphing by axial slices (techniques §6)."""
 
 import math
 import time
@@ -7,7 +7,7 @@ import unittest
 
 import numpy as np
 
-from morph_addon import morph as M
+from morph_addon import morphing as M
 
 from . import coarse_meshes as C
 from . import test_morph_meshes as meshes

@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Test meshes for morph_addon.morph (techniques §6), generated here with numpy.
+"""Test meshes for morph_addon.morphing (techniques §6), generated here with numpy.
 
 Every generator returns ``(vertices (N, 3) float64, faces (F, 3) int64)``, closed and
 oriented outward unless said otherwise. The tests at the end check the generators.

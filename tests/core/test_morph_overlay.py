@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Tests of morph_addon.morph.overlay: the common topology of two sphere-mapped meshes
+"""Tests of morph_addon.morphing.overlay: the common topology of two sphere-mapped meshes
 (techniques §6, "Mapping to a sphere").
 
 The sphere maps are made here from star-shaped test meshes by central projection
@@ -12,8 +12,8 @@ import unittest
 
 import numpy as np
 
-from morph_addon import morph as M
-from morph_addon.morph import overlay
+from morph_addon import morphing as M
+from morph_addon.morphing import overlay
 
 from . import test_morph_meshes as meshes
 

@@ -1,7 +1,7 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Tests of morph_addon.morph.resample: a resampled common topology of sphere-mapped meshes
+"""Tests of morph_addon.morphing.resample: a resampled common topology of sphere-mapped meshes
 at a chosen size (techniques §6, "Mapping to a sphere"), and of sequences of objects
-by mapping to a sphere (morph_addon.morph.spherical.sphere_sequence).
+by mapping to a sphere (morph_addon.morphing.sphere_morphing.sphere_sequence).
 
 The bars: both endpoints within 1% of the bounding-box diagonal (the sampled two-sided
 distance of sampling.surface_distance), no triangle below 1e-12 of the diagonal squared at
@@ -12,8 +12,8 @@ import unittest
 
 import numpy as np
 
-from morph_addon import morph as M
-from morph_addon.morph import resample
+from morph_addon import morphing as M
+from morph_addon.morphing import resample
 
 from . import nonstar_meshes as nm
 from . import test_morph_meshes as meshes

@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Tests of morph_addon.morph.sphere: mapping genus-0 meshes onto the sphere without fold-overs
+"""Tests of morph_addon.morphing.sphere: mapping genus-0 meshes onto the sphere without fold-overs
 (techniques §6, "Mapping to a sphere"), and of the test meshes in nonstar_meshes."""
 
 import math
@@ -8,8 +8,8 @@ import unittest
 
 import numpy as np
 
-from morph_addon.morph import sphere as S
-from morph_addon.morph import star, topology
+from morph_addon.morphing import sphere_mapping as S
+from morph_addon.morphing import star, topology
 
 from . import nonstar_meshes as nm
 from . import test_morph_meshes as meshes

@@ -7,7 +7,7 @@ import unittest
 
 import numpy as np
 
-from morph_addon import morph
+from morph_addon import morphing as morph
 from tests.core import nonstar_meshes as nm
 from tests.core.test_morph_meshes import diagonal, signed_volume, torus, uv_sphere
 

@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Tests of morph_addon.morph.star and .sampling (techniques §6)."""
+"""Tests of morph_addon.morphing.star and .sampling (techniques §6)."""
 
 import math
 import time
@@ -8,8 +8,8 @@ from unittest import mock
 
 import numpy as np
 
-from morph_addon import morph as M
-from morph_addon.morph import raycast, star
+from morph_addon import morphing as M
+from morph_addon.morphing import raycast, star
 
 from . import test_morph_meshes as meshes
 

@@ -9,8 +9,8 @@ import unittest
 
 import numpy as np
 
-from morph_addon import morph as M
-from morph_addon.morph import star
+from morph_addon import morphing as M
+from morph_addon.morphing import star
 
 from . import coarse_meshes as C
 from . import test_morph_meshes as meshes

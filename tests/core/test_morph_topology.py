@@ -1,11 +1,11 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Tests of morph_addon.morph.topology and .same (techniques §6)."""
+"""Tests of morph_addon.morphing.topology and .same (techniques §6)."""
 
 import unittest
 
 import numpy as np
 
-from morph_addon import morph as M
+from morph_addon import morphing as M
 
 from . import test_morph_meshes as meshes
 

@@ -10,8 +10,8 @@ import unittest
 
 import numpy as np
 
-from morph_addon.morph import sphere as S
-from morph_addon.morph import topology
+from morph_addon.morphing import sphere_mapping as S
+from morph_addon.morphing import topology
 
 from . import genus0_families as G
 

@@ -11,7 +11,7 @@ from .. import _validate
 from . import _mesh
 from .axial import axial_targets
 from .same import _difference, _lerp
-from .spherical import sphere_targets
+from .sphere_morphing import sphere_targets
 from .star import star_targets
 
 __all__ = ["METHODS", "OPTIONS", "correspond", "morph"]
@@ -49,7 +49,7 @@ def correspond(vertices_a, faces_a, vertices_b, faces_b, method="auto", **option
     is the one used; ``(1 - t) points_a + t points_b`` is the morph at ``t`` (so the two
     arrays are the shape keys of the morph). ``method``: ``"same"`` (identical face lists,
     :func:`~.same.interpolate_same`), ``"star"`` (:func:`~.star.star_morph`), ``"axial"``
-    (:func:`~.axial.axial_morph`), ``"sphere"`` (:func:`~.spherical.sphere_morph`) or
+    (:func:`~.axial.axial_morph`), ``"sphere"`` (:func:`~.sphere_morphing.sphere_morph`) or
     ``"auto"``: same topology when it holds, else star-shaped when both meshes are, else
     axial slices, else mapping to a sphere; when none applies ValueError lists each method
     tried and why it failed. ``options`` are the keyword options of the methods (see

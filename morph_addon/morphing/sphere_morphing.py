@@ -2,8 +2,8 @@
 """Morphing by mapping to a sphere (techniques §6, "Mapping to a sphere").
 
 For genus-0 objects that are neither star-shaped nor have an axis: both objects are mapped
-onto the unit sphere with no overlaps (:func:`.sphere.sphere_map`), optionally aligned so
-that user-given feature vertices meet (:func:`.sphere.align_features`), their common
+onto the unit sphere with no overlaps (:func:`.sphere_mapping.sphere_map`), optionally aligned so
+that user-given feature vertices meet (:func:`.sphere_mapping.align_features`), their common
 topology is built there as the overlay of the two spherical triangulations
 (:func:`.overlay.common_topology`) and mapped back onto both objects; the two models share
 one topology and ``p(t) = (1 - t) A' + t B'`` interpolates them, reproducing A at
@@ -17,7 +17,7 @@ from . import _mesh
 from .overlay import common_topology
 from .resample import default_size, resample_stages
 from .same import _lerp
-from .sphere import METHODS as MAPPINGS, align_features, sphere_map
+from .sphere_mapping import METHODS as MAPPINGS, align_features, sphere_map
 
 __all__ = ["MAPPINGS", "TOPOLOGIES", "AUTO_EXACT", "sphere_targets", "sphere_stages",
            "sphere_morph", "sequence_stages", "sphere_sequence", "overlay_estimate"]
@@ -82,11 +82,11 @@ def sphere_targets(vertices_a, faces_a, vertices_b, faces_b, mapping="auto", fea
                    pull_features=True, topology="exact", size=None, _func="sphere_targets"):
     """Both objects on one common topology by mapping to a sphere (techniques §6).
 
-    ``mapping``: the :func:`.sphere.sphere_map` method for both objects (``"auto"``,
+    ``mapping``: the :func:`.sphere_mapping.sphere_map` method for both objects (``"auto"``,
     ``"central"``, ``"polar"``, ``"tutte"`` or ``"flow"``). ``features``: optional ``(K, 2)``
     pairs ``(vertex of A, vertex of B)`` that must correspond: A's embedding is rotated
     onto B's and (``pull_features``, the default) the paired vertices are pulled onto their
-    partners without fold-overs (:func:`.sphere.align_features`), so each pair becomes one
+    partners without fold-overs (:func:`.sphere_mapping.align_features`), so each pair becomes one
     vertex of the common topology; when the pull cannot avoid fold-overs ValueError says so,
     and ``pull_features=False`` keeps only the best rotation. Returns new ``(points_a (K, 3),
     points_b (K, 3), faces (T, 3))``: A's vertices first in ``points_a``, every vertex of B

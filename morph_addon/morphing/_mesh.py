@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Triangle-mesh validation and small helpers shared by :mod:`morph_addon.morph`.
+"""Triangle-mesh validation and small helpers shared by :mod:`morph_addon.morphing`.
 
 A mesh is ``(vertices (N, 3), faces (F, 3) int)``. The helpers return float64 / int64
 arrays (possibly the caller's own array, to be treated as read-only) and raise

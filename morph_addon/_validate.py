@@ -63,8 +63,17 @@ def _numeric(arr, func, name):
         fail(func, f"{name} must be numeric, got dtype {arr.dtype}")
 
 
+def all_finite(arr):
+    """True when every value of the float array ``arr`` is finite: their sum first (one
+    pass, no temporary; finite unless a value is not, or the sum overflows), the full test
+    only when the sum is not finite."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        total = np.add.reduce(arr, axis=None)
+    return bool(np.isfinite(total)) or bool(np.isfinite(arr).all())
+
+
 def _check_finite(arr, func, name):
-    if arr.dtype.kind == "f" and arr.size and not np.isfinite(arr).all():
+    if arr.dtype.kind == "f" and arr.size and not all_finite(arr):
         fail(func, f"{name} contains NaN or infinite values")
 
 
@@ -261,7 +270,7 @@ def finite_result(out, func, dtype=None, what="result"):
     if dtype is not None:
         with np.errstate(over="ignore", invalid="ignore"):
             out = out.astype(dtype, copy=False)
-    if out.dtype.kind == "f" and out.size and not np.isfinite(out).all():
+    if out.dtype.kind == "f" and out.size and not all_finite(out):
         fail(func, f"{what} is not finite (overflow: coordinates or parameters too large "
                    f"for {out.dtype})")
     return out

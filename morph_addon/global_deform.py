@@ -8,7 +8,6 @@ as for Blender's own float32 modifiers), anything else in float64. Bad input rai
 """
 
 
-import os
 
 import numpy as np
 
@@ -61,21 +60,6 @@ def _per_value(v, fn):
     return fn(v)
 
 
-def _min_chunk():
-    """Rows per thread at least: ``_MIN_CHUNK`` while a core is free (``os.cpu_count()``
-    minus the 1-minute load average >= 1), else no splitting: measured on a saturated
-    machine (load 14 on 2 cores), the hand-over to a second thread cost more than it saved
-    (the worker waits for a core); with a free core the second thread takes half the rows.
-    ``MORPH_THREADS`` set explicitly always splits (as ``parallel.run_chunks`` says)."""
-    if os.environ.get("MORPH_THREADS", "").strip():
-        return _MIN_CHUNK
-    try:
-        load = os.getloadavg()[0]
-    except (AttributeError, OSError):       # not available (Windows): split
-        return _MIN_CHUNK
-    return _MIN_CHUNK if (os.cpu_count() or 1) - load >= 1.0 else 1 << 62
-
-
 def _run(p, out, block_fn):
     """Run ``block_fn(rows)`` over blocks of rows of ``p`` (on threads for large arrays);
     ``block_fn`` writes ``out[rows]`` and returns whether that part is finite."""
@@ -88,7 +72,7 @@ def _run(p, out, block_fn):
         return ok
 
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        return all(parallel.run_chunks(chunk, n, _min_chunk()))
+        return all(parallel.run_chunks(chunk, n, _MIN_CHUNK))
 
 
 def _finish(out, ok, func, dtype):
@@ -105,7 +89,7 @@ def _column(p, rows, axis):
 
 
 def _all_finite(*arrays):
-    return all(np.isfinite(a).all() for a in arrays)
+    return all(_validate.all_finite(a) for a in arrays)
 
 
 def taper(co, axis=2, start_scale=1.0, end_scale=0.0, limits=None):

@@ -177,6 +177,17 @@ class GridBinding:
         self._cell = _frozen(cell)
         self._uv = _frozen(uv)
         self._counts = counts
+        self._per_frame = None
+
+    def _frame_arrays(self):
+        """What every bilinear frame reads, made once: the flat cell index ``i ny + j`` and
+        ``u``, ``1 - u``, ``v``, ``1 - v`` as contiguous rows."""
+        if self._per_frame is None:
+            u = np.ascontiguousarray(self._uv[:, 0])
+            v = np.ascontiguousarray(self._uv[:, 1])
+            flat = self._cell[:, 0] * self._counts[1] + self._cell[:, 1]
+            self._per_frame = (flat, u, 1.0 - u, v, 1.0 - v)
+        return self._per_frame
 
     cell = property(lambda self: self._cell,
                     doc="(N, 2) int64 cell indices (i, j) (techniques §2), read-only.")
@@ -286,12 +297,38 @@ def _pad(grid):
                           axis=1)
 
 
-def _bilinear(cell, uv, grid):
-    i, j = cell[:, 0], cell[:, 1]
-    u, v = uv[:, :1], uv[:, 1:]
-    p_u0 = (1.0 - u) * grid[i, j] + u * grid[i + 1, j]
-    p_u1 = (1.0 - u) * grid[i, j + 1] + u * grid[i + 1, j + 1]
-    return (1.0 - v) * p_u0 + v * p_u1
+_BILINEAR_BLOCK = 8192
+
+
+def _bilinear(binding, grid):
+    """``P_uv = (1 - v) ((1 - u) P00 + u P10) + v ((1 - u) P01 + u P11)`` per point, in
+    that order of operations: each cell's four corners as one row of a table, gathered
+    once per block of points, then the formula on contiguous rows."""
+    flat, u, omu, v, omv = binding._frame_arrays()
+    nx, ny = binding.counts
+    corners = np.concatenate((grid[:-1, :-1], grid[1:, :-1], grid[:-1, 1:], grid[1:, 1:]),
+                             axis=2).reshape(nx * ny, 8)          # P00, P10, P01, P11
+    n = flat.shape[0]
+    out = np.empty((n, 2), dtype=np.float64)
+    gathered = np.empty((min(n, _BILINEAR_BLOCK), 8), dtype=np.float64)
+    a = np.empty(min(n, _BILINEAR_BLOCK), dtype=np.float64)
+    b = np.empty_like(a)
+    for lo in range(0, n, _BILINEAR_BLOCK):
+        hi = min(n, lo + _BILINEAR_BLOCK)
+        m = hi - lo
+        g = gathered[:m]
+        np.take(corners, flat[lo:hi], axis=0, out=g)
+        bu, bomu, bv, bomv = u[lo:hi], omu[lo:hi], v[lo:hi], omv[lo:hi]
+        pa, pb = a[:m], b[:m]
+        for k in range(2):
+            np.multiply(bomu, g[:, k], out=pa)               # p_u0 = (1-u) P00 + u P10
+            pa += bu * g[:, 2 + k]
+            np.multiply(bomu, g[:, 4 + k], out=pb)           # p_u1 = (1-u) P01 + u P11
+            pb += bu * g[:, 6 + k]
+            pa *= bomv                                       # (1-v) p_u0 + v p_u1
+            pb *= bv
+            np.add(pa, pb, out=out[lo:hi, k])
+    return out
 
 
 def _bicubic(cell, uv, grid):
@@ -349,9 +386,9 @@ def deform(binding, grid, method="bilinear"):
     g = _grid(grid, binding.counts, func)
     with np.errstate(over="ignore", invalid="ignore"):
         if method == "bilinear":
-            out = _bilinear(binding.cell, binding.uv, g)
+            out = _bilinear(binding, g)
         else:
             out = _bicubic(binding.cell, binding.uv, g)
-    if not np.isfinite(out).all():
+    if not _validate.all_finite(out):
         _validate.fail(func, "deformed points overflow (grid or uv values too large)")
     return out

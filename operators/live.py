@@ -103,6 +103,9 @@ class ObjectCache:
         entry = self.bindings.get(uid)
         if entry is not None and entry[0] == key and (
                 entry[1] is co or (entry[1].shape == co.shape and np.array_equal(entry[1], co))):
+            if entry[1] is not co:
+                # equal points in a new array (the rest shape read again): compared once
+                self.bindings[uid] = entry = (key, co, entry[2])
             if isinstance(entry[2], _FailedBinding):
                 raise kinds.DeformerError(entry[2].message)     # not retried until inputs change
             return entry[2]
@@ -682,12 +685,14 @@ class NotFinite(Exception):
     """A result that is not finite everywhere: never written."""
 
 
-def _write(obj, coords):
+def _write(obj, coords, checked=False):
     """Write ``coords`` (what the live key holds) into Morph's live key, after proving the
     key is Morph's (``_verify_live_key``; returns its notice, if any). Refuses
-    (``NotFinite``) anything non-finite: no NaN or infinity ever reaches a shape key."""
+    (``NotFinite``) anything non-finite: no NaN or infinity ever reaches a shape key.
+    ``checked``: ``coords`` is a float32 array the caller has just found finite."""
+    checked = checked and isinstance(coords, np.ndarray) and coords.dtype == np.float32
     coords = np.ascontiguousarray(coords, dtype=np.float32)
-    if not all_finite(coords):
+    if not checked and not all_finite(coords):
         bad = int((~np.isfinite(coords)).any(axis=1).sum())
         raise NotFinite(f"the result has {bad} vertices with non-finite coordinates")
     sink = _sinks.get(object_key(obj))
@@ -766,9 +771,13 @@ def _apply(obj, d, co, ctx):
             inv = np.linalg.inv(lin)
         except np.linalg.LinAlgError:
             raise kinds.DeformerError(f"{d.name}: the frame object has zero scale") from None
-        out = (kind.deform(d, co @ lin.T + shift, ctx) - shift) @ inv.T
-    if (matrix is not None or not kind.finite_output) and not np.all(np.isfinite(out)):
-        raise kinds.DeformerError(f"{d.name}: the result is not finite (check the parameters)")
+        # in float64 there and back (the frame's placement may be far from the object)
+        out = kind.deform(d, kinds.base.affine(co, matrix, np.float64), ctx)
+        back = np.identity(4)
+        back[:3, :3] = inv
+        back[:3, 3] = -(inv @ shift)
+        out = kinds.base.affine(out, back, np.float64)
+    # (the caller checks the result finite once, after the strength and mask below)
     factor = d.strength
     if d.vertex_group:
         mask = ctx.cache.group(ctx.obj, d.vertex_group)
@@ -963,7 +972,8 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
     result = co if cache.rest_is_reference else cache.reference + (co - cache.rest)
     problem = None
     try:
-        notice = _write(obj, result) or notice
+        # each deformer's output was found finite above (and the rest is)
+        notice = _write(obj, result, checked=result is co) or notice
     except NotFinite as exc:
         problem = _sentence(exc) + ": nothing was written, the last good result stays"
     _set_status(okey, "", problem)

@@ -44,7 +44,7 @@ def sample_indices(coords, reference=None):
         return spread
     # Peaks among every stride-th vertex: a write costs O(4096), not O(N).
     stride = max(1, n // 4096)
-    moved = np.abs(coords[::stride] - reference[::stride]).max(axis=1)
+    moved = np.abs(coords[::stride] - reference[::stride].astype(np.float32)).max(axis=1)
     k = min(_PEAKS, len(moved))
     top = np.argpartition(moved, len(moved) - k)[len(moved) - k:]
     top = top[moved[top] > 0]
@@ -54,7 +54,8 @@ def sample_indices(coords, reference=None):
 def fingerprint(coords, reference=None):
     """The fingerprint (a short string) of writing ``coords`` ((N, 3)) into a key."""
     c = np.ascontiguousarray(coords, dtype=np.float32).reshape(-1, 3)
-    ref = None if reference is None else np.asarray(reference, dtype=np.float32).reshape(-1, 3)
+    # Only the sampled rows of the reference are read (converted to float32 there).
+    ref = None if reference is None else np.asarray(reference).reshape(-1, 3)
     idx = sample_indices(c, ref)
     return f"{_VERSION};{len(c)};{','.join(str(int(i)) for i in idx)};{c[idx].tobytes().hex()}"
 

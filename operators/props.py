@@ -64,10 +64,7 @@ class MorphDeformer(bpy.types.PropertyGroup):
         name="ID", description="Internal identifier of this deformer (caches are keyed by it)",
         options={'HIDDEN'},
     )
-    kind: EnumProperty(
-        name="Kind", description="The technique this deformer applies",
-        items=kinds.enum_items,
-    )
+    # `kind` (an enum of the registered kinds) is added at register time: see kind_property.
 
     # --- common to every kind, like a modifier's header and mask ---
     enabled: BoolProperty(
@@ -207,6 +204,15 @@ class MorphStack(bpy.types.PropertyGroup):
         return None
 
 
+def kind_property():
+    """The ``kind`` enum: the registered kinds' items, fixed when it is made (a static enum:
+    reading ``d.kind`` costs a dynamic enum's items callback 100 times over, and the frame
+    handler reads it for every deformer). A kind registered later re-makes it
+    (``_add_kind``); the numbers stored in files never change."""
+    return EnumProperty(name="Kind", description="The technique this deformer applies",
+                        items=list(kinds.enum_items()))
+
+
 def _kind_annotations():
     """Every registered kind's properties, checked: one name, one kind."""
     owners = {}
@@ -232,8 +238,12 @@ classes = []
 
 
 def _add_kind(kind):
-    """A kind registered after the property group: its classes and properties now."""
+    """A kind registered after the property group: its classes and properties now (None:
+    a kind was removed; only the enum changes, properties stay as Blender keeps data)."""
     if not classes:
+        return
+    if kind is None:
+        MorphDeformer.kind = kind_property()
         return
     for cls in kind.classes:
         if cls not in classes:
@@ -241,9 +251,11 @@ def _add_kind(kind):
             classes.insert(0, cls)
     for name, prop in kind.properties.items():
         setattr(MorphDeformer, name, prop)
+    MorphDeformer.kind = kind_property()
 
 
 def register():
+    MorphDeformer.__annotations__["kind"] = kind_property()
     MorphDeformer.__annotations__.update(dict(_kind_annotations()))
     for cls in _kind_classes() + [MorphDeformer, MorphStack]:
         bpy.utils.register_class(cls)

@@ -164,7 +164,7 @@ def _lengths(value, func):
 
 
 def _finite_result(arr, func, what):
-    if not np.isfinite(arr).all():
+    if not _validate.all_finite(arr):
         _validate.fail(func, f"{what} overflow (inputs too large)")
     return arr
 

@@ -37,9 +37,11 @@ _MIN_BLOCK, _MAX_BLOCK = 256, 8192
 
 # Points per thread below which a deform runs in the calling thread only.
 MIN_PARALLEL = 32768
-# Multiply-adds per point below which one thread is used: the small lattices' work is
-# memory-bound and a second thread measured no faster (bench/ffd_core.py --threads 1,2).
-MIN_PARALLEL_MACS = 1000
+# Multiply-adds per point below which one thread is used. On a machine with a free core a
+# second thread speeds up even 4x4x4 lattices (220 per point; bench/ffd_core.py --threads
+# 1,2); on a saturated one it helps no lattice size (the worker waits for a core): there
+# MORPH_THREADS=1 keeps Morph on one thread.
+MIN_PARALLEL_MACS = 30
 
 THREADS = None
 """Threads used by :func:`displace` (None: :data:`morph_addon.parallel.WORKERS`)."""
@@ -76,7 +78,8 @@ def displace(tables, delta, out, rows=None, weight=None, threads=None):
 
     ``tables``: three ``(deg+1, M)`` C-contiguous arrays of one float dtype (row ``i`` holds
     ``B_i`` of every point; the products run in that dtype); ``delta``:
-    ``(l+1, m+1, n+1, 3)`` float64; ``out``: ``(N, 3)`` float64; ``rows``: None (``M == N``,
+    ``(l+1, m+1, n+1, 3)`` float64; ``out``: ``(N, 3)`` float64 or float32 (the sums are
+    added in ``out``'s type: float32 keeps the whole frame in float32); ``rows``: None (``M == N``,
     column ``r`` of the tables is point ``r``) or ``(M,)`` distinct indices into ``out``;
     ``weight``: None or ``(M,)`` float64.
     """
@@ -98,6 +101,7 @@ def displace(tables, delta, out, rows=None, weight=None, threads=None):
     dmat[np.abs(dmat) < _TINY_DELTA[dtype.itemsize]] = 0.0
     dmat = np.ascontiguousarray(dmat, dtype=dtype)
     block, sub = sizes(degrees, dtype.itemsize)
+    narrow = out.dtype == np.float32 and dtype == np.float32
 
     def run(lo, hi, wbuf, ybuf, dbuf, tbuf):
         c = hi - lo
@@ -117,11 +121,15 @@ def displace(tables, delta, out, rows=None, weight=None, threads=None):
             np.multiply(cf[k], y[3 * k:3 * k + 3], out=tmp)
             d += tmp
         if weight is None:
-            moved = d.T * scale                              # (c, 3) float64
+            if narrow:                                       # float32 all the way
+                d *= scale
+                moved = d.T
+            else:
+                moved = d.T * scale                          # (c, 3) float64
         else:
             moved = d.T * (scale * weight[lo:hi, None])
         if rows is None:
-            out[lo:hi] += moved
+            np.add(out[lo:hi], moved, out=out[lo:hi], casting="unsafe")
         else:
             out[rows[lo:hi]] += moved
 

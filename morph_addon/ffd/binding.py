@@ -10,14 +10,16 @@ undeformed lattice is the identity, ``sum B P_rest = P0 + s S + t T + u U = p``)
 
 import numpy as np
 
-from .. import _validate
+from .. import _validate, parallel
 from . import _kernel
 from ._checks import (INSIDE_TOLERANCE, OUTSIDE_MODES, _control_points, _degrees,
                       _finite_result, _float_dtype, _frame, _frozen, _indices)
-from .volume import _bernstein, _local, _rest
+from .volume import _local, _rest
 
 # Points per block while binding (bounds the temporary memory of a bind).
 _BIND_BLOCK = 16384
+# Points per thread below which a bind runs in the calling thread only.
+_PARALLEL_BIND = 65536
 
 # Table entries below these (by table item size) are stored as 0: their weight is far below
 # the tables' rounding, and products of such values would be subnormal numbers, which
@@ -36,7 +38,7 @@ def _bind_scratch_bytes(degrees):
     their local coordinates and the expression temporaries (9 triples), masks, and the
     de Casteljau rows of one axis with their two temporaries."""
     per_point = 8 * (3 * 9 + 3 * (max(degrees) + 1)) + 16
-    return _BIND_BLOCK * per_point
+    return _BIND_BLOCK * per_point * parallel.MAX_THREADS      # a block per thread
 
 
 def binding_bytes(n_vertices, degrees, dtype=np.float32, points_dtype=np.float64):
@@ -47,8 +49,8 @@ def binding_bytes(n_vertices, degrees, dtype=np.float32, points_dtype=np.float64
     keeps (its :attr:`FFD.nbytes`, at most ``n_vertices * (3 p + 1 + (l+m+n+3) d + 16)`` bytes
     with ``p``, ``d`` the two item sizes: the points, the inside mask, the per-axis Bernstein
     tables and, when only some points are evaluated or a falloff applies, their row indices
-    and weights) plus the bounded temporaries of binding (blocks of points: at most about
-    11 MB, whatever ``n_vertices``).
+    and weights) plus the bounded temporaries of binding (blocks of points: about 11 MB per
+    thread, at most four threads, whatever ``n_vertices``).
     Computed without allocating anything, so a caller can refuse a binding above a memory
     budget before making it. The per-frame :meth:`FFD.deform` allocates its ``(N, 3)``
     float64 result (24 bytes per point) and about 1 MB of blocks per thread besides.
@@ -205,15 +207,21 @@ class FFD:
         arrays = [self._p, self._inside, self._rows, self._weight, *self._tables]
         if self._n == 0:
             return 0
-        return int(sum(a.nbytes for a in arrays if a is not None))
+        # a table of fewer evaluated points is a view of one with room for every point
+        return int(sum((a if a.base is None else a.base).nbytes
+                       for a in arrays if a is not None))
 
     def __repr__(self):
         return (f"FFD(n_points={self._n}, degrees={self._degrees}, outside={self._outside!r}, "
                 f"falloff={self._falloff!r}, dtype={self._dtype.name})")
 
     # ---------------------------------------------------------------------- deformation
-    def deform(self, control_points):
-        """Deformed points for new control points (techniques §5), a new (N, 3) float64 array.
+    def deform(self, control_points, out_dtype=np.float64):
+        """Deformed points for new control points (techniques §5), a new (N, 3) array of
+        ``out_dtype`` (float64 by default; float32 adds the displacement in float32, the
+        type the tables of a float32 binding are multiplied in, for a frame that stays in
+        float32: the rounding is then also that of float32 coordinates, and an undeformed
+        lattice still returns the bound points exactly, as float32).
 
         ``X(s,t,u) = sum_i B_i^l(s) sum_j B_j^m(t) sum_k B_k^n(u) P_ijk`` from the cached
         tables for inside points, as ``p + sum B (P - P_rest)``; outside points follow the
@@ -221,12 +229,13 @@ class FFD:
         ``(l+1, m+1, n+1, 3)``.
         """
         cp = _control_points(control_points, "FFD.deform", degrees=self._degrees)
+        out_dtype = _float_dtype(out_dtype, "FFD.deform")
         with np.errstate(over="ignore", invalid="ignore"):   # e.g. float32 tables: checked
-            out = self._deform(cp)
+            out = self._deform(cp, out_dtype=out_dtype)
         return _finite_result(out, "FFD.deform", "deformed points")
 
-    def _deform(self, cp, threads=None):
-        out = np.array(self._p, dtype=np.float64)
+    def _deform(self, cp, threads=None, out_dtype=np.float64):
+        out = np.array(self._p, dtype=out_dtype)
         delta = cp - self._rest
         if self._tables[0].shape[1] and delta.any():
             _kernel.displace(self._tables, delta, out, self._rows, self._weight,
@@ -278,63 +287,153 @@ class FFD:
         return self._affine(idx)[0]
 
 
+def _face_normals(s, t, u):
+    """``((T x U, S), (U x S, T), (S x T, U))``: each local coordinate's normal and edge."""
+    return ((np.cross(t, u), s), (np.cross(u, s), t), (np.cross(s, t), u))
+
+
+def _local_rows(p, o, normals, func):
+    """Local coordinates of a block of points as three rows ``(3, c)`` float64: the seed
+    formulas of :func:`local_coords` in the same order of operations (the same digits),
+    on contiguous rows (the points transposed once) instead of strided columns.
+    ``normals``: :func:`_face_normals` of the box."""
+    d = np.ascontiguousarray(p.T).astype(np.float64, copy=False)
+    if d.base is not None or d is p:        # a view: a copy to work in
+        d = d.copy()
+    d -= o[:, None]
+    out = np.empty(d.shape, dtype=np.float64)
+    tmp = np.empty(d.shape[1], dtype=np.float64)
+    with np.errstate(over="ignore", invalid="ignore"):
+        for a, (n, e) in enumerate(normals):
+            row = out[a]
+            np.multiply(d[0], n[0], out=row)
+            np.multiply(d[1], n[1], out=tmp)
+            row += tmp
+            np.multiply(d[2], n[2], out=tmp)
+            row += tmp
+            row /= np.dot(n, e)
+    _finite_result(out, func, "local coordinates")
+    return out
+
+
+def _bernstein_rows(n, x, out, tiny):
+    """``out[i] = B_i^n(x) = C(n, i) x^i (1 - x)^(n - i)`` for ``i = 0..n`` (``x`` one row
+    of parameters in [0, 1], ``out`` ``(n + 1, c)`` of the table's dtype), entries below
+    ``tiny`` stored as 0. Products of non-negative numbers: relative error O(n eps).
+    Every ``B_i^n(x) >= m^n`` with ``m = min(x, 1 - x)``, so the zeroing is skipped when
+    no parameter is within ``tiny^(1/n)`` of 0 or 1."""
+    c = x.shape[0]
+    up = np.empty((n + 1, c), dtype=np.float64)      # x^i
+    down = np.empty((n + 1, c), dtype=np.float64)    # (1 - x)^i
+    up[0] = 1.0
+    down[0] = 1.0
+    up[1] = x
+    np.subtract(1.0, x, out=down[1])
+    for i in range(2, n + 1):
+        np.multiply(up[i - 1], x, out=up[i])
+        np.multiply(down[i - 1], down[1], out=down[i])
+    binom = 1.0
+    for i in range(n + 1):
+        row = up[i]
+        row *= down[n - i]
+        if binom != 1.0:
+            row *= binom
+        binom = binom * (n - i) / (i + 1)
+    edge = tiny ** (1.0 / n)
+    if c and (x.min() < edge or x.max() > 1.0 - edge):
+        up[up < tiny] = 0.0
+    out[...] = up
+
+
 def _bind(p, o, s, t, u, degrees, outside, falloff, dtype, func):
-    """The arrays of a binding (a dict of attributes), computed in blocks of points."""
+    """The arrays of a binding (a dict of attributes), computed in one pass over blocks of
+    points (large inputs split between threads, :func:`morph_addon.parallel.run_chunks`):
+    local coordinates, the inside test, the falloff weight and the tables of the points
+    evaluated (inside, or within the falloff), written in order into tables with room for
+    every point (the memory :func:`binding_bytes` bounds; a binding that evaluates fewer
+    points keeps views of their first columns)."""
     n = p.shape[0]
     pts = _frozen(np.array(p, copy=True))
     edges = np.stack((s, t, u))
     tol = INSIDE_TOLERANCE
     inside = np.empty(n, dtype=bool)
     use_falloff = outside == "FALLOFF" and falloff > 0.0
-    fall_idx, fall_w = [], []
-    for lo in range(0, n, _BIND_BLOCK):
-        hi = min(n, lo + _BIND_BLOCK)
-        stu = _local(_validate.as_f64(pts[lo:hi]), o, s, t, u, func)
-        ins = ((stu >= -tol) & (stu <= 1.0 + tol)).all(axis=1)
-        inside[lo:hi] = ins
-        if use_falloff and not ins.all():
-            out_idx = np.flatnonzero(~ins)
-            stu_o = stu[out_idx]
-            with np.errstate(over="ignore", invalid="ignore"):   # inf: far away, weight 0
-                dist = np.linalg.norm((stu_o - np.clip(stu_o, 0.0, 1.0)) @ edges, axis=1)
-            w = _smooth_weight(dist, falloff)
-            active = w > 0.0
-            fall_idx.append(out_idx[active] + lo)
-            fall_w.append(w[active])
-    evaluated = inside
-    if fall_idx and sum(a.size for a in fall_idx):
-        evaluated = inside.copy()
-        fall_idx = np.concatenate(fall_idx)
-        evaluated[fall_idx] = True
-    else:
-        fall_idx = None
-    n_eval = int(np.count_nonzero(evaluated))
-    rows = None if n_eval == n else np.flatnonzero(evaluated)
-    weight = None
-    if fall_idx is not None:
-        weight = np.ones(n_eval, dtype=np.float64)
-        pos = fall_idx if rows is None else np.searchsorted(rows, fall_idx)
-        weight[pos] = np.concatenate(fall_w)
-    tables = tuple(np.empty((d + 1, n_eval), dtype=dtype) for d in degrees)
+    full = tuple(np.empty((d + 1, n), dtype=dtype) for d in degrees)
     tiny = _TINY[dtype.itemsize]
-    for lo in range(0, n_eval, _BIND_BLOCK):
-        hi = min(n_eval, lo + _BIND_BLOCK)
-        sel = slice(lo, hi) if rows is None else rows[lo:hi]
-        stu = _local(_validate.as_f64(pts[sel]), o, s, t, u, func)
-        if fall_idx is not None:                 # falloff points: the clamped parameter
-            out = ~inside[sel]
-            stu[out] = np.clip(stu[out], 0.0, 1.0)
-        for ax in range(3):
-            values = _bernstein(degrees[ax], stu[:, ax]).T
-            values[values < tiny] = 0.0
-            tables[ax][:, lo:hi] = values
+    normals = _face_normals(s, t, u)
+
+    def chunk(sl):
+        """Blocks of ``sl``: their evaluated points' tables from column ``sl.start`` on;
+        returns (first column, count, row pieces, weight pieces, partial)."""
+        rows, weights = [], []
+        partial = False
+        filled = sl.start
+        for lo in range(sl.start, sl.stop, _BIND_BLOCK):
+            hi = min(sl.stop, lo + _BIND_BLOCK)
+            stu = _local_rows(pts[lo:hi], o, normals, func)            # (3, c)
+            ins = ((stu >= -tol) & (stu <= 1.0 + tol)).all(axis=0)
+            inside[lo:hi] = ins
+            w = None
+            if ins.all():
+                rows.append((lo, hi))       # every point of the block (indices if needed)
+            else:
+                sel = ins.copy()
+                if use_falloff:
+                    out_idx = np.flatnonzero(~ins)
+                    stu_o = stu[:, out_idx]
+                    clamped = np.clip(stu_o, 0.0, 1.0)
+                    with np.errstate(over="ignore", invalid="ignore"):  # inf: weight 0
+                        dist = np.linalg.norm((stu_o - clamped).T @ edges, axis=1)
+                    w_out = _smooth_weight(dist, falloff)
+                    stu[:, out_idx] = clamped      # falloff points: the clamped parameter
+                    sel[out_idx[w_out > 0.0]] = True
+                    w = np.ones(hi - lo, dtype=np.float64)
+                    w[out_idx] = w_out
+                idx = np.flatnonzero(sel)
+                stu = stu[:, idx]
+                if w is not None:
+                    w = w[idx]
+                rows.append(idx + lo)
+                partial = True
+            if use_falloff:
+                weights.append(np.ones(stu.shape[1], dtype=np.float64) if w is None else w)
+            m = stu.shape[1]
+            for ax in range(3):
+                _bernstein_rows(degrees[ax], stu[ax], full[ax][:, filled:filled + m], tiny)
+            filled += m
+        return sl.start, filled - sl.start, rows, weights, partial
+
+    parts = parallel.run_chunks(chunk, n, _PARALLEL_BIND)
+    # Close the gaps between the threads' pieces (a later piece starts at its slice's
+    # first column; overlapping moves are copied safely by numpy).
+    filled = 0
+    for start, count, _, _, _ in parts:
+        if start != filled and count:
+            for table in full:
+                table[:, filled:filled + count] = table[:, start:start + count]
+        filled += count
+    n_eval = filled
+    rows = [r for part in parts for r in part[2]]
+    weights = [w for part in parts for w in part[3]]
+    partial = any(part[4] for part in parts)
+    tables = full if n_eval == n else tuple(table[:, :n_eval] for table in full)
+    weight = None
+    if use_falloff and partial and n_eval:
+        weight = np.concatenate(weights)
+        if (weight == 1.0).all():
+            weight = None
     for table in tables:
         _frozen(table)
+    row_index = None
+    if n_eval != n:
+        row_index = np.concatenate(
+            [np.arange(*r, dtype=np.int64) if isinstance(r, tuple) else r for r in rows]
+            or [np.empty(0, dtype=np.int64)])
     return {
         "_n": n,
         "_p": pts,
         "_inside": _frozen(inside),
-        "_rows": None if rows is None else _frozen(rows),
+        "_rows": None if row_index is None else _frozen(row_index),
         "_weight": None if weight is None else _frozen(weight),
         "_tables": tables,
         "_rest": _frozen(_rest(o, s, t, u, degrees)),

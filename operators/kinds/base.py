@@ -126,9 +126,12 @@ def register_kind(kind):
 def unregister_kind(kind_id):
     KINDS.pop(kind_id, None)
     _items_cache.clear()
+    for listener in list(_listeners):
+        listener(None)          # the kind enum is made again without it
 
 
 def add_listener(fn):
+    """``fn(kind)`` is called after a kind is registered, ``fn(None)`` after one is removed."""
     if fn not in _listeners:
         _listeners.append(fn)
 
@@ -142,8 +145,9 @@ _items_cache = []
 
 
 def enum_items(_self=None, _context=None):
-    """The ``kind`` enum's items (a dynamic enum: kinds registered later appear; the
-    numbers stored in files never change). Kept alive here, as Blender requires."""
+    """The ``kind`` enum's items, one per registered kind (``props.kind_property`` makes the
+    enum from them again when a kind is registered later; the numbers stored in files never
+    change)."""
     if not _items_cache:
         _items_cache.extend((k.id, k.label, k.description, k.icon, k.number)
                             for k in KINDS.values())
@@ -266,18 +270,37 @@ def check_invertible(matrix, what):
         raise DeformerError(f"{what} has zero scale")
 
 
-def planar(co, ctx, matrix, deform_xy):
+def planar(co, ctx, matrix, deform_xy, uid=None):
     """Run a 2D deformation in the XY plane of the space given by ``matrix`` (world):
-    object points go there, x and y are deformed, the normal coordinate is carried."""
+    object points go there, x and y are deformed, the normal coordinate is carried.
+    ``uid``: the deformer's, to keep the plane coordinates of unchanged input points
+    between frames (so the binding sees the same points and compares nothing)."""
     world = np.asarray(ctx.world, dtype=np.float64)
     check_invertible(world, "the object")
     check_invertible(matrix, "the control object")
     to_plane = np.linalg.inv(matrix) @ world
-    q = co @ to_plane[:3, :3].T + to_plane[:3, 3]
-    xy = deform_xy(q[:, :2])
+    kept = None if uid is None else ctx.cache.bound.get(("plane points", uid))
+    if kept is not None and kept[0] is co and np.array_equal(kept[1], to_plane):
+        q, xy = kept[2], kept[3]
+    else:
+        q = affine(co, to_plane, np.float64)
+        xy = q[:, :2]
+        if uid is not None:
+            ctx.cache.bound[("plane points", uid)] = (co, to_plane, q, xy)
+    xy = deform_xy(xy)
     out = np.concatenate([xy, q[:, 2:3]], axis=1)
-    back = np.linalg.inv(to_plane)
-    return out @ back[:3, :3].T + back[:3, 3]
+    return affine(out, np.linalg.inv(to_plane), co.dtype)
+
+
+def affine(points, matrix, dtype):
+    """``points @ M[:3, :3]^T + M[:3, 3]`` for a 4x4 ``matrix``, computed in ``dtype`` (one
+    BLAS product: a float32 array times a float64 matrix, or a transposed view, takes
+    numpy's slow generic loop, several times slower)."""
+    m = np.asarray(matrix, dtype=np.float64)
+    pts = np.asarray(points, dtype=dtype)
+    out = pts @ np.ascontiguousarray(m[:3, :3].T, dtype=dtype)
+    out += m[:3, 3].astype(dtype)
+    return out
 
 
 def orthonormal_frame(matrix):

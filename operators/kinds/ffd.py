@@ -147,7 +147,8 @@ class FreeForm(Kind):
         binding = ctx.cache.binding(d.uid, co, key, bind)
         if not binding.inside.any() and d.ffd_outside == 'KEEP':
             ctx.warn(d, "No vertex is inside the lattice: nothing to deform")
-        return core(binding.deform, control_l)
+        # The stack runs in float32 (as Blender's modifiers do): so does the sum here.
+        return core(binding.deform, control_l, out_dtype=co.dtype)
 
     @staticmethod
     def binding_control(binding, control_world, world):
@@ -222,11 +223,11 @@ class WorldBinding:
         self.binding = binding
         self.inside = binding.inside
 
-    def deform(self, control_local):
+    def deform(self, control_local, out_dtype=np.float64):
         control = control_local @ self.world[:3, :3].T + self.world[:3, 3]
         out = self.binding.deform(control)
         inv = np.linalg.inv(self.world)
-        return out @ inv[:3, :3].T + inv[:3, 3]
+        return (out @ inv[:3, :3].T + inv[:3, 3]).astype(out_dtype, copy=False)
 
 
 KIND = FreeForm()

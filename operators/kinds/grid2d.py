@@ -63,7 +63,7 @@ class Grid2D(Kind):
                 d.uid, xy, key, lambda: core(grid2d.bind, xy, origin, cell, (u - 1, v - 1)))
             return core(grid2d.deform, binding, control)
 
-        return planar(co, ctx, matrix, deform_xy)
+        return planar(co, ctx, matrix, deform_xy, d.uid)
 
     def draw(self, layout, obj, d):
         layout.prop(d, "grid_object")

@@ -156,7 +156,7 @@ class Polyline(Kind):
                 out = out + (xy - bound_xy)
             return out
 
-        return planar(co, ctx, frame, deform_xy)
+        return planar(co, ctx, frame, deform_xy, d.uid)
 
     # -- overlay: the boundary lines --------------------------------------------------------
     def overlay(self, context, obj, d, depsgraph, cache):

@@ -202,9 +202,9 @@ class TestBlendSpace(BlendSpaceCase):
         writes = []
         original = live._write
 
-        def counting(o, coords):
+        def counting(o, coords, **kwargs):
             writes.append(o.name)
-            return original(o, coords)
+            return original(o, coords, **kwargs)
 
         live._write = counting
         try:

@@ -108,7 +108,7 @@ class TestBindingMemory(unittest.TestCase):
         def fail(*args, **kwargs):
             raise MemoryError
 
-        with mock.patch.object(binding_module, "_bernstein", fail):
+        with mock.patch.object(binding_module, "_bernstein_rows", fail):
             with self.assertRaisesRegex(MemoryError, r"^FFD: .*1000 points.*5x5x5.*MB"):
                 ffd.FFD(pts, *BOX, (4, 4, 4))
             with self.assertRaisesRegex(MemoryError, r"^apply: "):

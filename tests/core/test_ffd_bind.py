@@ -1,0 +1,104 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""The FFD binding made in one pass over blocks split between threads (techniques §5;
+issue 15): the same binding on one thread and on several, points inside, outside and in
+the falloff, and its tables against the Bernstein polynomials term by term."""
+
+import math
+import os
+import unittest
+
+import numpy as np
+
+from morph_addon import ffd
+from morph_addon.ffd import binding as binding_module
+
+BOX = ((0.5, -1.0, 2.0), (2.0, 0.0, 0.3), (0.2, 1.5, 0.0), (0.0, -0.1, 1.0))
+
+
+def _points(n, seed, spread):
+    r = np.random.default_rng(seed)
+    stu = r.uniform(*spread, (n, 3))
+    return np.asarray(BOX[0]) + stu @ np.stack(BOX[1:])
+
+
+def _with_threads(threads, make):
+    saved = os.environ.get("MORPH_THREADS")
+    os.environ["MORPH_THREADS"] = str(threads)
+    try:
+        return make()
+    finally:
+        if saved is None:
+            os.environ.pop("MORPH_THREADS", None)
+        else:
+            os.environ["MORPH_THREADS"] = saved
+
+
+class TestBindThreads(unittest.TestCase):
+    # enough points for two threads (binding._PARALLEL_BIND per thread) and several blocks
+    N = 2 * binding_module._PARALLEL_BIND + 12345
+
+    def check_same(self, pts, **kw):
+        one = _with_threads(1, lambda: ffd.FFD(pts, *BOX, (3, 2, 4), **kw))
+        two = _with_threads(2, lambda: ffd.FFD(pts, *BOX, (3, 2, 4), **kw))
+        np.testing.assert_array_equal(one.inside, two.inside)
+        for a, b in zip(one._tables, two._tables):
+            np.testing.assert_array_equal(a, b)
+        for name in ("_rows", "_weight"):
+            a, b = getattr(one, name), getattr(two, name)
+            self.assertEqual(a is None, b is None, name)
+            if a is not None:
+                np.testing.assert_array_equal(a, b)
+        cp = one.rest_control_points + np.random.default_rng(5).normal(
+            scale=0.1, size=one.rest_control_points.shape)
+        np.testing.assert_array_equal(one.deform(cp), two.deform(cp))
+        return one
+
+    def test_all_inside(self):
+        b = self.check_same(_points(self.N, 1, (0.0, 1.0)))
+        self.assertIsNone(b._rows)
+
+    def test_some_outside_keep(self):
+        pts = _points(self.N, 2, (-0.3, 1.3))
+        # a run of outside points at the start of the second thread's slice
+        pts[self.N // 2:self.N // 2 + 40000] += 100.0
+        b = self.check_same(pts)
+        inside = b.inside
+        self.assertTrue(0 < inside.sum() < self.N)
+        np.testing.assert_array_equal(b._rows, np.flatnonzero(inside))
+
+    def test_falloff(self):
+        pts = _points(self.N, 3, (-0.3, 1.3))
+        b = self.check_same(pts, outside="FALLOFF", falloff=0.5)
+        self.assertIsNotNone(b._weight)
+        self.assertTrue((b._weight > 0).all() and (b._weight <= 1).all())
+        self.assertGreater(len(b._rows), b.inside.sum())
+
+    def test_nothing_inside(self):
+        b = self.check_same(_points(self.N, 4, (2.0, 3.0)))
+        self.assertEqual(len(b._rows), 0)
+        np.testing.assert_array_equal(b.deform(b.rest_control_points + 1.0), b._p)
+
+    def test_tables_are_bernstein(self):
+        pts = _points(3000, 6, (-0.1, 1.1))
+        for degrees in ((1, 1, 1), (3, 5, 2), (16, 12, 7)):
+            b = ffd.FFD(pts, *BOX, degrees, dtype=np.float64)
+            stu = b.stu[b._rows] if b._rows is not None else b.stu
+            for ax, table in enumerate(b._tables):
+                n = degrees[ax]
+                x = stu[:, ax]
+                want = np.stack([math.comb(n, i) * x ** i * (1 - x) ** (n - i)
+                                 for i in range(n + 1)])
+                want[want < 1e-60] = 0.0
+                with self.subTest(degrees=degrees, axis=ax):
+                    np.testing.assert_allclose(table, want, rtol=1e-13, atol=1e-300)
+
+    def test_tiny_entries_zero(self):
+        # points on the box faces: every entry below the float32 cut is stored as 0
+        pts = np.asarray(BOX[0]) + np.array([[0.0, 0.5, 1.0], [1e-3, 1.0, 0.0]]) @ np.stack(BOX[1:])
+        b = ffd.FFD(pts, *BOX, (16, 16, 16))
+        for table in b._tables:
+            self.assertFalse(((table > 0) & (table < 1e-10)).any())
+
+
+if __name__ == "__main__":
+    unittest.main()

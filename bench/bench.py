@@ -791,7 +791,13 @@ def limits_notes(rows, floor):
             out_floor = floor.get(r["size_k"], floor.get(str(r["size_k"])))
             if out_floor is not None:
                 line += (f" The output floor (live key written, no maths) at this size: "
-                         f"{out_floor:.2f} ms = {out_floor / native:.2f} x native.")
+                         f"{out_floor:.2f} ms = {out_floor / native:.2f} x native")
+                if out_floor > limit * native:
+                    line += (": the target is below the floor of the output route (writing "
+                             "the live shape key and Blender evaluating the mesh with it), "
+                             "whatever the maths cost.")
+                else:
+                    line += "."
         notes.append(line)
     return notes
 

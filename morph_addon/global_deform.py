@@ -208,18 +208,17 @@ def twist(co, k, axis=2, limits=None):
     def block(rows):
         z = _column(p, rows, ax)
         c, s = _per_value(z, angles)
-        x = _column(p, rows, a)
-        y = _column(p, rows, b)
-        xo = x * c
+        # read the input columns and write the output's in place (no column copies)
+        x, y = p[rows, a], p[rows, b]
+        xo, yo = out[rows, a], out[rows, b]
+        np.multiply(x, c, out=xo)
         t = y * s
         xo -= t                     # x' = x cos - y sin
-        x *= s
-        y *= c
-        x += y                      # y' = x sin + y cos
-        out[rows, a] = xo
-        out[rows, b] = x
+        np.multiply(x, s, out=yo)
+        np.multiply(y, c, out=t)
+        yo += t                     # y' = x sin + y cos
         out[rows, ax] = z
-        return _all_finite(xo, x)
+        return _all_finite(xo, yo)
 
     out = np.empty_like(p)
     return _finish(out, _run(p, out, block), func, arr.dtype)
@@ -320,18 +319,18 @@ def bend(co, k, center=0.0, limits=None, axis=2, direction=0):
         zv = _column(p, rows, dr)
         parts = _per_value(yv, spine)
         s, omc, e, omc_k = parts[:4]
+        # the output's columns are written in place (no column copies of the results)
+        yo, zo = out[rows, ax], out[rows, dr]
         t = s * zv
-        yo = yv - t
+        np.subtract(yv, t, out=yo)
         yo += e                                     # y - sin z + (sin/k - d)
         t = np.multiply(omc, zv, out=t)
-        zo = zv - t
+        np.subtract(zv, t, out=zo)
         zo += omc_k                                 # z - (1 - cos) z + (1 - cos)/k
         if len(parts) == 5:
             rest = parts[4]
             yo -= np.multiply(omc, rest, out=t)
             zo += np.multiply(s, rest, out=t)
-        out[rows, ax] = yo
-        out[rows, dr] = zo
         other = 3 - ax - dr
         out[rows, other] = p[rows, other]
         return _all_finite(yo, zo)

@@ -78,10 +78,12 @@ class ObjectCache:
         self.group_names = None     # names of the object's vertex groups, by index
         self.group_weights = {}     # vertex group name -> float64 (N,)
         self.rest_version = 0       # bumped when the rest shape changes
+        self.rest_reads = 0         # bumped each time the mesh and its keys are read again
         self.live_pointer = None    # address of the key last written (this session only)
         self.live_count = None      # its vertex count then
         self.edited_since_write = False   # an Edit Mode round trip since that write
         self.bindings = {}          # uid -> (key, input points, binding) of FFD/grid/polyline
+        self.outputs = {}           # uid -> (settings, input, output, warning): see _evaluate
         # What kinds derive and keep, under keys of their own ((name, uid) ...):
         self.derived = {}           # from vertex groups and the rest shape (dropped with them)
         self.bound = {}             # from the mesh (dropped with the bindings)
@@ -95,6 +97,7 @@ class ObjectCache:
         self.bound.clear()
         self.drop_weights()
         self.signature = None
+        self.outputs.clear()
 
     def binding(self, uid, co, key, bind):
         """The binding of deformer ``uid`` (FFD, grid, polyline) for input points ``co``;
@@ -140,6 +143,7 @@ class ObjectCache:
         self.group_weights.clear()
         self.derived.clear()
         self.signature = None
+        self.outputs.clear()
 
     # -- bindings, computed on first use ---------------------------------------
     def mesh_edges(self, mesh):
@@ -917,15 +921,22 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
             _set_status(okey, "", _sentence(exc) + ": Morph shows its last good result")
             cache.signature = None
             return
+        same = False
+        cache.rest_reads += 1
         if cache.rest is None or cache.rest.shape != rest.shape:
             cache.drop_bindings()
         elif not np.array_equal(cache.rest, rest):
             cache.rest_version += 1
             cache.signature = None
-        cache.rest, cache.reference = rest, ref
-        # The stack runs in float32 like Blender's own modifiers (the result is float32
-        # anyway, and float32 trigonometry is many times faster).
-        cache.rest32 = rest.astype(np.float32)
+        else:
+            same = cache.rest32 is not None
+        if not same:
+            cache.rest = rest
+            # The stack runs in float32 like Blender's own modifiers (the result is float32
+            # anyway, and float32 trigonometry is many times faster).
+            cache.rest32 = rest.astype(np.float32)
+        # (an unchanged rest shape keeps its arrays: what was bound or kept from them holds)
+        cache.reference = ref
         cache.rest_is_reference = bool(np.array_equal(cache.rest32, ref))
         cache.touched = False
 
@@ -951,24 +962,40 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
         return
 
     co = cache.rest32
-    for d in deformers:
+    # In a stack of several deformers, one whose settings and input did not change gives
+    # its last output again (an animated deformer re-evaluates only itself and those after).
+    # (``force``: everything is evaluated again, and kept for the next time)
+    keep_outputs = len(deformers) > 1
+    if not keep_outputs:
+        cache.outputs.clear()
+    for index, d in enumerate(deformers):
         kind = kinds.KINDS.get(d.kind)
         if kind is not None and kind.needs_binding and d.bound_vertex_count == 0:
             _set_status(okey, d.uid, "Not bound yet: press Bind", NEEDS_BIND)
             continue
+        part = (index, sig[3 + index])
+        kept = cache.outputs.get(d.uid) if keep_outputs and not force else None
+        if kept is not None and kept[0] == part and kept[1] is co:
+            co = kept[2]
+            _set_status(okey, d.uid, kept[3], WARNING)
+            continue
+        cache.outputs.pop(d.uid, None)
         try:
             out = _apply(source, d, co, ctx)
             if not all_finite(out):
                 raise kinds.DeformerError("its result is not finite (check the parameters): "
                                           "it is skipped")
-            co = out
         except kinds.DeformerError as exc:
             _set_status(okey, d.uid, _deformer_message(d, exc))
         except MemoryError:
             _set_status(okey, d.uid, "not enough memory to evaluate it: it is skipped (it is "
                                      "tried again when one of its inputs changes)")
         else:
-            _set_status(okey, d.uid, ctx.warnings.get(d.uid), WARNING)
+            warning = ctx.warnings.get(d.uid)
+            _set_status(okey, d.uid, warning, WARNING)
+            if keep_outputs:
+                cache.outputs[d.uid] = (part, co, out, warning)
+            co = out
     result = co if cache.rest_is_reference else cache.reference + (co - cache.rest)
     problem = None
     try:

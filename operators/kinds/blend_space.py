@@ -170,14 +170,14 @@ class BlendSpace(Kind):
             return None
         cache = ctx.cache
         entry = cache.bound.get(("blend key", name))
-        if entry is not None and entry[0] is cache.rest:
+        if entry is not None and entry[0] == cache.rest_reads:
             return entry[1], entry[2]
         coords = read_points(kb.points, len(ctx.obj.data.vertices))
         if entry is not None and entry[2].shape == coords.shape and np.array_equal(entry[2], coords):
             revision = entry[1]
         else:
             revision = next(_key_revisions)
-        cache.bound[("blend key", name)] = (cache.rest, revision, coords)
+        cache.bound[("blend key", name)] = (cache.rest_reads, revision, coords)
         return revision, coords
 
     @staticmethod

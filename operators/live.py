@@ -62,6 +62,10 @@ def object_key(obj):
     return obj.session_uid
 
 
+def _same_points(a, b):
+    return a is b or (a.shape == b.shape and np.array_equal(a, b))
+
+
 class ObjectCache:
     """What one object's stack derived from its rest mesh, reused between frames."""
 
@@ -84,6 +88,8 @@ class ObjectCache:
         self.edited_since_write = False   # an Edit Mode round trip since that write
         self.bindings = {}          # uid -> (key, input points, binding) of FFD/grid/polyline
         self.outputs = {}           # uid -> (settings, input, output, warning): see _evaluate
+        self.rebinds = {}           # uid -> evaluations in a row that needed a new binding
+        self.streamed = {}          # uid -> (key, input points) of its last streamed frame
         # What kinds derive and keep, under keys of their own ((name, uid) ...):
         self.derived = {}           # from vertex groups and the rest shape (dropped with them)
         self.bound = {}             # from the mesh (dropped with the bindings)
@@ -94,6 +100,8 @@ class ObjectCache:
     def drop_bindings(self):
         self.edges = None
         self.bindings.clear()
+        self.rebinds.clear()
+        self.streamed.clear()
         self.bound.clear()
         self.drop_weights()
         self.signature = None
@@ -104,14 +112,16 @@ class ObjectCache:
         rebuilt by ``bind()`` only when ``key`` (control object placement relative to the
         object, rest box...) or the input points change."""
         entry = self.bindings.get(uid)
-        if entry is not None and entry[0] == key and (
-                entry[1] is co or (entry[1].shape == co.shape and np.array_equal(entry[1], co))):
+        if entry is not None and entry[0] == key and _same_points(entry[1], co):
             if entry[1] is not co:
                 # equal points in a new array (the rest shape read again): compared once
                 self.bindings[uid] = entry = (key, co, entry[2])
+            self.rebinds[uid] = 0
             if isinstance(entry[2], _FailedBinding):
                 raise kinds.DeformerError(entry[2].message)     # not retried until inputs change
             return entry[2]
+        self.rebinds[uid] = self.rebinds.get(uid, 0) + 1
+        self.streamed.pop(uid, None)
         self.bindings.pop(uid, None)            # the old binding's memory first
         try:
             binding = bind()
@@ -125,6 +135,26 @@ class ObjectCache:
             raise kinds.DeformerError(str(exc)) from None
         self.bindings[uid] = (key, co, binding)
         return binding
+
+    def streams(self, uid, co, key):
+        """True when deformer ``uid``'s binding is out of date again, as it was at its last
+        evaluation, and its inputs (``co``, ``key``) still change: its input moves every
+        frame (an animated deformer before it, a control object moving relative to the
+        object), so the caller evaluates without making a binding to keep (one frame's
+        binding costs the same, and nothing would reuse it). Inputs that stop changing get
+        a kept binding again at the next evaluation."""
+        entry = self.bindings.get(uid)
+        if entry is not None and entry[0] == key and _same_points(entry[1], co):
+            return False
+        if self.rebinds.get(uid, 0) < 1:
+            return False
+        last = self.streamed.get(uid)
+        if last is not None and last[0] == key and _same_points(last[1], co):
+            return False        # unchanged since the last frame: bind and keep it now
+        self.bindings.pop(uid, None)
+        self.streamed[uid] = (key, co)
+        self.rebinds[uid] += 1
+        return True
 
     def bound_once(self, uid, co, key, bind):
         """``(binding, points it was made with)`` of deformer ``uid``: made by ``bind()``
@@ -180,6 +210,7 @@ class EvalContext:
         self.world = obj.matrix_world if world is None else world
         self.deformers = list(deformers)
         self.warnings = {}
+        self.force = False          # a forced evaluation keeps every binding it makes
 
     @property
     def depsgraph(self):
@@ -941,6 +972,7 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
         cache.touched = False
 
     ctx = EvalContext(obj, cache, scene_time(scene), graph, source.matrix_world, deformers)
+    ctx.force = force
     sig = _signature(source, deformers, render, ctx, user_keys, n)
     kb = claimed_key(obj)
     if (not force and sig == cache.signature and kb is not None

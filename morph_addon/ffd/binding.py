@@ -68,20 +68,39 @@ def binding_bytes(n_vertices, degrees, dtype=np.float32, points_dtype=np.float64
     return int(n * per_point + rest + scratch)
 
 
-def apply(points, origin, S, T, U, control_points, outside="KEEP", falloff=0.0):
+def apply(points, origin, S, T, U, control_points, outside="KEEP", falloff=0.0,
+          dtype=np.float64, out_dtype=np.float64, with_inside=False):
     """One-shot FFD of world points, with the outside rule of :class:`FFD` (techniques §5).
 
     ``local_coords`` then ``X(s,t,u)`` for points inside the box; points outside follow
     ``outside`` exactly as documented in :class:`FFD` (``"KEEP"``: unchanged; ``"FALLOFF"``:
-    ``p + w D``). The degrees are those of ``control_points``. Equal (to rounding) to
-    ``FFD(points, origin, S, T, U, degrees, outside, falloff, dtype=np.float64)
-    .deform(control_points)``, without keeping a cache. Returns a new ``(N, 3)`` float64 array.
+    ``p + w D``). The degrees are those of ``control_points``. Equal to
+    ``FFD(points, origin, S, T, U, degrees, outside, falloff, dtype).deform(control_points,
+    out_dtype)``, without keeping a cache: block by block, the local coordinates, the
+    Bernstein tables (products in ``dtype``) and the sum are made at once, so only
+    block-sized temporaries are allocated (for points that change every frame). Returns a
+    new ``(N, 3)`` array of ``out_dtype``; with ``with_inside`` the pair ``(points, number of
+    points inside the box)``.
     """
     func = "apply"
     cp = _control_points(control_points, func)
     degrees = tuple(d - 1 for d in cp.shape[:3])
-    binding = FFD._build(points, origin, S, T, U, degrees, outside, falloff, np.float64, func)
-    return binding._deform(cp)
+    pts = _validate.points(points, func, "points")
+    o, s, t, u = _frame(origin, S, T, U, func)
+    outside = _validate.choice(outside, OUTSIDE_MODES, func, "outside")
+    falloff = _validate.finite_scalar(falloff, func, "falloff", minimum=0.0)
+    dtype = _float_dtype(dtype, func)
+    out_dtype = _float_dtype(out_dtype, func)
+    try:
+        with np.errstate(over="ignore", invalid="ignore"):
+            out, inside = _stream(pts, o, s, t, u, cp, degrees, outside, falloff, dtype,
+                                  out_dtype, func)
+    except MemoryError:
+        raise MemoryError(f"{func}: not enough memory to deform {pts.shape[0]} points "
+                          f"(needs about {pts.shape[0] * 3 * out_dtype.itemsize / 2**20:.0f} "
+                          f"MB for the result)") from None
+    out = _finite_result(out, func, "deformed points")
+    return (out, inside) if with_inside else out
 
 
 class FFD:
@@ -316,6 +335,9 @@ def _local_rows(p, o, normals, func):
     return out
 
 
+_BERNSTEIN_STEP = 4096   # columns per step: the two (n+1, step) float64 rows stay in L2
+
+
 def _bernstein_rows(n, x, out, tiny):
     """``out[i] = B_i^n(x) = C(n, i) x^i (1 - x)^(n - i)`` for ``i = 0..n`` (``x`` one row
     of parameters in [0, 1], ``out`` ``(n + 1, c)`` of the table's dtype), entries below
@@ -323,26 +345,95 @@ def _bernstein_rows(n, x, out, tiny):
     Every ``B_i^n(x) >= m^n`` with ``m = min(x, 1 - x)``, so the zeroing is skipped when
     no parameter is within ``tiny^(1/n)`` of 0 or 1."""
     c = x.shape[0]
-    up = np.empty((n + 1, c), dtype=np.float64)      # x^i
-    down = np.empty((n + 1, c), dtype=np.float64)    # (1 - x)^i
-    up[0] = 1.0
-    down[0] = 1.0
-    up[1] = x
-    np.subtract(1.0, x, out=down[1])
-    for i in range(2, n + 1):
-        np.multiply(up[i - 1], x, out=up[i])
-        np.multiply(down[i - 1], down[1], out=down[i])
-    binom = 1.0
-    for i in range(n + 1):
-        row = up[i]
-        row *= down[n - i]
-        if binom != 1.0:
-            row *= binom
-        binom = binom * (n - i) / (i + 1)
+    if c == 0:
+        return
+    step = min(c, _BERNSTEIN_STEP)
+    up_buf = np.empty((n + 1, step), dtype=np.float64)      # x^i
+    down_buf = np.empty((n + 1, step), dtype=np.float64)    # (1 - x)^i
+    binoms = [1.0] * (n + 1)
+    for i in range(n):
+        binoms[i + 1] = binoms[i] * (n - i) / (i + 1)
     edge = tiny ** (1.0 / n)
-    if c and (x.min() < edge or x.max() > 1.0 - edge):
-        up[up < tiny] = 0.0
-    out[...] = up
+    for lo in range(0, c, step):
+        hi = min(c, lo + step)
+        xs = x[lo:hi]
+        up, down = up_buf[:, :hi - lo], down_buf[:, :hi - lo]
+        up[0] = 1.0
+        down[0] = 1.0
+        up[1] = xs
+        np.subtract(1.0, xs, out=down[1])
+        for i in range(2, n + 1):
+            np.multiply(up[i - 1], xs, out=up[i])
+            np.multiply(down[i - 1], down[1], out=down[i])
+        for i in range(n + 1):
+            row = up[i]
+            row *= down[n - i]
+            if binoms[i] != 1.0:
+                row *= binoms[i]
+        if xs.min() < edge or xs.max() > 1.0 - edge:
+            up[up < tiny] = 0.0
+        out[:, lo:hi] = up
+
+
+def _block(pts, lo, hi, o, normals, edges, use_falloff, falloff, func):
+    """One block of points ``lo:hi``: ``(inside, stu of the evaluated points (3, m),
+    their indices in the block or None for all, their falloff weights or None)``; falloff
+    points get the clamped parameter (see :class:`FFD`)."""
+    tol = INSIDE_TOLERANCE
+    stu = _local_rows(pts[lo:hi], o, normals, func)                 # (3, c)
+    ins = ((stu >= -tol) & (stu <= 1.0 + tol)).all(axis=0)
+    if ins.all():
+        return ins, stu, None, None
+    sel = ins.copy()
+    w = None
+    if use_falloff:
+        out_idx = np.flatnonzero(~ins)
+        stu_o = stu[:, out_idx]
+        clamped = np.clip(stu_o, 0.0, 1.0)
+        with np.errstate(over="ignore", invalid="ignore"):          # inf: weight 0
+            dist = np.linalg.norm((stu_o - clamped).T @ edges, axis=1)
+        w_out = _smooth_weight(dist, falloff)
+        stu[:, out_idx] = clamped              # falloff points: the clamped parameter
+        sel[out_idx[w_out > 0.0]] = True
+        w = np.ones(hi - lo, dtype=np.float64)
+        w[out_idx] = w_out
+    idx = np.flatnonzero(sel)
+    return ins, stu[:, idx], idx, None if w is None else w[idx]
+
+
+def _stream(p, o, s, t, u, cp, degrees, outside, falloff, dtype, out_dtype, func):
+    """``(deformed points, number inside)`` without keeping a binding: each block's local
+    coordinates and tables are made and summed at once (what a binding made for one frame
+    would give; for inputs that change every frame, e.g. after an animated deformer, or a
+    lattice moving relative to the object). Only block-sized temporaries."""
+    n = p.shape[0]
+    out = np.array(p, dtype=out_dtype)
+    delta = cp - _rest(o, s, t, u, degrees)
+    edges = np.stack((s, t, u))
+    normals = _face_normals(s, t, u)
+    use_falloff = outside == "FALLOFF" and falloff > 0.0
+    tiny = _TINY[dtype.itemsize]
+    moves = bool(delta.any())
+
+    def chunk(sl):
+        inside = 0
+        for lo in range(sl.start, sl.stop, _BIND_BLOCK):
+            hi = min(sl.stop, lo + _BIND_BLOCK)
+            ins, stu, idx, w = _block(p, lo, hi, o, normals, edges, use_falloff, falloff, func)
+            inside += int(np.count_nonzero(ins))
+            m = stu.shape[1]
+            if not moves or m == 0:
+                continue
+            tables = []
+            for ax in range(3):
+                table = np.empty((degrees[ax] + 1, m), dtype=dtype)
+                _bernstein_rows(degrees[ax], stu[ax], table, tiny)
+                tables.append(table)
+            _kernel.displace(tables, delta, out[lo:hi], idx, w, threads=1)
+        return inside
+
+    inside = sum(parallel.run_chunks(chunk, n, _PARALLEL_BIND))
+    return out, inside
 
 
 def _bind(p, o, s, t, u, degrees, outside, falloff, dtype, func):
@@ -355,7 +446,6 @@ def _bind(p, o, s, t, u, degrees, outside, falloff, dtype, func):
     n = p.shape[0]
     pts = _frozen(np.array(p, copy=True))
     edges = np.stack((s, t, u))
-    tol = INSIDE_TOLERANCE
     inside = np.empty(n, dtype=bool)
     use_falloff = outside == "FALLOFF" and falloff > 0.0
     full = tuple(np.empty((d + 1, n), dtype=dtype) for d in degrees)
@@ -370,29 +460,11 @@ def _bind(p, o, s, t, u, degrees, outside, falloff, dtype, func):
         filled = sl.start
         for lo in range(sl.start, sl.stop, _BIND_BLOCK):
             hi = min(sl.stop, lo + _BIND_BLOCK)
-            stu = _local_rows(pts[lo:hi], o, normals, func)            # (3, c)
-            ins = ((stu >= -tol) & (stu <= 1.0 + tol)).all(axis=0)
+            ins, stu, idx, w = _block(pts, lo, hi, o, normals, edges, use_falloff, falloff, func)
             inside[lo:hi] = ins
-            w = None
-            if ins.all():
+            if idx is None:
                 rows.append((lo, hi))       # every point of the block (indices if needed)
             else:
-                sel = ins.copy()
-                if use_falloff:
-                    out_idx = np.flatnonzero(~ins)
-                    stu_o = stu[:, out_idx]
-                    clamped = np.clip(stu_o, 0.0, 1.0)
-                    with np.errstate(over="ignore", invalid="ignore"):  # inf: weight 0
-                        dist = np.linalg.norm((stu_o - clamped).T @ edges, axis=1)
-                    w_out = _smooth_weight(dist, falloff)
-                    stu[:, out_idx] = clamped      # falloff points: the clamped parameter
-                    sel[out_idx[w_out > 0.0]] = True
-                    w = np.ones(hi - lo, dtype=np.float64)
-                    w[out_idx] = w_out
-                idx = np.flatnonzero(sel)
-                stu = stu[:, idx]
-                if w is not None:
-                    w = w[idx]
                 rows.append(idx + lo)
                 partial = True
             if use_falloff:

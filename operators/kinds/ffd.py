@@ -144,11 +144,32 @@ class FreeForm(Kind):
                 ffd.FFD, co @ world[:3, :3].T + world[:3, 3], origin, s, t, u, degrees,
                 outside=d.ffd_outside, falloff=d.ffd_falloff))
 
+        if not ctx.force and ctx.cache.streams(d.uid, co, key):
+            # The input or the lattice's placement changes every frame: one pass, nothing kept.
+            return self.stream(d, co, ctx, world, (origin_l, s_l, t_l, u_l, control_l),
+                               (origin, s, t, u, control))
         binding = ctx.cache.binding(d.uid, co, key, bind)
         if not binding.inside.any() and d.ffd_outside == 'KEEP':
             ctx.warn(d, "No vertex is inside the lattice: nothing to deform")
         # The stack runs in float32 (as Blender's modifiers do): so does the sum here.
         return core(binding.deform, control_l, out_dtype=co.dtype)
+
+    @staticmethod
+    def stream(d, co, ctx, world, local, world_tool):
+        """The FFD of ``co`` made and applied block by block (``ffd.apply``), in the space
+        a binding would use: the object's (outside unchanged) or the world (falloff, a world
+        distance). The same result as binding then deforming."""
+        if d.ffd_outside == 'KEEP':
+            out, inside = core(ffd.apply, co, *local, dtype=np.float32, out_dtype=co.dtype,
+                               with_inside=True)
+            if not inside:
+                ctx.warn(d, "No vertex is inside the lattice: nothing to deform")
+            return out
+        points = co @ world[:3, :3].T + world[:3, 3]
+        out = core(ffd.apply, points, *world_tool, outside=d.ffd_outside,
+                   falloff=d.ffd_falloff, dtype=np.float32)
+        inv = np.linalg.inv(world)
+        return (out @ inv[:3, :3].T + inv[:3, 3]).astype(co.dtype, copy=False)
 
     @staticmethod
     def binding_control(binding, control_world, world):

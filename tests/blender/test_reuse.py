@@ -5,6 +5,7 @@ result is always what a full evaluation gives."""
 
 import unittest
 
+import bpy
 import numpy as np
 
 from tests.blender.support import (
@@ -101,3 +102,65 @@ class TestPerDeformerReuse(MorphTestCase):
 
 if __name__ == "__main__":
     unittest.main()
+
+
+class TestFFDStreaming(MorphTestCase):
+    """An FFD whose input or lattice placement changes every frame is evaluated block by
+    block without keeping a binding (``ffd.apply``); the result is the bound one's."""
+
+    def setup_stack(self, moving_lattice):
+        obj = add_cylinder(vertices=24, depth=2.0)
+        bpy.ops.object.select_all(action='DESELECT')
+        obj.select_set(True)
+        bpy.context.view_layer.objects.active = obj
+        if not moving_lattice:
+            twist = add_deformer('TWIST', twist_factor=0.0)
+            for frame, value in ((1, 0.0), (10, 1.5)):
+                twist.twist_factor = value
+                obj.keyframe_insert(twist.path_from_id("twist_factor"), frame=frame)
+        self.assertEqual(bpy.ops.morph.add_ffd(resolution=(3, 3, 3)), {'FINISHED'})
+        d = obj.morph.deformers[obj.morph.active_index]
+        lat = d.lattice_object
+        lat.data.points[13].co_deform = (0.4, 0.3, 0.6)
+        if moving_lattice:
+            for frame, x in ((1, 0.0), (10, 0.6)):
+                lat.location.x = x
+                lat.keyframe_insert("location", index=0, frame=frame)
+        bpy.context.view_layer.objects.active = obj
+        return obj, d
+
+    def check_frames(self, obj, d):
+        cache = live().cache_of(obj)
+        frames = (2, 3, 4, 5, 6)
+        shown = []
+        for frame in frames:
+            self.scene.frame_set(frame)
+            shown.append(evaluated_positions(obj))
+            if frame >= 4:
+                self.assertNotIn(d.uid, cache.bindings, f"frame {frame}: nothing kept")
+                self.assertGreaterEqual(cache.rebinds[d.uid], 2)
+        # the same frames again, each evaluated with a binding (forced: kept)
+        for frame, streamed in zip(frames, shown):
+            self.scene.frame_set(frame)
+            live().evaluate_object(obj, force=True)
+            self.assertIn(d.uid, cache.bindings)
+            self.assertClose(streamed, evaluated_positions(obj), atol=2e-6, msg=f"frame {frame}")
+        self.assertNotClose(shown[0], shown[-1], msg="the frames differ")
+        # after the animation the inputs stop changing: the next change (a lattice point
+        # edited) binds, and the binding is kept from then on
+        for frame in (12, 13):
+            self.scene.frame_set(frame)
+        lat = d.lattice_object
+        lat.data.points[13].co_deform = (0.5, 0.3, 0.6)
+        live().evaluate_object(obj)
+        self.assertIn(d.uid, cache.bindings)
+        binding = cache.bindings[d.uid][2]
+        lat.data.points[13].co_deform = (0.6, 0.3, 0.6)
+        live().evaluate_object(obj)
+        self.assertIs(cache.bindings[d.uid][2], binding, "kept, not made again")
+
+    def test_after_an_animated_deformer(self):
+        self.check_frames(*self.setup_stack(moving_lattice=False))
+
+    def test_moving_lattice(self):
+        self.check_frames(*self.setup_stack(moving_lattice=True))

@@ -78,6 +78,30 @@ class TestBindThreads(unittest.TestCase):
         self.assertEqual(len(b._rows), 0)
         np.testing.assert_array_equal(b.deform(b.rest_control_points + 1.0), b._p)
 
+    def test_streamed_apply_equals_the_binding(self):
+        # apply makes each block's tables and sums them at once (no binding kept): the
+        # same deformation as a binding's, on one thread or two, inside, outside, falloff
+        rng = np.random.default_rng(7)
+        pts = _points(self.N, 8, (-0.3, 1.3))
+        for kw in ({}, {"outside": "FALLOFF", "falloff": 0.4}):
+            for dtype in (np.float32, np.float64):
+                b = ffd.FFD(pts, *BOX, (3, 2, 4), dtype=dtype, **kw)
+                cp = b.rest_control_points + rng.normal(scale=0.1,
+                                                        size=b.rest_control_points.shape)
+                want = b.deform(cp, out_dtype=dtype)
+                for threads in (1, 2):
+                    got, inside = _with_threads(threads, lambda: ffd.apply(
+                        pts, *BOX, cp, dtype=dtype, out_dtype=dtype, with_inside=True, **kw))
+                    with self.subTest(kw=kw, dtype=dtype, threads=threads):
+                        self.assertEqual(got.dtype, dtype)
+                        self.assertEqual(inside, int(b.inside.sum()))
+                        scale = np.abs(cp - b.rest_control_points).max()
+                        tol = (1e-6 if dtype == np.float32 else 1e-13) * scale
+                        np.testing.assert_allclose(got, want, rtol=0, atol=tol)
+        # an undeformed lattice returns the points exactly
+        b = ffd.FFD(pts, *BOX, (3, 3, 3))
+        np.testing.assert_array_equal(ffd.apply(pts, *BOX, b.rest_control_points), pts)
+
     def test_tables_are_bernstein(self):
         pts = _points(3000, 6, (-0.1, 1.1))
         for degrees in ((1, 1, 1), (3, 5, 2), (16, 12, 7)):

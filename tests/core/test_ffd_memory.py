@@ -112,7 +112,7 @@ class TestBindingMemory(unittest.TestCase):
             with self.assertRaisesRegex(MemoryError, r"^FFD: .*1000 points.*5x5x5.*MB"):
                 ffd.FFD(pts, *BOX, (4, 4, 4))
             with self.assertRaisesRegex(MemoryError, r"^apply: "):
-                ffd.apply(pts, *BOX, rest)
+                ffd.apply(pts, *BOX, rest + 0.01)      # a moved lattice: tables are made
         # an existing binding is untouched and still works
         np.testing.assert_array_equal(good.deform(rest), pts.astype(np.float64))
 

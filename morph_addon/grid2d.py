@@ -181,12 +181,12 @@ class GridBinding:
 
     def _frame_arrays(self):
         """What every bilinear frame reads, made once: the flat cell index ``i ny + j`` and
-        ``u``, ``1 - u``, ``v``, ``1 - v`` as contiguous rows."""
+        ``u``, ``v`` as contiguous rows (24 bytes per point)."""
         if self._per_frame is None:
             u = np.ascontiguousarray(self._uv[:, 0])
             v = np.ascontiguousarray(self._uv[:, 1])
             flat = self._cell[:, 0] * self._counts[1] + self._cell[:, 1]
-            self._per_frame = (flat, u, 1.0 - u, v, 1.0 - v)
+            self._per_frame = (flat, u, v)
         return self._per_frame
 
     cell = property(lambda self: self._cell,
@@ -304,7 +304,7 @@ def _bilinear(binding, grid):
     """``P_uv = (1 - v) ((1 - u) P00 + u P10) + v ((1 - u) P01 + u P11)`` per point, in
     that order of operations: each cell's four corners as one row of a table, gathered
     once per block of points, then the formula on contiguous rows."""
-    flat, u, omu, v, omv = binding._frame_arrays()
+    flat, u, v = binding._frame_arrays()
     nx, ny = binding.counts
     corners = np.concatenate((grid[:-1, :-1], grid[1:, :-1], grid[:-1, 1:], grid[1:, 1:]),
                              axis=2).reshape(nx * ny, 8)          # P00, P10, P01, P11
@@ -313,12 +313,16 @@ def _bilinear(binding, grid):
     gathered = np.empty((min(n, _BILINEAR_BLOCK), 8), dtype=np.float64)
     a = np.empty(min(n, _BILINEAR_BLOCK), dtype=np.float64)
     b = np.empty_like(a)
+    one_minus_u = np.empty_like(a)
+    one_minus_v = np.empty_like(a)
     for lo in range(0, n, _BILINEAR_BLOCK):
         hi = min(n, lo + _BILINEAR_BLOCK)
         m = hi - lo
         g = gathered[:m]
         np.take(corners, flat[lo:hi], axis=0, out=g)
-        bu, bomu, bv, bomv = u[lo:hi], omu[lo:hi], v[lo:hi], omv[lo:hi]
+        bu, bv = u[lo:hi], v[lo:hi]
+        bomu = np.subtract(1.0, bu, out=one_minus_u[:m])
+        bomv = np.subtract(1.0, bv, out=one_minus_v[:m])
         pa, pb = a[:m], b[:m]
         for k in range(2):
             np.multiply(bomu, g[:, k], out=pa)               # p_u0 = (1-u) P00 + u P10

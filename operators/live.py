@@ -914,11 +914,17 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
         render = False      # the same stack: the viewport's result and signature hold
     deformers = active_deformers(source.morph, render)
     n = len(mesh.vertices)
+    if not deformers:
+        cache.outputs.clear()
     if not deformers and (cache.touched or cache.reference is None
                           or cache.reference.shape[0] != n):
         # Not evaluating (baked, off): still know the rest shape a repair would restore.
         try:
-            cache.rest, cache.reference = read_rest(obj, depsgraph)
+            rest, cache.reference = read_rest(obj, depsgraph)
+            if cache.rest is not None and not (cache.rest.shape == rest.shape
+                                               and np.array_equal(cache.rest, rest)):
+                cache.rest_version += 1     # what was derived from the old one is stale
+            cache.rest = rest
             cache.rest32 = None         # the next live evaluation reads it again
             cache.touched = False
         except RestProblem:
@@ -1003,6 +1009,7 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
     for index, d in enumerate(deformers):
         kind = kinds.KINDS.get(d.kind)
         if kind is not None and kind.needs_binding and d.bound_vertex_count == 0:
+            cache.outputs.pop(d.uid, None)
             _set_status(okey, d.uid, "Not bound yet: press Bind", NEEDS_BIND)
             continue
         part = (index, sig[3 + index])
@@ -1028,6 +1035,8 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
             if keep_outputs:
                 cache.outputs[d.uid] = (part, co, out, warning)
             co = out
+    for uid in set(cache.outputs) - {d.uid for d in deformers}:
+        del cache.outputs[uid]          # removed or switched off: nothing kept for it
     result = co if cache.rest_is_reference else cache.reference + (co - cache.rest)
     problem = None
     try:

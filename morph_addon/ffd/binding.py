@@ -38,7 +38,8 @@ def _bind_scratch_bytes(degrees):
     their local coordinates and the expression temporaries (9 triples), masks, and the
     de Casteljau rows of one axis with their two temporaries."""
     per_point = 8 * (3 * 9 + 3 * (max(degrees) + 1)) + 16
-    return _BIND_BLOCK * per_point * parallel.MAX_THREADS      # a block per thread
+    threads = max(parallel.MAX_THREADS, parallel.thread_count())
+    return _BIND_BLOCK * per_point * threads                   # a block per thread
 
 
 def binding_bytes(n_vertices, degrees, dtype=np.float32, points_dtype=np.float64):
@@ -226,9 +227,7 @@ class FFD:
         arrays = [self._p, self._inside, self._rows, self._weight, *self._tables]
         if self._n == 0:
             return 0
-        # a table of fewer evaluated points is a view of one with room for every point
-        return int(sum((a if a.base is None else a.base).nbytes
-                       for a in arrays if a is not None))
+        return int(sum(a.nbytes for a in arrays if a is not None))
 
     def __repr__(self):
         return (f"FFD(n_points={self._n}, degrees={self._degrees}, outside={self._outside!r}, "
@@ -437,27 +436,27 @@ def _stream(p, o, s, t, u, cp, degrees, outside, falloff, dtype, out_dtype, func
 
 
 def _bind(p, o, s, t, u, degrees, outside, falloff, dtype, func):
-    """The arrays of a binding (a dict of attributes), computed in one pass over blocks of
-    points (large inputs split between threads, :func:`morph_addon.parallel.run_chunks`):
-    local coordinates, the inside test, the falloff weight and the tables of the points
-    evaluated (inside, or within the falloff), written in order into tables with room for
-    every point (the memory :func:`binding_bytes` bounds; a binding that evaluates fewer
-    points keeps views of their first columns)."""
+    """The arrays of a binding (a dict of attributes), computed over blocks of points split
+    between threads (:func:`morph_addon.parallel.run_chunks`): local coordinates, the
+    inside test, the falloff weights and the Bernstein tables. One pass when every point
+    is evaluated (the tables are written where they belong); when some are not (outside
+    the box, beyond the falloff), the first pass stops making tables once it sees that,
+    and a second pass makes them for the evaluated points only, into tables of their size
+    (never more memory than one set of tables for every point, :func:`binding_bytes`)."""
     n = p.shape[0]
     pts = _frozen(np.array(p, copy=True))
     edges = np.stack((s, t, u))
     inside = np.empty(n, dtype=bool)
     use_falloff = outside == "FALLOFF" and falloff > 0.0
-    full = tuple(np.empty((d + 1, n), dtype=dtype) for d in degrees)
+    full = [np.empty((d + 1, n), dtype=dtype) for d in degrees]
     tiny = _TINY[dtype.itemsize]
     normals = _face_normals(s, t, u)
+    some_left_out = [False]         # set by any thread: tables wait for the second pass
 
     def chunk(sl):
-        """Blocks of ``sl``: their evaluated points' tables from column ``sl.start`` on;
-        returns (first column, count, row pieces, weight pieces, partial)."""
+        """Blocks of ``sl``: (evaluated count, row pieces, weight pieces)."""
         rows, weights = [], []
-        partial = False
-        filled = sl.start
+        count = 0
         for lo in range(sl.start, sl.stop, _BIND_BLOCK):
             hi = min(sl.stop, lo + _BIND_BLOCK)
             ins, stu, idx, w = _block(pts, lo, hi, o, normals, edges, use_falloff, falloff, func)
@@ -466,41 +465,48 @@ def _bind(p, o, s, t, u, degrees, outside, falloff, dtype, func):
                 rows.append((lo, hi))       # every point of the block (indices if needed)
             else:
                 rows.append(idx + lo)
-                partial = True
+                some_left_out[0] = True
             if use_falloff:
                 weights.append(np.ones(stu.shape[1], dtype=np.float64) if w is None else w)
-            m = stu.shape[1]
-            for ax in range(3):
-                _bernstein_rows(degrees[ax], stu[ax], full[ax][:, filled:filled + m], tiny)
-            filled += m
-        return sl.start, filled - sl.start, rows, weights, partial
+            count += stu.shape[1]
+            if not some_left_out[0]:
+                for ax in range(3):
+                    _bernstein_rows(degrees[ax], stu[ax], full[ax][:, lo:hi], tiny)
+        return count, rows, weights
 
     parts = parallel.run_chunks(chunk, n, _PARALLEL_BIND)
-    # Close the gaps between the threads' pieces (a later piece starts at its slice's
-    # first column; overlapping moves are copied safely by numpy).
-    filled = 0
-    for start, count, _, _, _ in parts:
-        if start != filled and count:
-            for table in full:
-                table[:, filled:filled + count] = table[:, start:start + count]
-        filled += count
-    n_eval = filled
-    rows = [r for part in parts for r in part[2]]
-    weights = [w for part in parts for w in part[3]]
-    partial = any(part[4] for part in parts)
-    tables = full if n_eval == n else tuple(table[:, :n_eval] for table in full)
-    weight = None
-    if use_falloff and partial and n_eval:
-        weight = np.concatenate(weights)
-        if (weight == 1.0).all():
-            weight = None
+    n_eval = sum(part[0] for part in parts)
+    weight = row_index = None
+    if n_eval == n and not some_left_out[0]:
+        tables = tuple(full)
+    else:
+        full.clear()                        # its memory first
+        row_index = np.concatenate(
+            [np.arange(*r, dtype=np.int64) if isinstance(r, tuple) else r
+             for part in parts for r in part[1]] or [np.empty(0, dtype=np.int64)])
+        tables = tuple(np.empty((d + 1, n_eval), dtype=dtype) for d in degrees)
+
+        def second(sl):
+            for lo in range(sl.start, sl.stop, _BIND_BLOCK):
+                hi = min(sl.stop, lo + _BIND_BLOCK)
+                r = row_index[lo:hi]
+                stu = _local_rows(pts[r], o, normals, func)
+                beyond = ~inside[r]         # falloff points: the clamped parameter
+                if beyond.any():
+                    stu[:, beyond] = np.clip(stu[:, beyond], 0.0, 1.0)
+                for ax in range(3):
+                    _bernstein_rows(degrees[ax], stu[ax], tables[ax][:, lo:hi], tiny)
+
+        if n_eval:
+            parallel.run_chunks(second, n_eval, _PARALLEL_BIND)
+        if use_falloff and n_eval:
+            weight = np.concatenate([w for part in parts for w in part[2]])
+            if (weight == 1.0).all():
+                weight = None
+        if n_eval == n:
+            row_index = None                # every point evaluated (some by the falloff)
     for table in tables:
         _frozen(table)
-    row_index = None
-    if n_eval != n:
-        row_index = np.concatenate(
-            [np.arange(*r, dtype=np.int64) if isinstance(r, tuple) else r for r in rows]
-            or [np.empty(0, dtype=np.int64)])
     return {
         "_n": n,
         "_p": pts,

@@ -289,7 +289,8 @@ def planar(co, ctx, matrix, deform_xy, uid=None):
             ctx.cache.bound[("plane points", uid)] = (co, to_plane, q, xy)
     xy = deform_xy(xy)
     out = np.concatenate([xy, q[:, 2:3]], axis=1)
-    return affine(out, np.linalg.inv(to_plane), co.dtype)
+    # back in float64 (plane coordinates far from the plane's origin keep their digits)
+    return affine(out, np.linalg.inv(to_plane), np.float64).astype(co.dtype, copy=False)
 
 
 def affine(points, matrix, dtype):

@@ -231,7 +231,9 @@ class BlendSpace(Kind):
             except DeformerError as exc:
                 entry = (str(exc),)
             revisions.append(None if entry is None else entry[0])
-        return sig + (targets, position, tuple(revisions))
+        # the "added a second time" note depends on which target keys have a value
+        doubled = tuple(kb.name for kb in self.keys_with_value(ctx.obj, d))
+        return sig + (targets, position, tuple(revisions), doubled)
 
     def deform(self, d, co, ctx):
         w, collinear = self.weights(d)

@@ -76,6 +76,12 @@ class FreeForm(Kind):
             parts.append(lattice_signature(lat, ctx.depsgraph))
         parts.append(np.asarray(ctx.world, dtype=np.float64).tobytes())
         parts.append(d.ffd_parent.name if d.ffd_parent else None)
+        if d.ffd_parent is not None:
+            # whether the hierarchy holds depends on the FFDs after this one
+            order = list(ctx.deformers)
+            later = order[order.index(d) + 1:] if d in order else []
+            parts.append(tuple(x.lattice_object.name for x in later
+                               if x.kind == 'FFD' and x.lattice_object is not None))
         return tuple(parts)
 
     def tool(self, d, depsgraph):

@@ -685,5 +685,32 @@ class TestFFDBadInput(FFDTestCase):
         self.assertIn("most supported", live().status(obj, d))
 
 
+
+class TestHierarchyWithKeptOutputs(FFDTestCase):
+    """A child FFD's output is kept between evaluations (per-deformer reuse): a change of
+    the FFDs after it that breaks its hierarchy still reports, as a full evaluation does."""
+
+    def test_disabled_or_retargeted_parent_is_reported(self):
+        obj = add_column(depth=3.0)
+        dc, child = self.add_ffd(obj, resolution=(3, 3, 3), fit='OBJECT')
+        child.scale.z *= 0.5
+        dp, parent = self.add_ffd(obj, resolution=(2, 2, 2))
+        dc.ffd_parent = parent
+        set_point(child, 2, 1, 1, (0.8, 0.0, 0.0))
+        settle()
+        self.assertIsNone(live().status(obj, dc))
+        other = bpy.data.objects.new("Other", bpy.data.lattices.new("Other"))
+        self.scene.collection.objects.link(other)
+        dp.lattice_object = other
+        settle()
+        self.assertIn("parent", live().status(obj, dc) or "")
+        dp.lattice_object = parent
+        settle()
+        self.assertIsNone(live().status(obj, dc))
+        dp.enabled = False
+        settle()
+        self.assertIn("parent", live().status(obj, dc) or "")
+
+
 if __name__ == "__main__":
     unittest.main()

@@ -12,7 +12,8 @@ import bpy
 import numpy as np
 
 from tests.blender.support import (
-    MorphTestCase, activate, add_cylinder, add_grid, core, evaluated_positions, live,
+    MorphTestCase, activate, add_cylinder, add_grid, addon_module, core, evaluated_positions,
+    live,
     rest_positions, run_undoable, select_only, settle,
 )
 
@@ -361,6 +362,35 @@ class TestGridResolution(MorphTestCase):
         settle()
         self.assertClose(evaluated_positions(obj), rest_positions(obj), atol=1e-5)
 
+
+
+class TestPlaneFarFromTheMesh(MorphTestCase):
+    """Plane coordinates go back to the object in float64 (``kinds.planar``, used by the
+    2D grid and the polyline): with a plane whose origin is far from the mesh (a curve
+    object's origin far from its points), an identity deformation in the plane leaves the
+    mesh where it was, to float32 rounding of the mesh's own coordinates, not of its
+    distance to the plane's origin."""
+
+    def test_identity_in_a_far_plane(self):
+        base = addon_module("operators.kinds.base")
+        rng = np.random.default_rng(3)
+        co = rng.uniform(-1.0, 1.0, (5000, 3)).astype(np.float32)
+
+        class Context:
+            world = np.identity(4)
+            cache = None
+
+        for distance in (10.0, 1000.0):
+            plane = np.identity(4)
+            c, s = math.cos(0.3), math.sin(0.3)
+            plane[:2, :2] = ((c, -s), (s, c))
+            plane[:3, 3] = (distance, -0.4 * distance, 0.0)
+            out = base.planar(co, Context(), plane, lambda xy: np.array(xy))
+            self.assertEqual(out.dtype, np.float32)
+            # two float32 steps at 1.0 (rounding at the plane's coordinates would be
+            # distance / 1.0 times more)
+            self.assertLessEqual(float(np.max(np.abs(out - co))),
+                                 2 * float(np.spacing(np.float32(1.0))), f"{distance}")
 
 if __name__ == "__main__":
     unittest.main()

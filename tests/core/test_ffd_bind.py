@@ -66,6 +66,21 @@ class TestBindThreads(unittest.TestCase):
         self.assertTrue(0 < inside.sum() < self.N)
         np.testing.assert_array_equal(b._rows, np.flatnonzero(inside))
 
+    def test_tables_hold_only_the_evaluated_points(self):
+        # a lattice over part of the mesh keeps tables for the points inside only
+        pts = _points(self.N, 9, (-2.0, 2.0))
+        for threads in (1, 2):
+            b = _with_threads(threads, lambda: ffd.FFD(pts, *BOX, (3, 2, 4)))
+            m = int(b.inside.sum())
+            self.assertTrue(0 < m < self.N / 4)
+            want = (pts.nbytes + b.inside.nbytes + 8 * m      # points, mask, row indices
+                    + (4 + 3 + 5) * 4 * m)                     # float32 tables of m points
+            self.assertEqual(b.nbytes, want)
+            for table in b._tables:
+                self.assertTrue(table.flags.c_contiguous)
+                self.assertEqual(table.shape[1], m)
+                self.assertTrue(table.base is None or table.base.nbytes == table.nbytes)
+
     def test_falloff(self):
         pts = _points(self.N, 3, (-0.3, 1.3))
         b = self.check_same(pts, outside="FALLOFF", falloff=0.5)

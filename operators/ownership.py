@@ -42,9 +42,13 @@ def sample_indices(coords, reference=None):
     spread = np.unique((np.arange(m, dtype=np.int64) * max(n - 1, 0)) // max(m - 1, 1))
     if reference is None or reference.shape != coords.shape or n <= _SPREAD:
         return spread
-    # Peaks among every stride-th vertex: a write costs O(4096), not O(N).
-    stride = max(1, n // 4096)
-    moved = np.abs(coords[::stride] - reference[::stride].astype(np.float32)).max(axis=1)
+    # Peaks among every stride-th vertex: a write costs O(1024) point reads, not O(N)
+    # (each a cache miss on a large mesh: 4096 of them were a third of a frame's own cost).
+    stride = max(1, n // 1024)
+    moved = np.abs(np.ascontiguousarray(coords[::stride])
+                   - np.asarray(reference[::stride], dtype=np.float32))
+    # the largest of the three coordinates (numpy's reduce along a 3-wide axis is slow)
+    moved = np.maximum(np.maximum(moved[:, 0], moved[:, 1]), moved[:, 2])
     k = min(_PEAKS, len(moved))
     top = np.argpartition(moved, len(moved) - k)[len(moved) - k:]
     top = top[moved[top] > 0]

@@ -221,7 +221,42 @@ def twist(co, k, axis=2, limits=None):
         return _all_finite(xo, yo)
 
     out = np.empty_like(p)
+    if ax != 1 and p.shape[0]:
+        # The rotated pair is adjacent in each row ((x, y) about Z, (y, z) about X): as one
+        # complex number w = a + ib per row, w' = w e^(i theta) is one complex product on
+        # a strided complex view of the output (the same four products and two sums per
+        # row, in numpy's complex loop: several times faster than four strided real ones).
+        pair = _pair_view(out, a)
+        limit = float(np.finfo(p.dtype).max) / 2.0
+
+        def rotation(z):
+            theta = np.clip(z, *clamp) if clamp is not None else z.copy()
+            theta *= k
+            rot = np.empty(theta.shape, dtype=pair.dtype)
+            np.cos(theta, out=rot.real)
+            np.sin(theta, out=rot.imag)
+            return (rot,)
+
+        def block(rows):                                    # noqa: F811 (the pair path)
+            o = out[rows]
+            np.copyto(o, p[rows])
+            (rot,) = _per_value(o[:, ax].copy(), rotation)
+            # A rotation keeps |w| (to rounding): with every input coordinate below half
+            # the type's largest value the result is finite (one fast contiguous max).
+            safe = float(np.abs(o).max()) < limit
+            w = pair[rows]
+            w *= rot
+            return safe or _all_finite(w.real, w.imag)
+
     return _finish(out, _run(p, out, block), func, arr.dtype)
+
+
+def _pair_view(out, first):
+    """Columns ``first, first + 1`` of the C-contiguous ``(N, 3)`` array ``out`` as one
+    complex number per row (a strided view sharing ``out``'s memory)."""
+    kind = np.complex64 if out.dtype == np.float32 else np.complex128
+    return np.ndarray((out.shape[0],), dtype=kind, buffer=out,
+                      offset=first * out.itemsize, strides=(out.strides[0],))
 
 
 def bend(co, k, center=0.0, limits=None, axis=2, direction=0):

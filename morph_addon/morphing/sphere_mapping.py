@@ -306,28 +306,36 @@ def _cg(apply, b, x, precond, tol=_CG_TOL, maxiter=_CG_MAX):
     """Preconditioned conjugate gradients for ``A x = b`` (columns solved together);
     ``precond(r)`` applies a symmetric positive definite approximation of ``A^-1``. Stops
     when every column's residual is below ``tol`` times its right-hand side. Returns
-    ``(x, iterations)``."""
-    x = x.copy()
-    r = b - apply(x)
-    limit = tol ** 2 * np.maximum(np.einsum("ij,ij->j", b, b), 1e-300)
-    z = precond(r)
+    ``(x, iterations)``.
+
+    The vectors are kept column by column (each column contiguous: ``apply`` and ``precond``
+    get Fortran-ordered ``(N, k)`` arrays), so the dot products and the per-column loops of
+    the products read contiguous memory."""
+    def op(f, v):
+        return np.ascontiguousarray(f(v.T).T)
+
+    bt = np.ascontiguousarray(np.asarray(b, dtype=np.float64).T)
+    x = np.array(np.asarray(x, dtype=np.float64).T, order="C")
+    r = bt - op(apply, x)
+    limit = tol ** 2 * np.maximum(np.einsum("ij,ij->i", bt, bt), 1e-300)
+    z = op(precond, r)
     p = z.copy()
-    rz = np.einsum("ij,ij->j", r, z)
+    rz = np.einsum("ij,ij->i", r, z)
     for it in range(maxiter):
-        if (np.einsum("ij,ij->j", r, r) <= limit).all():
-            return x, it
-        q = apply(p)
-        pq = np.einsum("ij,ij->j", p, q)
-        alpha = np.where(pq > 0, rz / np.where(pq > 0, pq, 1.0), 0.0)
+        if (np.einsum("ij,ij->i", r, r) <= limit).all():
+            return x.T, it
+        q = op(apply, p)
+        pq = np.einsum("ij,ij->i", p, q)
+        alpha = np.where(pq > 0, rz / np.where(pq > 0, pq, 1.0), 0.0)[:, None]
         x += alpha * p
         r -= alpha * q
-        z = precond(r)
-        rz_new = np.einsum("ij,ij->j", r, z)
-        beta = np.where(rz > 0, rz_new / np.where(rz > 0, rz, 1.0), 0.0)
+        z = op(precond, r)
+        rz_new = np.einsum("ij,ij->i", r, z)
+        beta = np.where(rz > 0, rz_new / np.where(rz > 0, rz, 1.0), 0.0)[:, None]
         p *= beta
         p += z
         rz = rz_new
-    return x, maxiter
+    return x.T, maxiter
 
 
 def _aggregates(m, fixed, size=32, most=None):
@@ -385,10 +393,14 @@ def _two_level(m, w, fixed, deg, aggregates):
     padded[:nc] = coarse_inv
 
     def precond(r):
-        rc = np.stack([np.bincount(lab, weights=r[:, c], minlength=nc + 1)[:nc]
-                       for c in range(r.shape[1])], axis=1)
-        z = r * inv
-        z += (padded @ rc)[lab]
+        k = r.shape[1]
+        rc = np.empty((nc, k))
+        for c in range(k):
+            rc[:, c] = np.bincount(lab, weights=r[:, c], minlength=nc + 1)[:nc]
+        zc = padded @ rc
+        z = np.empty_like(r)
+        for c in range(k):
+            z[:, c] = r[:, c] * inv[:, 0] + zc[lab, c]
         return z
 
     return precond
@@ -422,8 +434,15 @@ def _normalize(x):
     return x / np.linalg.norm(x, axis=1, keepdims=True)
 
 
+def _det_rows(a, b, c):
+    """``det[a, b, c]`` of points given coordinate by coordinate (``(3, F)`` arrays)."""
+    return (a[0] * (b[1] * c[2] - b[2] * c[1]) + a[1] * (b[2] * c[0] - b[0] * c[2])
+            + a[2] * (b[0] * c[1] - b[1] * c[0]))
+
+
 def _dets(s, f):
-    return np.einsum("ij,ij->i", s[f[:, 0]], np.cross(s[f[:, 1]], s[f[:, 2]]))
+    t = np.ascontiguousarray(np.asarray(s).T)
+    return _det_rows(t[:, f[:, 0]], t[:, f[:, 1]], t[:, f[:, 2]])
 
 
 def _bad(s, f):
@@ -459,6 +478,21 @@ def _shape(s, f):
     return 4.0 * math.sqrt(3.0) * area / np.einsum("ijk,ijk->i", e, e)
 
 
+def _dets_shape(s, f):
+    """:func:`_dets` and :func:`_shape` together, from one gather of the corners (laid out
+    coordinate by coordinate, so every product reads contiguous memory)."""
+    t = np.ascontiguousarray(s.T)
+    a, b, c = t[:, f[:, 0]], t[:, f[:, 1]], t[:, f[:, 2]]
+    det = _det_rows(a, b, c)
+    u, v, w = b - a, c - b, a - c
+    cr0 = u[1] * v[2] - u[2] * v[1]          # (b - a) x (c - b) = (b - a) x (c - a)
+    cr1 = u[2] * v[0] - u[0] * v[2]
+    cr2 = u[0] * v[1] - u[1] * v[0]
+    area2 = np.sqrt(cr0 * cr0 + cr1 * cr1 + cr2 * cr2)
+    edges = (u * u).sum(axis=0) + (v * v).sum(axis=0) + (w * w).sum(axis=0)
+    return det, 2.0 * math.sqrt(3.0) * area2 / edges
+
+
 def _relax(m, s, iterations):
     """Guarded relaxation of a fold-free embedding (see the module docstring).
 
@@ -477,8 +511,8 @@ def _relax(m, s, iterations):
     corner = np.argsort(f.reshape(-1), kind="stable") % 3     # which corner of order[c]
     nxt, prv = (corner + 1) % 3, (corner + 2) % 3
     eye = np.eye(3)
-    ratio = 0.5 * _dets(s, f) / share
-    shape = _shape(s, f)
+    det, shape = _dets_shape(s, f)
+    ratio = 0.5 * det / share
     energy = float((np.log(ratio) ** 2).sum())
     for _ in range(iterations):
         floor, ceiling, thin = float(ratio.min()), float(ratio.max()), float(shape.min())
@@ -504,8 +538,8 @@ def _relax(m, s, iterations):
         for attempt in range(20):
             moving = scale > 0
             prop = np.where(moving[:, None], _normalize(s + scale[:, None] * step), s)
-            new = 0.5 * _dets(prop, f) / share
-            new_shape = _shape(prop, f)
+            det, new_shape = _dets_shape(prop, f)
+            new = 0.5 * det / share
             out = ~((new >= floor) & (new <= ceiling) & (new_shape >= thin))
             with np.errstate(divide="ignore", invalid="ignore"):
                 fan_new = np.add.reduceat(np.log(new)[order] ** 2, starts)

@@ -346,6 +346,11 @@ def _split_round(mesh, objects, tolerance, room, cache, func):
     idx = np.flatnonzero((dev > tolerance) & ~settled)
     if not idx.size or room <= 0:
         return 0
+    if idx.size > room:
+        # not room for all: the worst band first (the edges within half of the largest
+        # deviation), so that the halves of a split edge still crossing a crease are split
+        # again before the size goes to edges that stray less
+        idx = idx[dev[idx] >= max(tolerance, 0.5 * float(dev[idx].max()))]
     rank = np.empty(idx.size, dtype=np.int64)
     rank[np.argsort(-dev[idx], kind="stable")] = np.arange(idx.size)[::-1]
     best = np.full(f.shape[0], -1, dtype=np.int64)

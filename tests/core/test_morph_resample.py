@@ -152,6 +152,38 @@ class TestResampledPairs(_Check):
             M.sphere_sequence([va, torus_v], [fa, torus_f])
 
 
+class TestDefaultSizeFidelity(_Check):
+    """At the default size (twice the larger input) the endpoints stay within 1% of the
+    diagonal on pairs whose creases need repeated splits: a bent tube against the
+    voxel-built U (sharp edges everywhere) and 5k-vertex helices against the rounded cube.
+    The size is spent on the edges that stray most first, so the largest chord deviation
+    found (``info["deviation"]``, at midpoints and quarter points) stays below 1% too;
+    splitting every straying edge in turn ran out of size with 1.6% left on the U."""
+
+    def pair(self, label, a, b):
+        objects = [a, b]
+        points, faces, info = M.sphere_sequence([v for v, _ in objects],
+                                                [f for _, f in objects], topology="resampled")
+        size = resample.default_size([len(f) for _, f in objects])
+        self.assertEqual(info["size"], size)
+        self.check(label, objects, points, faces, size)
+        self.assertLess(info["deviation"], FIDELITY, label)
+        for seed in (1, 2):
+            for (v, f), p in zip(objects, points):
+                self.assertLess(M.surface_distance(p, faces, v, f, samples=4000, seed=seed)
+                                / _diag(v), FIDELITY, f"{label} seed {seed}")
+
+    def test_bent_tube_against_u_block(self):
+        self.pair("bent tube-U", nm.bent_tube(), nm.u_block())
+
+    def test_helix_5k_against_rounded_cube(self):
+        self.pair("helix 5k-rounded cube", nm.helix(seg=24, rings=200), nm.rounded_cube())
+
+    def test_fine_helix_against_rounded_cube(self):
+        """16 vertices a ring, 300 rings: long thin triangles, the size nearly all used."""
+        self.pair("helix 16x300-rounded cube", nm.helix(seg=16, rings=300), nm.rounded_cube())
+
+
 class TestSequences(_Check):
     def test_three_objects_one_topology(self):
         objects = [meshes.uv_sphere(20, 40), meshes.superellipsoid(6.0, 20, 40, scale=(1, .8, 1.3)),

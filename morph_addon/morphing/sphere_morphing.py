@@ -79,7 +79,7 @@ def _prefixed(func, call, *args, **kwargs):
 
 
 def sphere_targets(vertices_a, faces_a, vertices_b, faces_b, mapping="auto", features=None,
-                   pull_features=True, topology="exact", size=None, _func="sphere_targets"):
+                   pull_features=True, topology="auto", size=None, _func="sphere_targets"):
     """Both objects on one common topology by mapping to a sphere (techniques §6).
 
     ``mapping``: the :func:`.sphere_mapping.sphere_map` method for both objects (``"auto"``,
@@ -92,19 +92,16 @@ def sphere_targets(vertices_a, faces_a, vertices_b, faces_b, mapping="auto", fea
     points_b (K, 3), faces (T, 3))``: A's vertices first in ``points_a``, every vertex of B
     in ``points_b``. Meshes of genus other than 0, open, non-manifold or made of several
     pieces are refused with ValueError saying which (``"mesh A: ..."``). ``topology``:
-    ``"exact"`` (the overlay, the default), ``"resampled"`` (a mesh of at most ``size``
-    triangles, :mod:`.resample`: the vertices of A are then not kept first) or ``"auto"``
-    (see :func:`sequence_stages`).
+    ``"exact"`` (the overlay), ``"resampled"`` (a mesh of at most ``size`` triangles,
+    :mod:`.resample`: the vertices of A are then not kept first) or ``"auto"`` (the
+    default: the exact overlay when its estimated size is at most :data:`AUTO_EXACT`
+    triangles, the resampled mesh otherwise, so large inputs give a result of about their
+    size instead of an overlay many times larger; see :func:`sequence_stages`).
     """
     _validate.choice(topology, TOPOLOGIES, _func, "topology")
-    if topology != "exact":
-        points, tris, _ = sphere_sequence(
-            [vertices_a, vertices_b], [faces_a, faces_b], mapping=mapping,
-            features=None if features is None else [features], pull_features=pull_features,
-            topology=topology, size=size)
-        return points[0], points[1], tris
     stages = sphere_stages(vertices_a, faces_a, vertices_b, faces_b, mapping=mapping,
-                           features=features, pull_features=pull_features, _func=_func)
+                           features=features, pull_features=pull_features,
+                           topology=topology, size=size, _func=_func)
     while True:
         try:
             next(stages)
@@ -113,14 +110,18 @@ def sphere_targets(vertices_a, faces_a, vertices_b, faces_b, mapping="auto", fea
 
 
 def sphere_stages(vertices_a, faces_a, vertices_b, faces_b, mapping="auto", features=None,
-                  pull_features=True, notes=None, _func="sphere_targets"):
+                  pull_features=True, notes=None, topology="auto", size=None, info=None,
+                  _func="sphere_targets"):
     """:func:`sphere_targets` in stages, for callers that show progress or may cancel: a
-    generator that yields the name of each stage done (``"map A"``, ``"map B"``, then the
-    overlay's result is its return value, ``StopIteration.value``). With a list ``notes``,
-    feature pairs that cannot be pulled together without fold-overs only rotate A's map
-    and the reason is appended to ``notes`` instead of raising."""
+    generator that yields the name of each stage done (``"map A"``, ``"map B"``, then those
+    of the resampled mesh if it is used; the result is its return value,
+    ``StopIteration.value``). With a list ``notes``, feature pairs that cannot be pulled
+    together without fold-overs only rotate A's map and the reason is appended to ``notes``
+    instead of raising. With a dict ``info``, the topology used (``"exact"`` or
+    ``"resampled"``) and its triangle count are stored there."""
     func = _func
     _validate.choice(mapping, MAPPINGS, func, "mapping")
+    _validate.choice(topology, TOPOLOGIES, func, "topology")
     pairs = _features(features, func)
     va, fa = _mesh.mesh(vertices_a, faces_a, func, "mesh A ")
     vb, fb = _mesh.mesh(vertices_b, faces_b, func, "mesh B ")
@@ -128,16 +129,37 @@ def sphere_stages(vertices_a, faces_a, vertices_b, faces_b, mapping="auto", feat
     yield "map A"
     sb = _prefixed(f"{func}: mesh B", sphere_map, vb, fb, method=mapping)
     yield "map B"
+    pulled = False
     if pairs is not None:
         try:
             sa = _prefixed(func, align_features, sa, sb, pairs,
                            faces_a=fa if pull_features else None)
+            pulled = pull_features
         except ValueError as exc:
             if notes is None or not pull_features:
                 raise
             notes.append(str(exc))
             sa = _prefixed(func, align_features, sa, sb, pairs)
-    return _prefixed(func, common_topology, va, fa, sa, vb, fb, sb)
+    if topology == "auto":
+        topology = "exact" if overlay_estimate(sa, fa, sb, fb) <= AUTO_EXACT else "resampled"
+    if topology == "exact":
+        pa, pb, tris = _prefixed(func, common_topology, va, fa, sa, vb, fb, sb)
+        if info is not None:
+            info.update(topology="exact", triangles=int(tris.shape[0]))
+        return pa, pb, tris
+    links = [] if not pulled else [[(0, int(a)), (1, int(b))] for a, b in pairs.tolist()]
+    stages = resample_stages([va, vb], [fa, fb], [sa, sb], size=size, links=links,
+                             _func=func)
+    while True:
+        try:
+            name = next(stages)
+        except StopIteration as done:
+            (pa, pb), tris, extra = done.value
+            break
+        yield name
+    if info is not None:
+        info.update(extra, topology="resampled")
+    return pa, pb, tris
 
 
 def _pairs_list(features, count, func):
@@ -250,13 +272,14 @@ def sphere_sequence(vertices, faces, mapping="auto", features=None, pull_feature
 
 
 def sphere_morph(vertices_a, faces_a, vertices_b, faces_b, t, mapping="auto", features=None,
-                 pull_features=True):
+                 pull_features=True, topology="auto", size=None):
     """The intermediate object at ``t`` of the sphere-mapping morph (techniques §6):
-    ``p(t) = (1 - t) A' + t B'`` on the overlay of :func:`sphere_targets`. Returns new
-    ``(vertices (K, 3) float64, faces (T, 3) int64)``."""
+    ``p(t) = (1 - t) A' + t B'`` on the common topology of :func:`sphere_targets` (the same
+    ``topology`` and ``size``). Returns new ``(vertices (K, 3) float64, faces (T, 3)
+    int64)``."""
     func = "sphere_morph"
     tt = _mesh.t_value(t, func)
     pa, pb, faces = sphere_targets(vertices_a, faces_a, vertices_b, faces_b, mapping=mapping,
                                    features=features, pull_features=pull_features,
-                                   _func=func)
+                                   topology=topology, size=size, _func=func)
     return _lerp(np.asarray(pa), np.asarray(pb), tt), faces

@@ -19,8 +19,11 @@ def fidelity(points, faces, v, f):
 class TestSphereMorph(unittest.TestCase):
 
     def check_pair(self, a, b, **options):
+        """The exact overlay (asked for: the default ``"auto"`` resamples these pairs, whose
+        overlay is estimated above ``AUTO_EXACT`` triangles)."""
         (va, fa), (vb, fb) = a, b
-        pa, pb, faces, used = morph.correspond(va, fa, vb, fb, method="sphere", **options)
+        pa, pb, faces, used = morph.correspond(va, fa, vb, fb, method="sphere",
+                                               topology="exact", **options)
         self.assertEqual(used, "sphere")
         # Endpoint fidelity: the issue's bar is 1% of the diagonal; the overlay is exact.
         self.assertLess(fidelity(pa, faces, va, fa), 1e-6)
@@ -49,6 +52,33 @@ class TestSphereMorph(unittest.TestCase):
             morph.correspond(va, fa, vb, fb, method="star")
         _, _, _, used = morph.correspond(va, fa, vb, fb, method="auto", slices=8, rays=8)
         self.assertEqual(used, "sphere")
+
+    def test_default_topology_follows_the_overlay_estimate(self):
+        """``correspond(method="sphere")`` picks the exact overlay for a small pair and the
+        resampled mesh (at most twice the larger input) where the overlay would be large."""
+        from morph_addon.morphing import sphere_morphing
+        (va, fa), (vb, fb) = uv_sphere(8, 16), nm.sphere()
+        pa, pb, faces, _ = morph.correspond(va, fa, vb, fb, method="sphere")
+        np.testing.assert_array_equal(pa[:len(va)], va)        # the overlay keeps A first
+        (va, fa), (vb, fb) = nm.bent_tube(), nm.u_block()
+        sa, sb = morph.sphere_map(va, fa), morph.sphere_map(vb, fb)
+        self.assertGreater(morph.overlay_estimate(sa, fa, sb, fb), sphere_morphing.AUTO_EXACT)
+        pa, pb, faces, _ = morph.correspond(va, fa, vb, fb, method="sphere")
+        self.assertLessEqual(len(faces), 2 * max(len(fa), len(fb)))
+        self.assertLess(fidelity(pa, faces, va, fa), 0.01)
+        self.assertLess(fidelity(pb, faces, vb, fb), 0.01)
+        info = {}
+        stages = sphere_morphing.sphere_stages(va, fa, vb, fb, info=info)
+        names = []
+        while True:
+            try:
+                names.append(next(stages))
+            except StopIteration as done:
+                np.testing.assert_array_equal(done.value[2], faces)
+                break
+        self.assertEqual(names[:2], ["map A", "map B"])
+        self.assertEqual(info["topology"], "resampled")
+        self.assertEqual(info["triangles"], len(faces))
 
     def test_morph_at_half(self):
         (va, fa), (vb, fb) = nm.u_block(), nm.sphere()

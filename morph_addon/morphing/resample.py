@@ -231,9 +231,17 @@ def _poses(mesh, objects):
 def _flip(mesh, objects, tolerance, rounds=_FLIP_ROUNDS):
     """Delaunay flips on the sphere within the limits (see the module); returns the count."""
     total = 0
+    dirty = None
     for _ in range(rounds):
         f, s = mesh.f, mesh.s
         h1, h2 = _edge_pairs(f, s.shape[0])
+        edges = h1.size
+        if dirty is not None:
+            # an edge whose two faces are unchanged and that was no candidate last round
+            # fails the same tests again: only edges at faces that changed (flipped) or held
+            # a candidate that lost the ranking are tested again
+            near = dirty[h1 // 3] | dirty[h2 // 3]
+            h1, h2 = h1[near], h2[near]
         f1, k1 = h1 // 3, h1 % 3
         f2, k2 = h2 // 3, h2 % 3
         u, v, w = f[f1, k1], f[f1, (k1 + 1) % 3], f[f1, (k1 + 2) % 3]
@@ -275,6 +283,7 @@ def _flip(mesh, objects, tolerance, rounds=_FLIP_ROUNDS):
         best = np.full(f.shape[0], -1, dtype=np.int64)
         np.maximum.at(best, f1[idx], rank)
         np.maximum.at(best, f2[idx], rank)
+        passed = idx
         idx = idx[(best[f1[idx]] == rank) & (best[f2[idx]] == rank)]
         if not idx.size:
             break
@@ -283,8 +292,11 @@ def _flip(mesh, objects, tolerance, rounds=_FLIP_ROUNDS):
         nf[f2[idx]] = np.stack((x[idx], v[idx], w[idx]), axis=1)
         mesh.f = nf
         total += idx.size
-        if idx.size < _FEW_FLIPS * h1.size:
+        if idx.size < _FEW_FLIPS * edges:
             break
+        dirty = np.zeros(f.shape[0], dtype=bool)
+        dirty[f1[passed]] = True
+        dirty[f2[passed]] = True
     return total
 
 

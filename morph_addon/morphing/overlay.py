@@ -259,7 +259,7 @@ def _nearest_chunked(p, cen):
     return out
 
 
-def _locate(p, tri, func, what):
+def _locate(p, tri, func, what, start=None):
     """The triangle of ``tri`` containing each sphere point of ``p`` and the signed sine
     distances ``n_k . p`` (``(P, 3)``, >= 0 inside) to its three sides.
 
@@ -269,11 +269,19 @@ def _locate(p, tri, func, what):
     ``s_k < 0 <= s_k+1``, ``s_k = (c x p) . v_k``) until a triangle holds ``p`` (``n_k . p >=
     0`` for its three side normals ``n_k``, up to round-off). The cost follows the length
     of the walks, not the shape of the triangles (long slivers cost no more). A point whose
-    walk does not end is tested against every triangle.
+    walk does not end is tested against every triangle. ``start``: optional triangles to
+    start from instead (one per point, -1 for the nearest centroid's), e.g. one near each
+    point already known.
     """
     s, f, nrm = tri.s, tri.f, tri.nrm
     cen = _unit(s[f].sum(axis=1))
-    cur = _nearest_centroid(p, cen)
+    if start is None:
+        cur = _nearest_centroid(p, cen)
+    else:
+        cur = np.array(start, dtype=np.int64)
+        unknown = np.flatnonzero(cur < 0)
+        if unknown.size:
+            cur[unknown] = _nearest_centroid(p[unknown], cen)
     normal = np.cross(cen[cur], p)
     act = np.arange(p.shape[0])
     tc = cur.copy()

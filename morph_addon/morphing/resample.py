@@ -73,14 +73,22 @@ class _Object:
         self.tri = _Tri(s, f)
         self.diag = max(float(np.linalg.norm(np.ptp(v, axis=0))), 1e-300)
 
-    def place(self, p, func):
-        """Positions on this object of sphere points ``p`` (central projection)."""
+    def place(self, p, func, start=None, triangles=False):
+        """Positions on this object of sphere points ``p`` (central projection); with
+        ``triangles`` also the triangle of this object holding each point. ``start``: a
+        triangle near each point to walk from (-1: none known)."""
         if not p.shape[0]:
-            return np.zeros((0, 3))
-        where, _ = _locate(p, self.tri, func, "a resampled point")
+            out = np.zeros((0, 3))
+            return (out, np.zeros(0, np.int64)) if triangles else out
+        where, _ = _locate(p, self.tri, func, "a resampled point", start)
         corners = self.f[where]
         w = _bary(p, self.s[corners[:, 0]], self.s[corners[:, 1]], self.s[corners[:, 2]])
-        return np.einsum("kj,kjd->kd", w, self.v[corners])
+        out = np.einsum("kj,kjd->kd", w, self.v[corners])
+        return (out, where) if triangles else out
+
+    def around(self, vertex):
+        """A triangle of this object at each of its vertices ``vertex``."""
+        return self.tri.face[self.tri.ptr[vertex]]
 
 
 class _Mesh:
@@ -92,12 +100,18 @@ class _Mesh:
         self.f = f.copy()
         n = self.s.shape[0]
         self.own = [np.full(n, -1, dtype=np.int64) for _ in objects]
-        self.pos = [None] + [o.place(self.s, func) for o in objects[1:]]
-        self.pos[0] = objects[0].v.copy()      # the base: its own vertices
+        # per object a triangle holding each point, where known (-1: not known), to start
+        # the walks that place points near it (the points of its edges)
+        self.loc = [objects[0].around(np.arange(n))]
+        self.pos = [objects[0].v.copy()]       # the base: its own vertices
+        for o in objects[1:]:
+            pos, loc = o.place(self.s, func, triangles=True)
+            self.pos.append(pos)
+            self.loc.append(loc)
         a, b = f.reshape(-1), f[:, [1, 2, 0]].reshape(-1)
         self.base_keys = np.unique(np.minimum(a, b) * np.int64(1 << 31) + np.maximum(a, b))
 
-    def insert(self, p, tri, where, owns, force, objects, tolerance, room):
+    def insert(self, p, tri, where, owns, force, objects, tolerance, room, near=None):
         """Insert the sphere points ``p`` lying in faces ``tri`` (several per face allowed)
         where they are needed: in rounds, per face the point farthest (relative to the
         diagonal, on any object) from the chord at its direction is inserted if farther than
@@ -105,7 +119,8 @@ class _Mesh:
         out. ``where``: the point's positions on each object; ``owns (P, J)``: the vertex of
         each object each point is (-1: none).
         At most ``room`` points; a point whose three triangles would fall below the area
-        bar on some pose is left out. Returns the number inserted."""
+        bar on some pose is left out. ``near``: per object a triangle of it near each point
+        (-1: none known; starts of later walks). Returns the number inserted."""
         todo = np.arange(p.shape[0])
         p = p.copy()
         tri = tri.copy()
@@ -156,6 +171,8 @@ class _Mesh:
             for j in range(len(self.own)):
                 self.own[j] = np.concatenate((self.own[j], owns[chosen, j]))
                 self.pos[j] = np.concatenate((self.pos[j], qpos[j]))
+                self.loc[j] = np.concatenate((self.loc[j], np.full(chosen.size, -1, np.int64)
+                                              if near is None else near[j][chosen]))
             nf = self.f.shape[0]
             self.f[faces] = np.stack((a, b, new), axis=1)
             self.f = np.concatenate((self.f, np.stack((b, c, new), axis=1),
@@ -346,7 +363,7 @@ def _split_round(mesh, objects, tolerance, room, cache, func):
                 sel = np.flatnonzero(~native[rows]) if j == 0 else np.arange(rows.size)
                 if not sel.size:
                     continue
-                true = o.place(m[sel], func)
+                true = o.place(m[sel], func, _starts(mesh, j, u[e[sel]], v[e[sel]]))
                 chord = (1.0 - lam) * p[u[e[sel]]] + lam * p[v[e[sel]]]
                 d[sel] = np.maximum(d[sel], np.linalg.norm(true - chord, axis=1) / o.diag)
             worse = d > best[rows]
@@ -375,7 +392,11 @@ def _split_round(mesh, objects, tolerance, room, cache, func):
     u, v, w, x, f1, f2 = u[idx], v[idx], w[idx], x[idx], f1[idx], f2[idx]
     lam = frac[idx][:, None]
     m = _unit((1.0 - lam) * s[u] + lam * s[v])
-    mpos = [o.place(m, func) for o in objects]
+    mpos, mloc = [], []
+    for j, o in enumerate(objects):
+        pos, loc = o.place(m, func, _starts(mesh, j, u, v), triangles=True)
+        mpos.append(pos)
+        mloc.append(loc)
     ok = np.ones(idx.size, dtype=bool)
     for pos, scale in _poses_of(mesh.pos, mpos, objects):
         bar = 2.0 * AREA_BAR * scale ** 2
@@ -394,11 +415,19 @@ def _split_round(mesh, objects, tolerance, room, cache, func):
     for j in range(len(mesh.own)):
         mesh.own[j] = np.concatenate((mesh.own[j], np.full(m.shape[0], -1, np.int64)))
         mesh.pos[j] = np.concatenate((mesh.pos[j], mpos[j][ok]))
+        mesh.loc[j] = np.concatenate((mesh.loc[j], mloc[j][ok]))
     nf = f.copy()
     nf[f1] = np.stack((u, new, w), axis=1)
     nf[f2] = np.stack((v, new, x), axis=1)
     mesh.f = np.concatenate((nf, np.stack((new, v, w), axis=1), np.stack((new, u, x), axis=1)))
     return m.shape[0]
+
+
+def _starts(mesh, j, a, b):
+    """Triangles of object ``j`` to start the walks to points of edges ``(a, b)``: one
+    holding ``a`` where known, else one holding ``b`` (-1: neither known)."""
+    loc = mesh.loc[j]
+    return np.where(loc[a] >= 0, loc[a], loc[b])
 
 
 def _edge_deviation(mesh, objects, a, b, func):
@@ -408,9 +437,10 @@ def _edge_deviation(mesh, objects, a, b, func):
     best = np.zeros(a.size)
     for lam in _FRACTIONS:
         m = _unit((1.0 - lam) * sa + lam * sb)
-        for p, o in zip(mesh.pos, objects):
+        for j, (p, o) in enumerate(zip(mesh.pos, objects)):
             chord = (1.0 - lam) * p[a] + lam * p[b]
-            best = np.maximum(best, np.linalg.norm(o.place(m, func) - chord, axis=1) / o.diag)
+            true = o.place(m, func, _starts(mesh, j, a, b))
+            best = np.maximum(best, np.linalg.norm(true - chord, axis=1) / o.diag)
     return best
 
 
@@ -459,21 +489,6 @@ def _deviation_flips(mesh, objects, tolerance, cache, func):
     nf[f2[idx]] = np.stack((x[idx], v[idx], w[idx]), axis=1)
     mesh.f = nf
     return idx.size
-
-
-def _update_positions(mesh, objects, func):
-    k = mesh.s.shape[0]
-    for j, o in enumerate(objects):
-        have = 0 if mesh.pos[j] is None else mesh.pos[j].shape[0]
-        if have == k:
-            continue
-        new = np.arange(have, k)
-        out = np.empty((new.size, 3))
-        own = mesh.own[j][new]
-        m = own >= 0
-        out[m] = o.v[own[m]]
-        out[~m] = o.place(mesh.s[new[~m]], func)
-        mesh.pos[j] = out if mesh.pos[j] is None else np.concatenate((mesh.pos[j], out))
 
 
 def _links(links, objects, func):
@@ -573,22 +588,26 @@ def resample_stages(vertices, faces, spheres, size=None, tolerance=TOLERANCE, li
         keep[:sizes[0]] = False
         p, owns, force = p[keep], owns[keep], force[keep]
         loc, _ = _locate(p, objects[0].tri, func, "a vertex")
-        at = []
+        at, near = [], []
         for j, o in enumerate(objects):
             pos = np.empty((p.shape[0], 3))
+            tri = np.empty(p.shape[0], dtype=np.int64)
             m = owns[:, j] >= 0
             pos[m] = o.v[owns[m, j]]
+            tri[m] = o.around(owns[m, j])
             if j == 0:
                 rows = np.flatnonzero(~m)
                 corners = o.f[loc[rows]]
                 w = _bary(p[rows], o.s[corners[:, 0]], o.s[corners[:, 1]], o.s[corners[:, 2]])
                 pos[rows] = np.einsum("kj,kjd->kd", w, o.v[corners])
+                tri[rows] = loc[rows]
             else:
-                pos[~m] = o.place(p[~m], func)
+                pos[~m], tri[~m] = o.place(p[~m], func, triangles=True)
             at.append(pos)
+            near.append(tri)
         yield "locate"
         room = (target - mesh.f.shape[0]) // 2
-        mesh.insert(p, loc, at, owns, force, objects, 0.5 * tol, room)
+        mesh.insert(p, loc, at, owns, force, objects, 0.5 * tol, room, near)
         yield "insert"
         _flip(mesh, objects, tol)
         yield "flip"

@@ -245,13 +245,32 @@ def _poses(mesh, objects):
     return out
 
 
+def _cross3(a, b):
+    """Cross products of vectors given coordinate by coordinate (``(3, K)`` arrays)."""
+    return np.stack((a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]))
+
+
+def _dot3(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _norm3(a):
+    return np.sqrt(_dot3(a, a))
+
+
 def _flip(mesh, objects, tolerance, rounds=_FLIP_ROUNDS):
-    """Delaunay flips on the sphere within the limits (see the module); returns the count."""
+    """Delaunay flips on the sphere within the limits (see the module); returns the count.
+
+    The points and positions are read coordinate by coordinate (``(3, K)`` gathers), so the
+    products of the tests run over contiguous memory."""
     total = 0
     dirty = None
+    st = np.ascontiguousarray(mesh.s.T)
+    poses = [(np.ascontiguousarray(p.T), scale) for p, scale in _poses(mesh, objects)]
     for _ in range(rounds):
-        f, s = mesh.f, mesh.s
-        h1, h2 = _edge_pairs(f, s.shape[0])
+        f = mesh.f
+        h1, h2 = _edge_pairs(f, st.shape[1])
         edges = h1.size
         if dirty is not None:
             # an edge whose two faces are unchanged and that was no candidate last round
@@ -263,34 +282,33 @@ def _flip(mesh, objects, tolerance, rounds=_FLIP_ROUNDS):
         f2, k2 = h2 // 3, h2 % 3
         u, v, w = f[f1, k1], f[f1, (k1 + 1) % 3], f[f1, (k1 + 2) % 3]
         x = f[f2, (k2 + 2) % 3]
-        su, sv, sw, sx = s[u], s[v], s[w], s[x]
-        n = np.cross(sv - su, sw - su)
-        inc = _dot(n, sx - su) / np.maximum(np.linalg.norm(n, axis=1), 1e-300)
+        su, sv, sw, sx = st[:, u], st[:, v], st[:, w], st[:, x]
+        n = _cross3(sv - su, sw - su)
+        inc = _dot3(n, sx - su) / np.maximum(_norm3(n), 1e-300)
         cand = inc > 1e-12
         # the new triangles (u, x, w), (x, v, w) positive on the sphere
-        d1 = _dot(su, np.cross(sx, sw))
-        d2 = _dot(sx, np.cross(sv, sw))
-        old = np.minimum(_dot(su, np.cross(sv, sw)), _dot(sv, np.cross(su, sx)))
+        d1 = _dot3(su, _cross3(sx, sw))
+        d2 = _dot3(sx, _cross3(sv, sw))
+        old = np.minimum(_dot3(su, _cross3(sv, sw)), _dot3(sv, _cross3(su, sx)))
         cand &= (d1 > 1e-3 * old) & (d2 > 1e-3 * old)
         idx = np.flatnonzero(cand)
         if not idx.size:
             break
         ok = np.ones(idx.size, dtype=bool)
-        for j, (p, scale) in enumerate(_poses(mesh, objects)):
-            pu, pv, pw, px = p[u[idx]], p[v[idx]], p[w[idx]], p[x[idx]]
+        for j, (p, scale) in enumerate(poses):
+            pu, pv, pw, px = p[:, u[idx]], p[:, v[idx]], p[:, w[idx]], p[:, x[idx]]
             bar = AREA_BAR * scale ** 2
-            a1 = np.linalg.norm(np.cross(px - pu, pw - pu), axis=1)
-            a2 = np.linalg.norm(np.cross(pv - px, pw - px), axis=1)
-            ok &= (a1 > 2 * bar) & (a2 > 2 * bar)
+            n1 = _cross3(px - pu, pw - pu)
+            n2 = _cross3(pv - px, pw - px)
+            ok &= (_norm3(n1) > 2 * bar) & (_norm3(n2) > 2 * bar)
             if j < len(objects):
-                cr = np.cross(pv - pu, pw - px)
-                ln = np.linalg.norm(cr, axis=1)
-                gap = np.abs(_dot(pw - pu, cr)) / np.maximum(ln, 1e-300)
+                cr = _cross3(pv - pu, pw - px)
+                ln = _norm3(cr)
+                gap = np.abs(_dot3(pw - pu, cr)) / np.maximum(ln, 1e-300)
                 ok &= gap <= tolerance * scale
                 # no fold: the new normals agree with the old ones
-                no = np.cross(pv - pu, pw - pu) + np.cross(pu - pv, px - pv)
-                ok &= (_dot(np.cross(px - pu, pw - pu), no) > 0) & \
-                      (_dot(np.cross(pv - px, pw - px), no) > 0)
+                no = _cross3(pv - pu, pw - pu) + _cross3(pu - pv, px - pv)
+                ok &= (_dot3(n1, no) > 0) & (_dot3(n2, no) > 0)
         idx = idx[ok]
         if not idx.size:
             break

@@ -440,6 +440,11 @@ def _det_rows(a, b, c):
             + a[2] * (b[0] * c[1] - b[1] * c[0]))
 
 
+def _dot_rows(a, b):
+    """Dot products of vectors given coordinate by coordinate (``(3, K)`` arrays)."""
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
 def _dets(s, f):
     t = np.ascontiguousarray(np.asarray(s).T)
     return _det_rows(t[:, f[:, 0]], t[:, f[:, 1]], t[:, f[:, 2]])
@@ -511,19 +516,29 @@ def _relax(m, s, iterations):
     corner = np.argsort(f.reshape(-1), kind="stable") % 3     # which corner of order[c]
     nxt, prv = (corner + 1) % 3, (corner + 2) % 3
     eye = np.eye(3)
+    v_prv, v_nxt = f[order, prv], f[order, nxt]
     det, shape = _dets_shape(s, f)
     ratio = 0.5 * det / share
     energy = float((np.log(ratio) ** 2).sum())
     for _ in range(iterations):
         floor, ceiling, thin = float(ratio.min()), float(ratio.max()), float(shape.min())
-        p = s[f]
-        normal = _normalize(p.sum(axis=1))[order]
-        grad_area = 0.5 * np.cross(normal, p[order, prv] - p[order, nxt])   # dA_t / ds_i
+        # coordinate by coordinate ((3, corners) arrays): dA_t / ds_i at every corner
+        t = np.ascontiguousarray(s.T)
+        normal = t[:, f[:, 0]] + t[:, f[:, 1]] + t[:, f[:, 2]]
+        normal /= np.sqrt(_dot_rows(normal, normal))
+        nc = normal[:, order]
+        d = t[:, v_prv] - t[:, v_nxt]
+        ga = 0.5 * np.stack((nc[1] * d[2] - nc[2] * d[1], nc[2] * d[0] - nc[0] * d[2],
+                             nc[0] * d[1] - nc[1] * d[0]))
         area = (ratio * share)[order]
         log_r = np.log(ratio)[order]
-        g = np.add.reduceat((2.0 * log_r / area)[:, None] * grad_area, starts, axis=0)
-        h = np.add.reduceat((2.0 / area ** 2)[:, None, None] * grad_area[:, :, None]
-                            * grad_area[:, None, :], starts, axis=0)
+        g = np.add.reduceat((2.0 * log_r / area) * ga, starts, axis=1).T
+        ch = 2.0 / area ** 2
+        h = np.empty((m.n, 3, 3))
+        for a in range(3):
+            for b in range(a, 3):
+                h[:, a, b] = np.add.reduceat(ch * ga[a] * ga[b], starts)
+                h[:, b, a] = h[:, a, b]
         proj = eye - s[:, :, None] * s[:, None, :]            # onto the tangent plane
         ht = proj @ h @ proj + (s[:, :, None] * s[:, None, :]
                                 * np.trace(h, axis1=1, axis2=2)[:, None, None])

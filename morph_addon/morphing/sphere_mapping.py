@@ -389,6 +389,7 @@ def _two_level(m, w, fixed, deg, aggregates):
     except np.linalg.LinAlgError:
         return lambda r: r * inv
     lab = np.where(fixed, nc, agg)                      # fixed rows: a dummy aggregate
+    inv1 = np.ascontiguousarray(inv[:, 0])
     padded = np.zeros((nc + 1, nc))
     padded[:nc] = coarse_inv
 
@@ -400,7 +401,7 @@ def _two_level(m, w, fixed, deg, aggregates):
         zc = padded @ rc
         z = np.empty_like(r)
         for c in range(k):
-            z[:, c] = r[:, c] * inv[:, 0] + zc[lab, c]
+            z[:, c] = r[:, c] * inv1 + np.ascontiguousarray(zc[:, c])[lab]
         return z
 
     return precond
@@ -550,11 +551,27 @@ def _relax(m, s, iterations):
         step = np.where(np.isfinite(step), step, 0.0)
         fan_old = np.add.reduceat(log_r ** 2, starts)
         scale = np.ones(m.n)
+        tried = None
         for attempt in range(20):
             moving = scale > 0
-            prop = np.where(moving[:, None], _normalize(s + scale[:, None] * step), s)
-            det, new_shape = _dets_shape(prop, f)
-            new = 0.5 * det / share
+            if tried is None:
+                prop = np.where(moving[:, None], _normalize(s + scale[:, None] * step), s)
+                det, new_shape = _dets_shape(prop, f)
+                new = 0.5 * det / share
+            else:
+                # only the vertices held back since the last attempt move differently:
+                # their rows, and the triangles touching them, are computed again
+                redo = np.flatnonzero(scale != tried)
+                prop[redo] = np.where(moving[redo, None],
+                                      _normalize(s[redo] + scale[redo, None] * step[redo]),
+                                      s[redo])
+                touch = np.zeros(m.n, dtype=bool)
+                touch[redo] = True
+                faces = np.flatnonzero(touch[f].any(axis=1))
+                det_part, shape_part = _dets_shape(prop, f[faces])
+                new[faces] = 0.5 * det_part / share[faces]
+                new_shape[faces] = shape_part
+            tried = scale.copy()
             out = ~((new >= floor) & (new <= ceiling) & (new_shape >= thin))
             with np.errstate(divide="ignore", invalid="ignore"):
                 fan_new = np.add.reduceat(np.log(new)[order] ** 2, starts)

@@ -66,7 +66,7 @@ def run_fake(op):
 class TestMorphObjects(MorphTestCase):
 
     def test_star_shaped_morph_with_keyframed_factor(self):
-        sampling = core("morph").sampling
+        sampling = core("morphing").sampling
         bpy.ops.mesh.primitive_uv_sphere_add(segments=32, ring_count=16, radius=1.0)
         sphere = bpy.context.object
         bpy.ops.mesh.primitive_cube_add(size=1.6, location=(0.2, 0.1, 0.0))
@@ -134,7 +134,7 @@ class TestMorphObjects(MorphTestCase):
 
     def test_sphere_mapping_of_a_non_star_shaped_object(self):
         from tests.core import nonstar_meshes
-        sampling = core("morph").sampling
+        sampling = core("morphing").sampling
         u = mesh_object("U", *nonstar_meshes.u_block(), location=(0.0, 0.0, 0.0), scale=0.2)
         bpy.ops.mesh.primitive_uv_sphere_add(segments=24, ring_count=12, radius=1.0,
                                              location=(1.0, 0.0, 0.5))
@@ -184,7 +184,7 @@ class TestMorphObjects(MorphTestCase):
     def test_sphere_mapping_sequence_of_three(self):
         """Three objects on one resampled common mesh; the keyframed factor reaches each."""
         from tests.core import nonstar_meshes
-        sampling = core("morph").sampling
+        sampling = core("morphing").sampling
         u = mesh_object("U", *nonstar_meshes.u_block(), scale=0.2)
         bpy.ops.mesh.primitive_uv_sphere_add(segments=24, ring_count=12, radius=1.0,
                                              location=(2.0, 0.0, 0.5))
@@ -254,7 +254,7 @@ class TestMorphObjects(MorphTestCase):
         self.assertTrue(any("Sphere Mapping" in m for _, m in report), report)
 
     def test_resampled_common_mesh_through_the_operator(self):
-        sampling = core("morph").sampling
+        sampling = core("morphing").sampling
         bpy.ops.mesh.primitive_uv_sphere_add(segments=48, ring_count=24, radius=1.0)
         ball = bpy.context.object
         bpy.ops.mesh.primitive_cube_add(size=1.6, location=(0.3, 0.0, 0.0))

@@ -5,7 +5,9 @@ For genus-0 objects that are neither star-shaped nor have an axis: both objects 
 onto the unit sphere with no overlaps (:func:`.sphere_mapping.sphere_map`), optionally aligned so
 that user-given feature vertices meet (:func:`.sphere_mapping.align_features`), their common
 topology is built there as the overlay of the two spherical triangulations
-(:func:`.overlay.common_topology`) and mapped back onto both objects; the two models share
+(:func:`.overlay.common_topology`) or, for large inputs (the default ``"auto"``) and for
+three or more objects, as a resampled mesh of at most twice the larger input
+(:mod:`.resample`), and mapped back onto both objects; the two models share
 one topology and ``p(t) = (1 - t) A' + t B'`` interpolates them, reproducing A at
 ``t = 0`` and B at ``t = 1``.
 """

@@ -73,14 +73,22 @@ class _Object:
         self.tri = _Tri(s, f)
         self.diag = max(float(np.linalg.norm(np.ptp(v, axis=0))), 1e-300)
 
-    def place(self, p, func):
-        """Positions on this object of sphere points ``p`` (central projection)."""
+    def place(self, p, func, start=None, triangles=False):
+        """Positions on this object of sphere points ``p`` (central projection); with
+        ``triangles`` also the triangle of this object holding each point. ``start``: a
+        triangle near each point to walk from (-1: none known)."""
         if not p.shape[0]:
-            return np.zeros((0, 3))
-        where, _ = _locate(p, self.tri, func, "a resampled point")
+            out = np.zeros((0, 3))
+            return (out, np.zeros(0, np.int64)) if triangles else out
+        where, _ = _locate(p, self.tri, func, "a resampled point", start)
         corners = self.f[where]
         w = _bary(p, self.s[corners[:, 0]], self.s[corners[:, 1]], self.s[corners[:, 2]])
-        return np.einsum("kj,kjd->kd", w, self.v[corners])
+        out = np.einsum("kj,kjd->kd", w, self.v[corners])
+        return (out, where) if triangles else out
+
+    def around(self, vertex):
+        """A triangle of this object at each of its vertices ``vertex``."""
+        return self.tri.face[self.tri.ptr[vertex]]
 
 
 class _Mesh:
@@ -92,12 +100,18 @@ class _Mesh:
         self.f = f.copy()
         n = self.s.shape[0]
         self.own = [np.full(n, -1, dtype=np.int64) for _ in objects]
-        self.pos = [None] + [o.place(self.s, func) for o in objects[1:]]
-        self.pos[0] = objects[0].v.copy()      # the base: its own vertices
+        # per object a triangle holding each point, where known (-1: not known), to start
+        # the walks that place points near it (the points of its edges)
+        self.loc = [objects[0].around(np.arange(n))]
+        self.pos = [objects[0].v.copy()]       # the base: its own vertices
+        for o in objects[1:]:
+            pos, loc = o.place(self.s, func, triangles=True)
+            self.pos.append(pos)
+            self.loc.append(loc)
         a, b = f.reshape(-1), f[:, [1, 2, 0]].reshape(-1)
         self.base_keys = np.unique(np.minimum(a, b) * np.int64(1 << 31) + np.maximum(a, b))
 
-    def insert(self, p, tri, where, owns, force, objects, tolerance, room):
+    def insert(self, p, tri, where, owns, force, objects, tolerance, room, near=None):
         """Insert the sphere points ``p`` lying in faces ``tri`` (several per face allowed)
         where they are needed: in rounds, per face the point farthest (relative to the
         diagonal, on any object) from the chord at its direction is inserted if farther than
@@ -105,7 +119,8 @@ class _Mesh:
         out. ``where``: the point's positions on each object; ``owns (P, J)``: the vertex of
         each object each point is (-1: none).
         At most ``room`` points; a point whose three triangles would fall below the area
-        bar on some pose is left out. Returns the number inserted."""
+        bar on some pose is left out. ``near``: per object a triangle of it near each point
+        (-1: none known; starts of later walks). Returns the number inserted."""
         todo = np.arange(p.shape[0])
         p = p.copy()
         tri = tri.copy()
@@ -156,6 +171,8 @@ class _Mesh:
             for j in range(len(self.own)):
                 self.own[j] = np.concatenate((self.own[j], owns[chosen, j]))
                 self.pos[j] = np.concatenate((self.pos[j], qpos[j]))
+                self.loc[j] = np.concatenate((self.loc[j], np.full(chosen.size, -1, np.int64)
+                                              if near is None else near[j][chosen]))
             nf = self.f.shape[0]
             self.f[faces] = np.stack((a, b, new), axis=1)
             self.f = np.concatenate((self.f, np.stack((b, c, new), axis=1),
@@ -228,44 +245,70 @@ def _poses(mesh, objects):
     return out
 
 
+def _cross3(a, b):
+    """Cross products of vectors given coordinate by coordinate (``(3, K)`` arrays)."""
+    return np.stack((a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]))
+
+
+def _dot3(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _norm3(a):
+    return np.sqrt(_dot3(a, a))
+
+
 def _flip(mesh, objects, tolerance, rounds=_FLIP_ROUNDS):
-    """Delaunay flips on the sphere within the limits (see the module); returns the count."""
+    """Delaunay flips on the sphere within the limits (see the module); returns the count.
+
+    The points and positions are read coordinate by coordinate (``(3, K)`` gathers), so the
+    products of the tests run over contiguous memory."""
     total = 0
+    dirty = None
+    st = np.ascontiguousarray(mesh.s.T)
+    poses = [(np.ascontiguousarray(p.T), scale) for p, scale in _poses(mesh, objects)]
     for _ in range(rounds):
-        f, s = mesh.f, mesh.s
-        h1, h2 = _edge_pairs(f, s.shape[0])
+        f = mesh.f
+        h1, h2 = _edge_pairs(f, st.shape[1])
+        edges = h1.size
+        if dirty is not None:
+            # an edge whose two faces are unchanged and that was no candidate last round
+            # fails the same tests again: only edges at faces that changed (flipped) or held
+            # a candidate that lost the ranking are tested again
+            near = dirty[h1 // 3] | dirty[h2 // 3]
+            h1, h2 = h1[near], h2[near]
         f1, k1 = h1 // 3, h1 % 3
         f2, k2 = h2 // 3, h2 % 3
         u, v, w = f[f1, k1], f[f1, (k1 + 1) % 3], f[f1, (k1 + 2) % 3]
         x = f[f2, (k2 + 2) % 3]
-        su, sv, sw, sx = s[u], s[v], s[w], s[x]
-        n = np.cross(sv - su, sw - su)
-        inc = _dot(n, sx - su) / np.maximum(np.linalg.norm(n, axis=1), 1e-300)
+        su, sv, sw, sx = st[:, u], st[:, v], st[:, w], st[:, x]
+        n = _cross3(sv - su, sw - su)
+        inc = _dot3(n, sx - su) / np.maximum(_norm3(n), 1e-300)
         cand = inc > 1e-12
         # the new triangles (u, x, w), (x, v, w) positive on the sphere
-        d1 = _dot(su, np.cross(sx, sw))
-        d2 = _dot(sx, np.cross(sv, sw))
-        old = np.minimum(_dot(su, np.cross(sv, sw)), _dot(sv, np.cross(su, sx)))
+        d1 = _dot3(su, _cross3(sx, sw))
+        d2 = _dot3(sx, _cross3(sv, sw))
+        old = np.minimum(_dot3(su, _cross3(sv, sw)), _dot3(sv, _cross3(su, sx)))
         cand &= (d1 > 1e-3 * old) & (d2 > 1e-3 * old)
         idx = np.flatnonzero(cand)
         if not idx.size:
             break
         ok = np.ones(idx.size, dtype=bool)
-        for j, (p, scale) in enumerate(_poses(mesh, objects)):
-            pu, pv, pw, px = p[u[idx]], p[v[idx]], p[w[idx]], p[x[idx]]
+        for j, (p, scale) in enumerate(poses):
+            pu, pv, pw, px = p[:, u[idx]], p[:, v[idx]], p[:, w[idx]], p[:, x[idx]]
             bar = AREA_BAR * scale ** 2
-            a1 = np.linalg.norm(np.cross(px - pu, pw - pu), axis=1)
-            a2 = np.linalg.norm(np.cross(pv - px, pw - px), axis=1)
-            ok &= (a1 > 2 * bar) & (a2 > 2 * bar)
+            n1 = _cross3(px - pu, pw - pu)
+            n2 = _cross3(pv - px, pw - px)
+            ok &= (_norm3(n1) > 2 * bar) & (_norm3(n2) > 2 * bar)
             if j < len(objects):
-                cr = np.cross(pv - pu, pw - px)
-                ln = np.linalg.norm(cr, axis=1)
-                gap = np.abs(_dot(pw - pu, cr)) / np.maximum(ln, 1e-300)
+                cr = _cross3(pv - pu, pw - px)
+                ln = _norm3(cr)
+                gap = np.abs(_dot3(pw - pu, cr)) / np.maximum(ln, 1e-300)
                 ok &= gap <= tolerance * scale
                 # no fold: the new normals agree with the old ones
-                no = np.cross(pv - pu, pw - pu) + np.cross(pu - pv, px - pv)
-                ok &= (_dot(np.cross(px - pu, pw - pu), no) > 0) & \
-                      (_dot(np.cross(pv - px, pw - px), no) > 0)
+                no = _cross3(pv - pu, pw - pu) + _cross3(pu - pv, px - pv)
+                ok &= (_dot3(n1, no) > 0) & (_dot3(n2, no) > 0)
         idx = idx[ok]
         if not idx.size:
             break
@@ -275,6 +318,7 @@ def _flip(mesh, objects, tolerance, rounds=_FLIP_ROUNDS):
         best = np.full(f.shape[0], -1, dtype=np.int64)
         np.maximum.at(best, f1[idx], rank)
         np.maximum.at(best, f2[idx], rank)
+        passed = idx
         idx = idx[(best[f1[idx]] == rank) & (best[f2[idx]] == rank)]
         if not idx.size:
             break
@@ -283,8 +327,11 @@ def _flip(mesh, objects, tolerance, rounds=_FLIP_ROUNDS):
         nf[f2[idx]] = np.stack((x[idx], v[idx], w[idx]), axis=1)
         mesh.f = nf
         total += idx.size
-        if idx.size < _FEW_FLIPS * h1.size:
+        if idx.size < _FEW_FLIPS * edges:
             break
+        dirty = np.zeros(f.shape[0], dtype=bool)
+        dirty[f1[passed]] = True
+        dirty[f2[passed]] = True
     return total
 
 
@@ -334,7 +381,7 @@ def _split_round(mesh, objects, tolerance, room, cache, func):
                 sel = np.flatnonzero(~native[rows]) if j == 0 else np.arange(rows.size)
                 if not sel.size:
                     continue
-                true = o.place(m[sel], func)
+                true = o.place(m[sel], func, _starts(mesh, j, u[e[sel]], v[e[sel]]))
                 chord = (1.0 - lam) * p[u[e[sel]]] + lam * p[v[e[sel]]]
                 d[sel] = np.maximum(d[sel], np.linalg.norm(true - chord, axis=1) / o.diag)
             worse = d > best[rows]
@@ -346,6 +393,11 @@ def _split_round(mesh, objects, tolerance, room, cache, func):
     idx = np.flatnonzero((dev > tolerance) & ~settled)
     if not idx.size or room <= 0:
         return 0
+    if idx.size > room:
+        # not room for all: the worst band first (the edges within half of the largest
+        # deviation), so that the halves of a split edge still crossing a crease are split
+        # again before the size goes to edges that stray less
+        idx = idx[dev[idx] >= max(tolerance, 0.5 * float(dev[idx].max()))]
     rank = np.empty(idx.size, dtype=np.int64)
     rank[np.argsort(-dev[idx], kind="stable")] = np.arange(idx.size)[::-1]
     best = np.full(f.shape[0], -1, dtype=np.int64)
@@ -358,7 +410,11 @@ def _split_round(mesh, objects, tolerance, room, cache, func):
     u, v, w, x, f1, f2 = u[idx], v[idx], w[idx], x[idx], f1[idx], f2[idx]
     lam = frac[idx][:, None]
     m = _unit((1.0 - lam) * s[u] + lam * s[v])
-    mpos = [o.place(m, func) for o in objects]
+    mpos, mloc = [], []
+    for j, o in enumerate(objects):
+        pos, loc = o.place(m, func, _starts(mesh, j, u, v), triangles=True)
+        mpos.append(pos)
+        mloc.append(loc)
     ok = np.ones(idx.size, dtype=bool)
     for pos, scale in _poses_of(mesh.pos, mpos, objects):
         bar = 2.0 * AREA_BAR * scale ** 2
@@ -377,11 +433,19 @@ def _split_round(mesh, objects, tolerance, room, cache, func):
     for j in range(len(mesh.own)):
         mesh.own[j] = np.concatenate((mesh.own[j], np.full(m.shape[0], -1, np.int64)))
         mesh.pos[j] = np.concatenate((mesh.pos[j], mpos[j][ok]))
+        mesh.loc[j] = np.concatenate((mesh.loc[j], mloc[j][ok]))
     nf = f.copy()
     nf[f1] = np.stack((u, new, w), axis=1)
     nf[f2] = np.stack((v, new, x), axis=1)
     mesh.f = np.concatenate((nf, np.stack((new, v, w), axis=1), np.stack((new, u, x), axis=1)))
     return m.shape[0]
+
+
+def _starts(mesh, j, a, b):
+    """Triangles of object ``j`` to start the walks to points of edges ``(a, b)``: one
+    holding ``a`` where known, else one holding ``b`` (-1: neither known)."""
+    loc = mesh.loc[j]
+    return np.where(loc[a] >= 0, loc[a], loc[b])
 
 
 def _edge_deviation(mesh, objects, a, b, func):
@@ -391,9 +455,10 @@ def _edge_deviation(mesh, objects, a, b, func):
     best = np.zeros(a.size)
     for lam in _FRACTIONS:
         m = _unit((1.0 - lam) * sa + lam * sb)
-        for p, o in zip(mesh.pos, objects):
+        for j, (p, o) in enumerate(zip(mesh.pos, objects)):
             chord = (1.0 - lam) * p[a] + lam * p[b]
-            best = np.maximum(best, np.linalg.norm(o.place(m, func) - chord, axis=1) / o.diag)
+            true = o.place(m, func, _starts(mesh, j, a, b))
+            best = np.maximum(best, np.linalg.norm(true - chord, axis=1) / o.diag)
     return best
 
 
@@ -442,21 +507,6 @@ def _deviation_flips(mesh, objects, tolerance, cache, func):
     nf[f2[idx]] = np.stack((x[idx], v[idx], w[idx]), axis=1)
     mesh.f = nf
     return idx.size
-
-
-def _update_positions(mesh, objects, func):
-    k = mesh.s.shape[0]
-    for j, o in enumerate(objects):
-        have = 0 if mesh.pos[j] is None else mesh.pos[j].shape[0]
-        if have == k:
-            continue
-        new = np.arange(have, k)
-        out = np.empty((new.size, 3))
-        own = mesh.own[j][new]
-        m = own >= 0
-        out[m] = o.v[own[m]]
-        out[~m] = o.place(mesh.s[new[~m]], func)
-        mesh.pos[j] = out if mesh.pos[j] is None else np.concatenate((mesh.pos[j], out))
 
 
 def _links(links, objects, func):
@@ -556,22 +606,26 @@ def resample_stages(vertices, faces, spheres, size=None, tolerance=TOLERANCE, li
         keep[:sizes[0]] = False
         p, owns, force = p[keep], owns[keep], force[keep]
         loc, _ = _locate(p, objects[0].tri, func, "a vertex")
-        at = []
+        at, near = [], []
         for j, o in enumerate(objects):
             pos = np.empty((p.shape[0], 3))
+            tri = np.empty(p.shape[0], dtype=np.int64)
             m = owns[:, j] >= 0
             pos[m] = o.v[owns[m, j]]
+            tri[m] = o.around(owns[m, j])
             if j == 0:
                 rows = np.flatnonzero(~m)
                 corners = o.f[loc[rows]]
                 w = _bary(p[rows], o.s[corners[:, 0]], o.s[corners[:, 1]], o.s[corners[:, 2]])
                 pos[rows] = np.einsum("kj,kjd->kd", w, o.v[corners])
+                tri[rows] = loc[rows]
             else:
-                pos[~m] = o.place(p[~m], func)
+                pos[~m], tri[~m] = o.place(p[~m], func, triangles=True)
             at.append(pos)
+            near.append(tri)
         yield "locate"
         room = (target - mesh.f.shape[0]) // 2
-        mesh.insert(p, loc, at, owns, force, objects, 0.5 * tol, room)
+        mesh.insert(p, loc, at, owns, force, objects, 0.5 * tol, room, near)
         yield "insert"
         _flip(mesh, objects, tol)
         yield "flip"

@@ -306,28 +306,36 @@ def _cg(apply, b, x, precond, tol=_CG_TOL, maxiter=_CG_MAX):
     """Preconditioned conjugate gradients for ``A x = b`` (columns solved together);
     ``precond(r)`` applies a symmetric positive definite approximation of ``A^-1``. Stops
     when every column's residual is below ``tol`` times its right-hand side. Returns
-    ``(x, iterations)``."""
-    x = x.copy()
-    r = b - apply(x)
-    limit = tol ** 2 * np.maximum(np.einsum("ij,ij->j", b, b), 1e-300)
-    z = precond(r)
+    ``(x, iterations)``.
+
+    The vectors are kept column by column (each column contiguous: ``apply`` and ``precond``
+    get Fortran-ordered ``(N, k)`` arrays), so the dot products and the per-column loops of
+    the products read contiguous memory."""
+    def op(f, v):
+        return np.ascontiguousarray(f(v.T).T)
+
+    bt = np.ascontiguousarray(np.asarray(b, dtype=np.float64).T)
+    x = np.array(np.asarray(x, dtype=np.float64).T, order="C")
+    r = bt - op(apply, x)
+    limit = tol ** 2 * np.maximum(np.einsum("ij,ij->i", bt, bt), 1e-300)
+    z = op(precond, r)
     p = z.copy()
-    rz = np.einsum("ij,ij->j", r, z)
+    rz = np.einsum("ij,ij->i", r, z)
     for it in range(maxiter):
-        if (np.einsum("ij,ij->j", r, r) <= limit).all():
-            return x, it
-        q = apply(p)
-        pq = np.einsum("ij,ij->j", p, q)
-        alpha = np.where(pq > 0, rz / np.where(pq > 0, pq, 1.0), 0.0)
+        if (np.einsum("ij,ij->i", r, r) <= limit).all():
+            return x.T, it
+        q = op(apply, p)
+        pq = np.einsum("ij,ij->i", p, q)
+        alpha = np.where(pq > 0, rz / np.where(pq > 0, pq, 1.0), 0.0)[:, None]
         x += alpha * p
         r -= alpha * q
-        z = precond(r)
-        rz_new = np.einsum("ij,ij->j", r, z)
-        beta = np.where(rz > 0, rz_new / np.where(rz > 0, rz, 1.0), 0.0)
+        z = op(precond, r)
+        rz_new = np.einsum("ij,ij->i", r, z)
+        beta = np.where(rz > 0, rz_new / np.where(rz > 0, rz, 1.0), 0.0)[:, None]
         p *= beta
         p += z
         rz = rz_new
-    return x, maxiter
+    return x.T, maxiter
 
 
 def _aggregates(m, fixed, size=32, most=None):
@@ -381,14 +389,19 @@ def _two_level(m, w, fixed, deg, aggregates):
     except np.linalg.LinAlgError:
         return lambda r: r * inv
     lab = np.where(fixed, nc, agg)                      # fixed rows: a dummy aggregate
+    inv1 = np.ascontiguousarray(inv[:, 0])
     padded = np.zeros((nc + 1, nc))
     padded[:nc] = coarse_inv
 
     def precond(r):
-        rc = np.stack([np.bincount(lab, weights=r[:, c], minlength=nc + 1)[:nc]
-                       for c in range(r.shape[1])], axis=1)
-        z = r * inv
-        z += (padded @ rc)[lab]
+        k = r.shape[1]
+        rc = np.empty((nc, k))
+        for c in range(k):
+            rc[:, c] = np.bincount(lab, weights=r[:, c], minlength=nc + 1)[:nc]
+        zc = padded @ rc
+        z = np.empty_like(r)
+        for c in range(k):
+            z[:, c] = r[:, c] * inv1 + np.ascontiguousarray(zc[:, c])[lab]
         return z
 
     return precond
@@ -422,8 +435,20 @@ def _normalize(x):
     return x / np.linalg.norm(x, axis=1, keepdims=True)
 
 
+def _det_rows(a, b, c):
+    """``det[a, b, c]`` of points given coordinate by coordinate (``(3, F)`` arrays)."""
+    return (a[0] * (b[1] * c[2] - b[2] * c[1]) + a[1] * (b[2] * c[0] - b[0] * c[2])
+            + a[2] * (b[0] * c[1] - b[1] * c[0]))
+
+
+def _dot_rows(a, b):
+    """Dot products of vectors given coordinate by coordinate (``(3, K)`` arrays)."""
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
 def _dets(s, f):
-    return np.einsum("ij,ij->i", s[f[:, 0]], np.cross(s[f[:, 1]], s[f[:, 2]]))
+    t = np.ascontiguousarray(np.asarray(s).T)
+    return _det_rows(t[:, f[:, 0]], t[:, f[:, 1]], t[:, f[:, 2]])
 
 
 def _bad(s, f):
@@ -459,6 +484,21 @@ def _shape(s, f):
     return 4.0 * math.sqrt(3.0) * area / np.einsum("ijk,ijk->i", e, e)
 
 
+def _dets_shape(s, f):
+    """:func:`_dets` and :func:`_shape` together, from one gather of the corners (laid out
+    coordinate by coordinate, so every product reads contiguous memory)."""
+    t = np.ascontiguousarray(s.T)
+    a, b, c = t[:, f[:, 0]], t[:, f[:, 1]], t[:, f[:, 2]]
+    det = _det_rows(a, b, c)
+    u, v, w = b - a, c - b, a - c
+    cr0 = u[1] * v[2] - u[2] * v[1]          # (b - a) x (c - b) = (b - a) x (c - a)
+    cr1 = u[2] * v[0] - u[0] * v[2]
+    cr2 = u[0] * v[1] - u[1] * v[0]
+    area2 = np.sqrt(cr0 * cr0 + cr1 * cr1 + cr2 * cr2)
+    edges = (u * u).sum(axis=0) + (v * v).sum(axis=0) + (w * w).sum(axis=0)
+    return det, 2.0 * math.sqrt(3.0) * area2 / edges
+
+
 def _relax(m, s, iterations):
     """Guarded relaxation of a fold-free embedding (see the module docstring).
 
@@ -477,19 +517,29 @@ def _relax(m, s, iterations):
     corner = np.argsort(f.reshape(-1), kind="stable") % 3     # which corner of order[c]
     nxt, prv = (corner + 1) % 3, (corner + 2) % 3
     eye = np.eye(3)
-    ratio = 0.5 * _dets(s, f) / share
-    shape = _shape(s, f)
+    v_prv, v_nxt = f[order, prv], f[order, nxt]
+    det, shape = _dets_shape(s, f)
+    ratio = 0.5 * det / share
     energy = float((np.log(ratio) ** 2).sum())
     for _ in range(iterations):
         floor, ceiling, thin = float(ratio.min()), float(ratio.max()), float(shape.min())
-        p = s[f]
-        normal = _normalize(p.sum(axis=1))[order]
-        grad_area = 0.5 * np.cross(normal, p[order, prv] - p[order, nxt])   # dA_t / ds_i
+        # coordinate by coordinate ((3, corners) arrays): dA_t / ds_i at every corner
+        t = np.ascontiguousarray(s.T)
+        normal = t[:, f[:, 0]] + t[:, f[:, 1]] + t[:, f[:, 2]]
+        normal /= np.sqrt(_dot_rows(normal, normal))
+        nc = normal[:, order]
+        d = t[:, v_prv] - t[:, v_nxt]
+        ga = 0.5 * np.stack((nc[1] * d[2] - nc[2] * d[1], nc[2] * d[0] - nc[0] * d[2],
+                             nc[0] * d[1] - nc[1] * d[0]))
         area = (ratio * share)[order]
         log_r = np.log(ratio)[order]
-        g = np.add.reduceat((2.0 * log_r / area)[:, None] * grad_area, starts, axis=0)
-        h = np.add.reduceat((2.0 / area ** 2)[:, None, None] * grad_area[:, :, None]
-                            * grad_area[:, None, :], starts, axis=0)
+        g = np.add.reduceat((2.0 * log_r / area) * ga, starts, axis=1).T
+        ch = 2.0 / area ** 2
+        h = np.empty((m.n, 3, 3))
+        for a in range(3):
+            for b in range(a, 3):
+                h[:, a, b] = np.add.reduceat(ch * ga[a] * ga[b], starts)
+                h[:, b, a] = h[:, a, b]
         proj = eye - s[:, :, None] * s[:, None, :]            # onto the tangent plane
         ht = proj @ h @ proj + (s[:, :, None] * s[:, None, :]
                                 * np.trace(h, axis1=1, axis2=2)[:, None, None])
@@ -501,11 +551,27 @@ def _relax(m, s, iterations):
         step = np.where(np.isfinite(step), step, 0.0)
         fan_old = np.add.reduceat(log_r ** 2, starts)
         scale = np.ones(m.n)
+        tried = None
         for attempt in range(20):
             moving = scale > 0
-            prop = np.where(moving[:, None], _normalize(s + scale[:, None] * step), s)
-            new = 0.5 * _dets(prop, f) / share
-            new_shape = _shape(prop, f)
+            if tried is None:
+                prop = np.where(moving[:, None], _normalize(s + scale[:, None] * step), s)
+                det, new_shape = _dets_shape(prop, f)
+                new = 0.5 * det / share
+            else:
+                # only the vertices held back since the last attempt move differently:
+                # their rows, and the triangles touching them, are computed again
+                redo = np.flatnonzero(scale != tried)
+                prop[redo] = np.where(moving[redo, None],
+                                      _normalize(s[redo] + scale[redo, None] * step[redo]),
+                                      s[redo])
+                touch = np.zeros(m.n, dtype=bool)
+                touch[redo] = True
+                faces = np.flatnonzero(touch[f].any(axis=1))
+                det_part, shape_part = _dets_shape(prop, f[faces])
+                new[faces] = 0.5 * det_part / share[faces]
+                new_shape[faces] = shape_part
+            tried = scale.copy()
             out = ~((new >= floor) & (new <= ceiling) & (new_shape >= thin))
             with np.errstate(divide="ignore", invalid="ignore"):
                 fan_new = np.add.reduceat(np.log(new)[order] ** 2, starts)

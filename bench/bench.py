@@ -620,7 +620,8 @@ def sphere_mapping():
 
 def sphere_morph_pair():
     """Sphere-mapped correspondence of a ~100k-vertex non-star-shaped pair (helix tube and
-    bent tube): ``correspond(method="sphere")``, both maps and the overlay."""
+    bent tube): ``correspond(method="sphere")``, both maps and the common mesh its default
+    (``topology="auto"``) picks: the resampled mesh at this size."""
     morphing = importlib.import_module(f"{ADDON}.morph_addon.morphing")
     va, fa = _nonstar().helix(seg=64, rings=1545, cap_rings=16)
     vb, fb = _nonstar().bent_tube(seg=64, rings=1545, cap_rings=16)

@@ -812,14 +812,15 @@ def _apply(obj, d, co, ctx):
         back[:3, :3] = inv
         back[:3, 3] = -(inv @ shift)
         out = kinds.base.affine(out, back, np.float64)
-    # (the caller checks the result finite once, after the strength and mask below)
+    # (the caller checks the result finite, after the strength and mask below, unless
+    # it is a kind's own output that its core function refuses to return non-finite)
     factor = d.strength
     if d.vertex_group:
         mask = ctx.cache.group(ctx.obj, d.vertex_group)
         factor = factor * ((1.0 - mask) if d.invert_vertex_group else mask)[:, None]
     elif factor == 1.0:
-        return out
-    return co + factor * (out - co)
+        return out, kind.finite_output and matrix is None
+    return co + factor * (out - co), False
 
 
 def _signature(obj, deformers, render, ctx, user_keys, n):
@@ -1020,8 +1021,8 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
             continue
         cache.outputs.pop(d.uid, None)
         try:
-            out = _apply(source, d, co, ctx)
-            if not all_finite(out):
+            out, known_finite = _apply(source, d, co, ctx)
+            if not known_finite and not all_finite(out):
                 raise kinds.DeformerError("its result is not finite (check the parameters): "
                                           "it is skipped")
         except kinds.DeformerError as exc:

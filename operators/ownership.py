@@ -19,6 +19,7 @@ old rule, Morph's key names ("Morph", "Morph.001", "MorphBake.0001"), never the 
 key.
 """
 
+import functools
 import re
 
 import numpy as np
@@ -34,12 +35,20 @@ _PEAKS = 8
 _LEGACY_LIVE = re.compile(r"^Morph(\.\d{3})?$")
 
 
+@functools.lru_cache(maxsize=64)
+def _spread(n):
+    """``_SPREAD`` indices spread evenly over ``n`` vertices (distinct, sorted; read-only)."""
+    m = min(n, _SPREAD)
+    spread = np.unique((np.arange(m, dtype=np.int64) * max(n - 1, 0)) // max(m - 1, 1))
+    spread.flags.writeable = False
+    return spread
+
+
 def sample_indices(coords, reference=None):
     """Indices of the sample vertices of a write: spread over the mesh, plus up to
     ``_PEAKS`` vertices where ``coords`` differs most from ``reference``."""
     n = len(coords)
-    m = min(n, _SPREAD)
-    spread = np.unique((np.arange(m, dtype=np.int64) * max(n - 1, 0)) // max(m - 1, 1))
+    spread = _spread(n)
     if reference is None or reference.shape != coords.shape or n <= _SPREAD:
         return spread
     # Peaks among every stride-th vertex: a write costs O(1024) point reads, not O(N)
@@ -52,7 +61,9 @@ def sample_indices(coords, reference=None):
     k = min(_PEAKS, len(moved))
     top = np.argpartition(moved, len(moved) - k)[len(moved) - k:]
     top = top[moved[top] > 0]
-    return np.unique(np.concatenate([spread, top * stride]))
+    # a few dozen indices: sorted and distinct in plain Python (np.unique costs more)
+    return np.array(sorted(set(spread.tolist()) | set((top * stride).tolist())),
+                    dtype=np.int64)
 
 
 def fingerprint(coords, reference=None):

@@ -862,14 +862,15 @@ def render(data, out):
                   "(in row blocks of at most 256 MB), measured right after the row in the "
                   "same process and under the same load (numpy's BLAS uses its own threads; "
                   "on a saturated machine its rate drops the most)."]
-    if load["free_cores_start"] < 1.0 or load["free_cores_end"] < 1.0:
-        lines += ["", f"**The machine had no free core during this run** (load "
-                  f"{load_start[0]:.1f} on {cpus} cores at the start): every process waited "
-                  f"for a core, Blender's threaded modifiers and evaluation as much as "
-                  f"Morph, so absolute times are many times an idle machine's and the ratios "
-                  f"move from round to round (see the min - max). Morph's second thread "
-                  f"(`morph_addon.parallel`) is used only while a core is free, so this run "
-                  f"measured Morph on one thread."]
+    if load["free_cores_start"] < 1.0:
+        # (the load at the end counts the run's own threads: only the start says whether
+        # other processes shared the machine)
+        lines += ["", f"**The machine had no free core when this run started** (load "
+                  f"{load_start[0]:.1f} on {cpus} cores): every process waited for a core, "
+                  f"Blender's threaded modifiers and evaluation as much as Morph's two "
+                  f"threads (`morph_addon.parallel`), so absolute times are many times an "
+                  f"idle machine's and the ratios move from round to round (see the "
+                  f"min - max)."]
     notes = limits_notes(rows, floor)
     if notes:
         lines += ["", "What limits the rows not met (measured in this run):", ""] + notes

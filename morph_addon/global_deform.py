@@ -7,8 +7,6 @@ never modified. float32 input is computed in float32 (its trigonometry is many t
 as for Blender's own float32 modifiers), anything else in float64. Bad input raises ValueError.
 """
 
-
-
 import numpy as np
 
 from . import _validate, parallel
@@ -200,14 +198,34 @@ def twist(co, k, axis=2, limits=None):
     clamp = None if lim is None else _dtype_limits(lim, p.dtype)
     a, b = _other_axes(ax)
 
+    out = np.empty_like(p)
+    # The rotated pair is adjacent in each row about Z (x, y) and X (y, z): one complex
+    # number w = a + ib per row, and w' = w e^(i theta) is one complex product on a strided
+    # complex view of the output (the same four products and two sums per row, in numpy's
+    # complex loop: several times faster than four strided real ones). About Y the pair
+    # (z, x) is not adjacent: each coordinate on its own.
+    pair = _pair_view(out, a) if ax != 1 and p.shape[0] else None
+    limit = float(np.finfo(p.dtype).max) / 2.0
+
     def angles(z):
         theta = np.clip(z, *clamp) if clamp is not None else z.copy()
         theta *= k
+        return theta
+
+    def cos_sin(z):
+        theta = angles(z)
         return np.cos(theta), np.sin(theta, out=theta)
 
-    def block(rows):
+    def rotation(z):
+        theta = angles(z)
+        rot = np.empty(theta.shape, dtype=pair.dtype)
+        np.cos(theta, out=rot.real)
+        np.sin(theta, out=rot.imag)
+        return (rot,)
+
+    def by_columns(rows):
         z = _column(p, rows, ax)
-        c, s = _per_value(z, angles)
+        c, s = _per_value(z, cos_sin)
         # read the input columns and write the output's in place (no column copies)
         x, y = p[rows, a], p[rows, b]
         xo, yo = out[rows, a], out[rows, b]
@@ -220,34 +238,18 @@ def twist(co, k, axis=2, limits=None):
         out[rows, ax] = z
         return _all_finite(xo, yo)
 
-    out = np.empty_like(p)
-    if ax != 1 and p.shape[0]:
-        # The rotated pair is adjacent in each row ((x, y) about Z, (y, z) about X): as one
-        # complex number w = a + ib per row, w' = w e^(i theta) is one complex product on
-        # a strided complex view of the output (the same four products and two sums per
-        # row, in numpy's complex loop: several times faster than four strided real ones).
-        pair = _pair_view(out, a)
-        limit = float(np.finfo(p.dtype).max) / 2.0
+    def by_pairs(rows):
+        o = out[rows]
+        np.copyto(o, p[rows])
+        (rot,) = _per_value(o[:, ax].copy(), rotation)
+        # A rotation keeps |w| (to rounding): with every input coordinate below half the
+        # type's largest value the result is finite (one fast contiguous max).
+        safe = float(np.abs(o).max()) < limit
+        w = pair[rows]
+        w *= rot
+        return safe or _all_finite(w.real, w.imag)
 
-        def rotation(z):
-            theta = np.clip(z, *clamp) if clamp is not None else z.copy()
-            theta *= k
-            rot = np.empty(theta.shape, dtype=pair.dtype)
-            np.cos(theta, out=rot.real)
-            np.sin(theta, out=rot.imag)
-            return (rot,)
-
-        def block(rows):                                    # noqa: F811 (the pair path)
-            o = out[rows]
-            np.copyto(o, p[rows])
-            (rot,) = _per_value(o[:, ax].copy(), rotation)
-            # A rotation keeps |w| (to rounding): with every input coordinate below half
-            # the type's largest value the result is finite (one fast contiguous max).
-            safe = float(np.abs(o).max()) < limit
-            w = pair[rows]
-            w *= rot
-            return safe or _all_finite(w.real, w.imag)
-
+    block = by_columns if pair is None else by_pairs
     return _finish(out, _run(p, out, block), func, arr.dtype)
 
 

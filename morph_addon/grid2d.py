@@ -10,7 +10,7 @@ A grid of ``counts = (nx, ny)`` cells with origin ``O = (ox, oy)`` and cell size
 
 After the user moves the grid vertices ``P_ij`` every point is rebuilt by bilinear
 interpolation in its cell, with ``P00 = P_(i,j)`` the cell corner with the smallest
-coordinates, ``u`` along the grid's first axis and ``v`` along its second (the the techniques'
+coordinates, ``u`` along the grid's first axis and ``v`` along its second (techniques §2,
 **Decision**: the equations, not the source's weights, are authoritative)::
 
     P_u0 = (1 - u) P00 + u P10
@@ -23,7 +23,7 @@ coordinates (5.6, 2.7), cell (5, 2) and ``(u, v) = (0.6, 0.7)``.
 Grids are arrays of shape ``(nx + 1, ny + 1, 2)`` indexed ``[i, j]`` (``i`` along x). Cell
 borders and points outside the grid follow the rules documented in :func:`bind`. An optional
 Catmull-Rom bicubic reconstruction is offered by :func:`deform` (``method="bicubic"``); the
-bilinear one of the docs/techniques.md is the default. Every function returns NEW float64 arrays (float32,
+bilinear one of techniques §2 is the default. Every function returns NEW float64 arrays (float32,
 float64 and integer inputs are accepted), never modifies its inputs, and raises
 ``ValueError("<function>: <problem>")`` for bad input.
 """
@@ -354,7 +354,7 @@ def _bicubic(cell, uv, grid):
 def deform(binding, grid, method="bilinear"):
     """Rebuild bound points from moved grid vertices (techniques §2).
 
-    ``method="bilinear"`` (default, the the techniques'): with ``(i, j) = binding.cell`` and
+    ``method="bilinear"`` (default, techniques §2's): with ``(i, j) = binding.cell`` and
     ``(u, v) = binding.uv``, ``P00 = grid[i, j]`` (the corner with the smallest coordinates
     at rest), ``P10 = grid[i+1, j]``, ``P01 = grid[i, j+1]``, ``P11 = grid[i+1, j+1]``::
 

@@ -39,6 +39,7 @@ import numpy as np
 
 from . import budget, curves, kinds, ownership
 from . import lattice as lattices
+from ..morph_addon._validate import all_finite  # noqa: F401  (the core's check, one for both)
 from .common import read_group_weights, read_points, read_positions  # noqa: F401
 from .ownership import BAKE_PREFIX, LIVE_KEY_NAME  # noqa: F401  (public names)
 
@@ -706,16 +707,6 @@ class redirected:
             cache.signature = None      # the live key was not written meanwhile
 
 
-def all_finite(arr):
-    """True when every value of ``arr`` is finite (a sum first: cheap when they are)."""
-    flat = np.asarray(arr).ravel()
-    if flat.size == 0:
-        return True
-    with np.errstate(over="ignore", invalid="ignore"):
-        total = np.add.reduce(flat)
-    return bool(np.isfinite(total)) or bool(np.isfinite(flat).all())
-
-
 class NotFinite(Exception):
     """A result that is not finite everywhere: never written."""
 
@@ -922,8 +913,7 @@ def _evaluate(obj, render, force, scene, depsgraph=None):
         # Not evaluating (baked, off): still know the rest shape a repair would restore.
         try:
             rest, cache.reference = read_rest(obj, depsgraph)
-            if cache.rest is not None and not (cache.rest.shape == rest.shape
-                                               and np.array_equal(cache.rest, rest)):
+            if cache.rest is not None and not _same_points(cache.rest, rest):
                 cache.rest_version += 1     # what was derived from the old one is stale
             cache.rest = rest
             cache.rest32 = None         # the next live evaluation reads it again

@@ -51,8 +51,7 @@ def sample_indices(coords, reference=None):
     spread = _spread(n)
     if reference is None or reference.shape != coords.shape or n <= _SPREAD:
         return spread
-    # Peaks among every stride-th vertex: a write costs O(1024) point reads, not O(N)
-    # (each a cache miss on a large mesh: 4096 of them were a third of a frame's own cost).
+    # Peaks among every stride-th vertex: a write reads about 1024 sampled rows, not N.
     stride = max(1, n // 1024)
     moved = np.abs(np.ascontiguousarray(coords[::stride])
                    - np.asarray(reference[::stride], dtype=np.float32))

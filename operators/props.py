@@ -242,15 +242,13 @@ def _add_kind(kind):
     a kind was removed; only the enum changes, properties stay as Blender keeps data)."""
     if not classes:
         return
-    if kind is None:
-        MorphDeformer.kind = kind_property()
-        return
-    for cls in kind.classes:
-        if cls not in classes:
-            bpy.utils.register_class(cls)
-            classes.insert(0, cls)
-    for name, prop in kind.properties.items():
-        setattr(MorphDeformer, name, prop)
+    if kind is not None:
+        for cls in kind.classes:
+            if cls not in classes:
+                bpy.utils.register_class(cls)
+                classes.insert(0, cls)
+        for name, prop in kind.properties.items():
+            setattr(MorphDeformer, name, prop)
     MorphDeformer.kind = kind_property()
 
 

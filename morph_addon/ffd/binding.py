@@ -14,7 +14,7 @@ from .. import _validate, parallel
 from . import _kernel
 from ._checks import (INSIDE_TOLERANCE, OUTSIDE_MODES, _control_points, _degrees,
                       _finite_result, _float_dtype, _frame, _frozen, _indices)
-from .volume import _local, _rest
+from .volume import _bernstein_rows, _face_normals, _local, _local_rows, _rest
 
 # Points per block while binding (bounds the temporary memory of a bind).
 _BIND_BLOCK = 16384
@@ -36,7 +36,7 @@ def _smooth_weight(d, falloff):
 def _bind_scratch_bytes(degrees):
     """Upper bound of the temporary bytes of one bind block: float64 copies of the points,
     their local coordinates and the expression temporaries (9 triples), masks, and the
-    de Casteljau rows of one axis with their two temporaries."""
+    Bernstein rows of one axis with their two temporaries."""
     per_point = 8 * (3 * 9 + 3 * (max(degrees) + 1)) + 16
     threads = max(parallel.MAX_THREADS, parallel.thread_count())
     return _BIND_BLOCK * per_point * threads                   # a block per thread
@@ -303,75 +303,6 @@ class FFD:
         idx = (np.arange(self._n, dtype=np.int64) if indices is None
                else _indices(indices, self._n, "FFD.weights_matrix"))
         return self._affine(idx)[0]
-
-
-def _face_normals(s, t, u):
-    """``((T x U, S), (U x S, T), (S x T, U))``: each local coordinate's normal and edge."""
-    return ((np.cross(t, u), s), (np.cross(u, s), t), (np.cross(s, t), u))
-
-
-def _local_rows(p, o, normals, func):
-    """Local coordinates of a block of points as three rows ``(3, c)`` float64: the seed
-    formulas of :func:`local_coords` in the same order of operations (the same digits),
-    on contiguous rows (the points transposed once) instead of strided columns.
-    ``normals``: :func:`_face_normals` of the box."""
-    d = np.ascontiguousarray(p.T).astype(np.float64, copy=False)
-    if d.base is not None or d is p:        # a view: a copy to work in
-        d = d.copy()
-    d -= o[:, None]
-    out = np.empty(d.shape, dtype=np.float64)
-    tmp = np.empty(d.shape[1], dtype=np.float64)
-    with np.errstate(over="ignore", invalid="ignore"):
-        for a, (n, e) in enumerate(normals):
-            row = out[a]
-            np.multiply(d[0], n[0], out=row)
-            np.multiply(d[1], n[1], out=tmp)
-            row += tmp
-            np.multiply(d[2], n[2], out=tmp)
-            row += tmp
-            row /= np.dot(n, e)
-    _finite_result(out, func, "local coordinates")
-    return out
-
-
-_BERNSTEIN_STEP = 4096   # columns per step: the two (n+1, step) float64 rows stay in L2
-
-
-def _bernstein_rows(n, x, out, tiny):
-    """``out[i] = B_i^n(x) = C(n, i) x^i (1 - x)^(n - i)`` for ``i = 0..n`` (``x`` one row
-    of parameters in [0, 1], ``out`` ``(n + 1, c)`` of the table's dtype), entries below
-    ``tiny`` stored as 0. Products of non-negative numbers: relative error O(n eps).
-    Every ``B_i^n(x) >= m^n`` with ``m = min(x, 1 - x)``, so the zeroing is skipped when
-    no parameter is within ``tiny^(1/n)`` of 0 or 1."""
-    c = x.shape[0]
-    if c == 0:
-        return
-    step = min(c, _BERNSTEIN_STEP)
-    up_buf = np.empty((n + 1, step), dtype=np.float64)      # x^i
-    down_buf = np.empty((n + 1, step), dtype=np.float64)    # (1 - x)^i
-    binoms = [1.0] * (n + 1)
-    for i in range(n):
-        binoms[i + 1] = binoms[i] * (n - i) / (i + 1)
-    edge = tiny ** (1.0 / n)
-    for lo in range(0, c, step):
-        hi = min(c, lo + step)
-        xs = x[lo:hi]
-        up, down = up_buf[:, :hi - lo], down_buf[:, :hi - lo]
-        up[0] = 1.0
-        down[0] = 1.0
-        up[1] = xs
-        np.subtract(1.0, xs, out=down[1])
-        for i in range(2, n + 1):
-            np.multiply(up[i - 1], xs, out=up[i])
-            np.multiply(down[i - 1], down[1], out=down[i])
-        for i in range(n + 1):
-            row = up[i]
-            row *= down[n - i]
-            if binoms[i] != 1.0:
-                row *= binoms[i]
-        if xs.min() < edge or xs.max() > 1.0 - edge:
-            up[up < tiny] = 0.0
-        out[:, lo:hi] = up
 
 
 def _block(pts, lo, hi, o, normals, edges, use_falloff, falloff, func):

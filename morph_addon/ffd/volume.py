@@ -13,35 +13,91 @@ import numpy as np
 from .. import _validate
 from ._checks import (_CHUNK, _control_points, _degree, _finite_result, _frame, _stu)
 
-def _local(p, o, s, t, u, func):
-    """Local coordinates (float64) of validated float64 points, seed formulas verbatim."""
-    d = p - o
-    tu, us, st = np.cross(t, u), np.cross(u, s), np.cross(s, t)
-    out = np.empty(p.shape, dtype=np.float64)
+
+def _face_normals(s, t, u):
+    """``((T x U, S), (U x S, T), (S x T, U))``: each local coordinate's normal and edge."""
+    return ((np.cross(t, u), s), (np.cross(u, s), t), (np.cross(s, t), u))
+
+
+def _local_rows(p, o, normals, func):
+    """Local coordinates of points ``p`` ``(c, 3)`` as three rows ``(3, c)`` float64, the
+    seed formulas (element-wise dot products, no BLAS: the same digits whatever the block
+    of points) on contiguous rows, the points transposed once. ``normals``:
+    :func:`_face_normals` of the box."""
+    d = np.array(p.T, dtype=np.float64, order="C")       # a copy to work in
+    d -= o[:, None]
+    out = np.empty(d.shape, dtype=np.float64)
+    tmp = np.empty(d.shape[1], dtype=np.float64)
     with np.errstate(over="ignore", invalid="ignore"):
-        # element-wise dot products (no BLAS): the same digits whatever the block of points
-        for a, (n, e) in enumerate(((tu, s), (us, t), (st, u))):
-            out[:, a] = (d[:, 0] * n[0] + d[:, 1] * n[1] + d[:, 2] * n[2]) / np.dot(n, e)
+        for a, (n, e) in enumerate(normals):
+            row = out[a]
+            np.multiply(d[0], n[0], out=row)
+            np.multiply(d[1], n[1], out=tmp)
+            row += tmp
+            np.multiply(d[2], n[2], out=tmp)
+            row += tmp
+            row /= np.dot(n, e)
     _finite_result(out, func, "local coordinates")
     return out
 
 
-def _bernstein(n, t):
-    """``B_i^n(t)`` for ``i = 0..n`` (n >= 0), shape ``t.shape + (n+1,)``, float64.
+def _local(p, o, s, t, u, func):
+    """Local coordinates ``(N, 3)`` float64 of validated float64 points, seed formulas
+    verbatim (:func:`_local_rows`, transposed)."""
+    return np.ascontiguousarray(_local_rows(p, o, _face_normals(s, t, u), func).T)
 
-    The de Casteljau triangle ``B_i^r = (1-t) B_i^(r-1) + t B_(i-1)^(r-1)``: for t in [0, 1]
-    every step is a convex combination of non-negative numbers (relative error O(n eps)).
-    """
+
+_BERNSTEIN_STEP = 4096   # columns per step: the two (n+1, step) float64 rows stay in L2
+
+
+def _bernstein_rows(n, x, out, tiny):
+    """``out[i] = B_i^n(x) = C(n, i) x^i (1 - x)^(n - i)`` for ``i = 0..n`` (``x`` one row
+    of parameters, ``out`` ``(n + 1, c)`` of the table's dtype). For ``x`` in [0, 1] these
+    are products of non-negative numbers: relative error O(n eps). ``tiny``: entries below
+    it stored as 0 (None: none); every ``B_i^n(x) >= m^n`` with ``m = min(x, 1 - x)``, so
+    the zeroing is skipped when no parameter is within ``tiny^(1/n)`` of 0 or 1."""
+    c = x.shape[0]
+    if c == 0:
+        return
+    if n == 0:
+        out[0] = 1.0
+        return
+    step = min(c, _BERNSTEIN_STEP)
+    up_buf = np.empty((n + 1, step), dtype=np.float64)      # x^i
+    down_buf = np.empty((n + 1, step), dtype=np.float64)    # (1 - x)^i
+    binoms = [1.0] * (n + 1)
+    for i in range(n):
+        binoms[i + 1] = binoms[i] * (n - i) / (i + 1)
+    edge = None if tiny is None else tiny ** (1.0 / n)
+    for lo in range(0, c, step):
+        hi = min(c, lo + step)
+        xs = x[lo:hi]
+        up, down = up_buf[:, :hi - lo], down_buf[:, :hi - lo]
+        up[0] = 1.0
+        down[0] = 1.0
+        up[1] = xs
+        np.subtract(1.0, xs, out=down[1])
+        for i in range(2, n + 1):
+            np.multiply(up[i - 1], xs, out=up[i])
+            np.multiply(down[i - 1], down[1], out=down[i])
+        for i in range(n + 1):
+            row = up[i]
+            row *= down[n - i]
+            if binoms[i] != 1.0:
+                row *= binoms[i]
+        if edge is not None and (xs.min() < edge or xs.max() > 1.0 - edge):
+            up[up < tiny] = 0.0
+        out[:, lo:hi] = up
+
+
+def _bernstein(n, t):
+    """``B_i^n(t)`` for ``i = 0..n`` (n >= 0), shape ``t.shape + (n+1,)``, float64:
+    :func:`_bernstein_rows` on the flattened parameters (rows per degree index, contiguous
+    over the points), the result its transposed view."""
     t = np.asarray(t, dtype=np.float64)
-    # Rows per degree index, each contiguous over the points (fast vector operations);
-    # the result is the transposed view.
-    out = np.zeros((n + 1,) + t.shape, dtype=np.float64)
-    out[0] = 1.0
-    s = 1.0 - t
-    for r in range(1, n + 1):
-        out[1:r + 1] = s * out[1:r + 1] + t * out[0:r]
-        out[0] *= s
-    return np.moveaxis(out, 0, -1)
+    out = np.empty((n + 1, t.size), dtype=np.float64)
+    _bernstein_rows(n, t.reshape(-1), out, None)
+    return np.moveaxis(out.reshape((n + 1,) + t.shape), 0, -1)
 
 
 def _contract(bs, bt, bu, cp):
@@ -127,10 +183,11 @@ def bernstein(degree, t):
 
     ``degree`` (``n``) is an integer in ``1..MAX_DEGREE``; ``t`` a finite scalar or array.
     Returns a new float64 array of shape ``t.shape + (n+1,)`` (``(N, n+1)`` for a 1-D ``t``).
-    Evaluated with the de Casteljau recurrence ``B_i^r = (1-t) B_i^(r-1) + t B_(i-1)^(r-1)``,
-    which is numerically stable on ``[0, 1]`` (each step a convex combination; the values
-    are >= 0 and sum to 1 to rounding); ``t`` outside ``[0, 1]`` is allowed and gives the
-    value of the same polynomial.
+    Evaluated as the products ``C(n,i) t^i (1-t)^(n-i)`` (powers by repeated products),
+    numerically stable on ``[0, 1]`` (products of non-negative numbers: relative error
+    O(n eps); the values are >= 0 and sum to 1 to rounding); ``t`` outside ``[0, 1]`` is
+    allowed and gives the value of the same polynomial. The FFD bindings make their tables
+    with the same function.
     """
     func = "bernstein"
     n = _degree(degree, func, "degree")

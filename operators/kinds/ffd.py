@@ -12,8 +12,9 @@ import bpy
 from ...morph_addon import ffd
 from .. import budget
 from .. import lattice as lattices
-from .base import (DeformerError, Kind, check_invertible, control_object, core, in_scene,
-                   lattice_poll, lattice_signature, rebind_and_reevaluate, reevaluate)
+from .base import (DeformerError, Kind, affine, check_invertible, control_object, core,
+                   in_scene, lattice_poll, lattice_signature, rebind_and_reevaluate,
+                   reevaluate)
 
 COLOR = (1.0, 0.55, 0.1, 0.9)
 CHILD_COLOR = (0.2, 0.8, 1.0, 0.9)
@@ -147,7 +148,7 @@ class FreeForm(Kind):
                 return core(ffd.FFD, co, origin_l, s_l, t_l, u_l, degrees)
             # The falloff distance is a world distance: bind in world space.
             return WorldBinding(world, core(
-                ffd.FFD, co @ world[:3, :3].T + world[:3, 3], origin, s, t, u, degrees,
+                ffd.FFD, affine(co, world, np.float64), origin, s, t, u, degrees,
                 outside=d.ffd_outside, falloff=d.ffd_falloff))
 
         if not ctx.force and ctx.cache.streams(d.uid, co, key):
@@ -171,11 +172,9 @@ class FreeForm(Kind):
             if not inside:
                 ctx.warn(d, "No vertex is inside the lattice: nothing to deform")
             return out
-        points = co @ world[:3, :3].T + world[:3, 3]
-        out = core(ffd.apply, points, *world_tool, outside=d.ffd_outside,
-                   falloff=d.ffd_falloff, dtype=np.float32)
-        inv = np.linalg.inv(world)
-        return (out @ inv[:3, :3].T + inv[:3, 3]).astype(co.dtype, copy=False)
+        out = core(ffd.apply, affine(co, world, np.float64), *world_tool,
+                   outside=d.ffd_outside, falloff=d.ffd_falloff, dtype=np.float32)
+        return affine(out, np.linalg.inv(world), np.float64).astype(co.dtype, copy=False)
 
     @staticmethod
     def binding_control(binding, control_world, world):
@@ -251,10 +250,8 @@ class WorldBinding:
         self.inside = binding.inside
 
     def deform(self, control_local, out_dtype=np.float64):
-        control = control_local @ self.world[:3, :3].T + self.world[:3, 3]
-        out = self.binding.deform(control)
-        inv = np.linalg.inv(self.world)
-        return (out @ inv[:3, :3].T + inv[:3, 3]).astype(out_dtype, copy=False)
+        out = self.binding.deform(affine(control_local, self.world, np.float64))
+        return affine(out, np.linalg.inv(self.world), np.float64).astype(out_dtype, copy=False)
 
 
 KIND = FreeForm()

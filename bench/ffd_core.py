@@ -4,6 +4,8 @@
 Run with any Python that has numpy, from the repository root::
 
     python bench/ffd_core.py [--vertices 262144,1048576] [--lattices 4,8,17] [--threads 1,2]
+    python bench/ffd_core.py --sparse [--vertices 262144] [--lattices 4,8]
+    python bench/ffd_core.py --stream [--vertices 262144] [--threads 1,2]
 
 For each vertex count and lattice of ``r x r x r`` control points (all points inside and
 moving, float32 input points and tables) it prints the milliseconds per
@@ -16,6 +18,13 @@ ratio, and the binding's bytes per vertex. Each figure is the best of several ru
 and reference alternating (the machine may be shared: the load average is printed, and on
 a busy machine wall-clock times of long runs include the time other processes ran).
 :func:`ffd_rows` returns the rows as dicts for other scripts.
+
+With ``--sparse`` it times instead, per lattice, the deform with ``K`` displaced control
+points, summed over those alone and by the factored sum over all, for growing ``K``: where
+the two cross is where ``_kernel.sparse_pays`` should switch (its choice is printed too).
+With ``--stream`` it times ``ffd.apply`` (no binding kept: a lattice moving relative to the
+object) with one displaced point and with every point displaced, per thread count forced
+through ``MORPH_THREADS``.
 """
 
 import argparse
@@ -87,6 +96,64 @@ def ffd_rows(sizes=((262144, 4), (262144, 8), (262144, 17), (1048576, 4), (10485
     return rows
 
 
+def sparse_rows(vertices=262144, lattices=(4, 8), repeat=5, seed=0):
+    """Per lattice and displaced-point count ``K``: ``(r, K, sparse ms, factored ms, the
+    kernel's choice)`` (the same binding, ``K`` random control points displaced)."""
+    rng = np.random.default_rng(seed)
+    pts = rng.random((vertices, 3)).astype(np.float32)
+    chooser = _kernel.sparse_pays
+    rows = []
+    for r in lattices:
+        degrees = (r - 1,) * 3
+        binding = ffd.FFD(pts, *BOX, degrees)
+        rest = binding.rest_control_points
+        order = rng.permutation(r ** 3)
+        counts = sorted({1, 2, 4, 8, 12, 16, 24, 32, 48, 64} & set(range(1, r ** 3 + 1)))
+        for k in counts:
+            cp = rest.copy().reshape(-1, 3)
+            cp[order[:k]] += rng.normal(0.0, 0.05, (k, 3))
+            cp = cp.reshape(rest.shape)
+            times = {}
+            try:
+                for way in (True, False) * repeat:
+                    _kernel.sparse_pays = lambda moved, deg, way=way: way
+                    times[way] = min(times.get(way, float("inf")),
+                                     _best(lambda: binding._deform(cp, out_dtype=np.float32), 1))
+            finally:
+                _kernel.sparse_pays = chooser
+            rows.append((r, k, times[True] * 1e3, times[False] * 1e3, chooser(k, degrees)))
+    return rows
+
+
+def stream_rows(vertices=262144, threads=(1, 2), repeat=7, seed=0):
+    """``(threads, case, ms)`` of ``ffd.apply`` on a 4x4x4 lattice: the median of
+    ``repeat`` runs, thread counts alternating."""
+    rng = np.random.default_rng(seed)
+    pts = rng.random((vertices, 3)).astype(np.float32)
+    box = (np.array([-0.1, -0.1, -0.1]), np.array([1.2, 0.0, 0.0]),
+           np.array([0.0, 1.2, 0.0]), np.array([0.0, 0.0, 1.2]))
+    rest = ffd.lattice_points(*box, 3, 3, 3)
+    one = rest.copy()
+    one[1, 1, 1] += (0.0, 0.0, 0.3)
+    every = rest + rng.normal(0.0, 0.05, rest.shape)
+    times = {}
+    old = os.environ.get("MORPH_THREADS")
+    try:
+        for _ in range(repeat):
+            for th in threads:
+                os.environ["MORPH_THREADS"] = str(th)
+                for case, cp in (("one point displaced", one), ("every point", every)):
+                    t0 = time.perf_counter()
+                    ffd.apply(pts, *box, cp, dtype=np.float32, out_dtype=np.float32)
+                    times.setdefault((th, case), []).append(time.perf_counter() - t0)
+    finally:
+        if old is None:
+            os.environ.pop("MORPH_THREADS", None)
+        else:
+            os.environ["MORPH_THREADS"] = old
+    return [(th, case, float(np.median(t)) * 1e3) for (th, case), t in times.items()]
+
+
 def _ints(text):
     return [int(x) for x in text.split(",") if x]
 
@@ -98,7 +165,22 @@ def main(argv=None):
     parser.add_argument("--threads", default="",
                         help="comma-separated thread counts to compare (default: automatic)")
     parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--sparse", action="store_true",
+                        help="time the sparse sum against the factored one (few points moved)")
+    parser.add_argument("--stream", action="store_true",
+                        help="time ffd.apply (no binding) per thread count")
     args = parser.parse_args(argv)
+    if args.stream:
+        for th, case, ms in stream_rows(_ints(args.vertices)[0], _ints(args.threads) or (1, 2)):
+            print(f"threads {th}  {case:<20} {ms:8.2f} ms", flush=True)
+        return
+    if args.sparse:
+        print(f"{'lattice':>8} {'moved':>6} {'sparse ms':>10} {'factored ms':>12} {'chosen':>9}")
+        for r, k, sp, fa, choice in sparse_rows(_ints(args.vertices)[0],
+                                                _ints(args.lattices), args.repeat):
+            print(f"{r:>6}^3 {k:>6} {sp:>10.2f} {fa:>12.2f} "
+                  f"{'sparse' if choice else 'factored':>9}", flush=True)
+        return
     sizes = [(n, r) for n in _ints(args.vertices) for r in _ints(args.lattices)]
     threads = _ints(args.threads) or [None]
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")

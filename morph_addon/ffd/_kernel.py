@@ -18,6 +18,16 @@ Multiply-adds per point: ``|a||b|`` (outer product) ``+ 3 |a||b||f|`` (matrix pr
 temporaries in the core's cache; large inputs are split between threads
 (:func:`morph_addon.parallel.run_chunks`). The displacement is scaled to at most 1 and the
 result scaled back in float64.
+
+When few control points are displaced (a lattice of which a handful of points were moved,
+the usual sculpting tool; or an undeformed lattice moving relative to the object with one
+point pulled) only their terms are summed: the sum over the ``K`` displaced points
+``sum_q A_iq B_jq C_kq D_q``, the ``K`` weights made by two products each and summed with
+one ``(3, K) @ (K, c)`` matrix product, ``2 K + 3 K`` multiply-adds per point instead of the
+factored sum's (:func:`sparse_pays`). It is the same sum without its zero terms: the results
+of the two ways agree to the rounding. Only the tables' rows of the indices those points
+use are then read, so a caller making tables per frame makes only those
+(:attr:`Displacement.rows`).
 """
 
 import numpy as np
@@ -29,11 +39,20 @@ from .. import parallel
 # hand-off costs milliseconds on a busy machine); the threads here are ours.
 _GEMM_MACS = 2 * 65536 * 4 - 1
 # Displacement entries below this fraction of the largest are dropped, by item size (far
-# below the rounding; keeps the products out of the subnormal range).
-_TINY_DELTA = {4: 1e-12, 8: 1e-150}
+# below the rounding: float32's is 6e-8 of it; keeps the products out of the subnormal
+# range). For float32 this also drops the rounding noise of control points carried from the
+# lattice's space into the object's (about 1e-16 of the coordinates): they count as unmoved.
+_TINY_DELTA = {4: 1e-9, 8: 1e-150}
+# Multiply-adds per point and displaced control point of the sparse sum (2 products for the
+# weight, 3 in the matrix product), and the weight of one element-wise multiply-add against
+# one of the factored sum's matrix products (bench/ffd_core.py --sparse finds the crossover).
+_SPARSE_MACS = 5
+_SPARSE_SLOWDOWN = 3
 # Bytes of the per-block outer-product buffer (the block size follows from it).
 _BLOCK_BYTES = 1 << 20
 _MIN_BLOCK, _MAX_BLOCK = 256, 8192
+# Points per block of the sparse sum (its K weight rows stay in the core's cache).
+_SPARSE_BLOCK = 16384
 
 # Points per thread below which a deform runs in the calling thread only.
 MIN_PARALLEL = 32768
@@ -73,12 +92,59 @@ def sizes(degrees, itemsize):
     return max(sub, (block // sub) * sub), sub
 
 
+class Displacement:
+    """The control points' displacement ``D = P - P_rest`` prepared for :func:`displace`:
+    scaled to at most 1 (``scale``), entries below ``_TINY_DELTA`` of the largest set to 0.
+    ``sparse``: summed over the displaced points only (:func:`sparse_pays`); then ``points``
+    ``(K, 3)`` holds their ``(i, j, k)``, ``vectors`` ``(3, K)`` their scaled displacements
+    and ``rows`` the Bernstein indices each axis uses (sorted); otherwise ``matrix`` is the
+    factored sum's ``D'^T`` and ``rows`` every index. ``scale == 0``: nothing moves."""
+
+    def __init__(self, delta, dtype):
+        dtype = np.dtype(dtype)
+        self.degrees = tuple(d - 1 for d in delta.shape[:3])
+        self.dtype = dtype
+        self.scale = float(np.abs(delta).max()) if delta.size else 0.0
+        self.sparse = False
+        self.rows = tuple(np.arange(d + 1) for d in self.degrees)
+        if self.scale == 0.0:
+            return
+        scaled = delta / self.scale
+        scaled[np.abs(scaled) < _TINY_DELTA[dtype.itemsize]] = 0.0
+        moved = scaled.any(axis=3)
+        count = int(np.count_nonzero(moved))
+        if count == 0:
+            self.scale = 0.0
+            return
+        if sparse_pays(count, self.degrees):
+            self.sparse = True
+            self.points = np.argwhere(moved)                          # C order of (i, j, k)
+            self.vectors = np.ascontiguousarray(scaled[moved].T, dtype=dtype)    # (3, K)
+            self.rows = tuple(np.unique(self.points[:, ax]) for ax in range(3))
+            return
+        a, b, f = plan(self.degrees)
+        sa, sb, sf = (self.degrees[ax] + 1 for ax in (a, b, f))
+        # D'^T: rows (i_f, xyz), columns (i_a, i_b)
+        self.matrix = np.ascontiguousarray(
+            np.transpose(scaled, (f, 3, a, b)).reshape(sf * 3, sa * sb), dtype=dtype)
+
+
+def sparse_pays(moved, degrees):
+    """Whether summing over ``moved`` displaced control points alone is cheaper than the
+    factored sum over all of them (per point: ``_SPARSE_MACS`` element-wise multiply-adds
+    per displaced point, each counted ``_SPARSE_SLOWDOWN`` times, against
+    :func:`multiply_adds`)."""
+    return moved * _SPARSE_MACS * _SPARSE_SLOWDOWN < multiply_adds(1, degrees)
+
+
 def displace(tables, delta, out, rows=None, weight=None, threads=None):
     """``out[rows] += weight * sum_ijk A_i B_j C_k delta_ijk`` in place (see the module).
 
     ``tables``: three ``(deg+1, M)`` C-contiguous arrays of one float dtype (row ``i`` holds
-    ``B_i`` of every point; the products run in that dtype); ``delta``:
-    ``(l+1, m+1, n+1, 3)`` float64; ``out``: ``(N, 3)`` float64 or float32 (the sums are
+    ``B_i`` of every point; the products run in that dtype), or, for a sparse
+    :class:`Displacement`, only the rows of its ``rows`` (in that order); ``delta``:
+    ``(l+1, m+1, n+1, 3)`` float64, or a :class:`Displacement` of the tables' dtype;
+    ``out``: ``(N, 3)`` float64 or float32 (the sums are
     added in ``out``'s type: float32 keeps the whole frame in float32); ``rows``: None (``M == N``,
     column ``r`` of the tables is point ``r``) or ``(M,)`` distinct indices into ``out``;
     ``weight``: None or ``(M,)`` float64.
@@ -87,23 +153,27 @@ def displace(tables, delta, out, rows=None, weight=None, threads=None):
     if n_eval == 0:
         return out
     dtype = tables[0].dtype
-    degrees = tuple(t.shape[0] - 1 for t in tables)
-    a, b, f = plan(degrees)
-    ta, tb, tf = tables[a], tables[b], tables[f]
-    sa, sb, sf = ta.shape[0], tb.shape[0], tf.shape[0]
-    # D'^T: rows (i_f, xyz), columns (i_a, i_b), scaled to at most 1 with entries below
-    # _TINY_DELTA of the largest set to 0: no subnormal products with the tables' entries
-    # (which are 0 or above 1e-10 in float32, see binding._TINY)
-    scale = float(np.abs(delta).max())
-    if scale == 0.0:
+    disp = delta if isinstance(delta, Displacement) else Displacement(delta, dtype)
+    if disp.scale == 0.0:
         return out
-    dmat = np.transpose(delta, (f, 3, a, b)).reshape(sf * 3, sa * sb) / scale
-    dmat[np.abs(dmat) < _TINY_DELTA[dtype.itemsize]] = 0.0
-    dmat = np.ascontiguousarray(dmat, dtype=dtype)
-    block, sub = sizes(degrees, dtype.itemsize)
+    scale = disp.scale
+    degrees = disp.degrees
     narrow = out.dtype == np.float32 and dtype == np.float32
+    if disp.sparse:
+        block, sub = _SPARSE_BLOCK, _SPARSE_BLOCK
+        # the table row of each displaced point's index, per axis (tables of every index,
+        # or of disp.rows only)
+        where = [disp.points[:, ax] if tables[ax].shape[0] == degrees[ax] + 1
+                 else np.searchsorted(disp.rows[ax], disp.points[:, ax]) for ax in range(3)]
+        count = disp.points.shape[0]
+    else:
+        a, b, f = plan(degrees)
+        ta, tb, tf = tables[a], tables[b], tables[f]
+        sa, sb, sf = ta.shape[0], tb.shape[0], tf.shape[0]
+        block, sub = sizes(degrees, dtype.itemsize)
 
-    def run(lo, hi, wbuf, ybuf, dbuf, tbuf):
+    def factored(lo, hi, bufs):
+        wbuf, ybuf, dbuf, tbuf = bufs
         c = hi - lo
         w = wbuf[:, :, :c]
         np.multiply(ta[:, None, lo:hi], tb[None, :, lo:hi], out=w)
@@ -112,7 +182,7 @@ def displace(tables, delta, out, rows=None, weight=None, threads=None):
         for q in range(0, c, sub):
             r = min(c, q + sub)
             src = w2[:, q:r] if w2 is not None else w[:, :, q:r].reshape(sa * sb, r - q)
-            np.matmul(dmat, src, out=y[:, q:r])
+            np.matmul(disp.matrix, src, out=y[:, q:r])
         d = dbuf[:, :c]
         tmp = tbuf[:, :c]
         cf = tf[:, lo:hi]
@@ -120,27 +190,53 @@ def displace(tables, delta, out, rows=None, weight=None, threads=None):
         for k in range(1, sf):
             np.multiply(cf[k], y[3 * k:3 * k + 3], out=tmp)
             d += tmp
-        if weight is None:
-            if narrow:                                       # float32 all the way
-                d *= scale
-                moved = d.T
-            else:
-                moved = d.T * scale                          # (c, 3) float64
+        return d
+
+    def summed(lo, hi, bufs):
+        wbuf, dbuf = bufs
+        c = hi - lo
+        w = wbuf[:, :c]
+        for q in range(count):
+            np.multiply(tables[0][where[0][q], lo:hi], tables[1][where[1][q], lo:hi], out=w[q])
+            w[q] *= tables[2][where[2][q], lo:hi]
+        d = dbuf[:, :c]
+        if count == 1:      # an outer product (numpy's matrix product is slow for it)
+            np.multiply(disp.vectors, w[0], out=d)
         else:
-            moved = d.T * (scale * weight[lo:hi, None])
-        if rows is None:
-            np.add(out[lo:hi], moved, out=out[lo:hi], casting="unsafe")
-        else:
-            out[rows[lo:hi]] += moved
+            np.matmul(disp.vectors, w, out=d)
+        return d
+
+    def buffers(size):
+        if disp.sparse:
+            return (np.empty((count, size), dtype=dtype), np.empty((3, size), dtype=dtype))
+        return (np.empty((sa, sb, size), dtype=dtype), np.empty((sf * 3, size), dtype=dtype),
+                np.empty((3, size), dtype=dtype), np.empty((3, size), dtype=dtype))
+
+    run = summed if disp.sparse else factored
 
     def work(sl):
-        size = min(block, sl.stop - sl.start)
-        wbuf = np.empty((sa, sb, size), dtype=dtype)
-        ybuf = np.empty((sf * 3, size), dtype=dtype)
-        dbuf = np.empty((3, size), dtype=dtype)
-        tbuf = np.empty((3, size), dtype=dtype)
+        bufs = buffers(min(block, sl.stop - sl.start))
         for lo in range(sl.start, sl.stop, block):
-            run(lo, min(sl.stop, lo + block), wbuf, ybuf, dbuf, tbuf)
+            hi = min(sl.stop, lo + block)
+            d = run(lo, hi, bufs)
+            # added column by column (adding a transposed (c, 3) view at once, or indexing
+            # whole rows, is slower)
+            if weight is None and narrow:
+                d *= scale                                       # float32 all the way
+                factor = None
+            else:
+                factor = scale if weight is None else scale * weight[lo:hi]
+            if rows is None:
+                block_out = out[lo:hi]
+                for x in range(3):
+                    col = block_out[:, x]
+                    np.add(col, d[x] if factor is None else d[x] * factor, out=col,
+                           casting="unsafe")
+            else:
+                r = rows[lo:hi]
+                for x in range(3):
+                    col = out[:, x]
+                    col[r] += d[x] if factor is None else d[x] * factor
 
     if threads is None:
         threads = THREADS

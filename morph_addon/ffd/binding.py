@@ -318,7 +318,7 @@ def _block(pts, lo, hi, o, normals, edges, use_falloff, falloff, func):
     w = None
     if use_falloff:
         out_idx = np.flatnonzero(~ins)
-        stu_o = stu[:, out_idx]
+        stu_o = np.take(stu, out_idx, axis=1)
         clamped = np.clip(stu_o, 0.0, 1.0)
         with np.errstate(over="ignore", invalid="ignore"):          # inf: weight 0
             dist = np.linalg.norm((stu_o - clamped).T @ edges, axis=1)
@@ -328,7 +328,8 @@ def _block(pts, lo, hi, o, normals, edges, use_falloff, falloff, func):
         w = np.ones(hi - lo, dtype=np.float64)
         w[out_idx] = w_out
     idx = np.flatnonzero(sel)
-    return ins, stu[:, idx], idx, None if w is None else w[idx]
+    # (np.take: indexing the second axis with an index array is slower)
+    return ins, np.take(stu, idx, axis=1), idx, None if w is None else w[idx]
 
 
 def _stream(p, o, s, t, u, cp, degrees, outside, falloff, dtype, out_dtype, func):
@@ -338,12 +339,15 @@ def _stream(p, o, s, t, u, cp, degrees, outside, falloff, dtype, out_dtype, func
     lattice moving relative to the object). Only block-sized temporaries."""
     n = p.shape[0]
     out = np.array(p, dtype=out_dtype)
-    delta = cp - _rest(o, s, t, u, degrees)
+    # prepared once; when few control points are displaced only the table rows their
+    # indices use are made (the kernel's sparse sum)
+    disp = _kernel.Displacement(cp - _rest(o, s, t, u, degrees), dtype)
     edges = np.stack((s, t, u))
     normals = _face_normals(s, t, u)
     use_falloff = outside == "FALLOFF" and falloff > 0.0
     tiny = _TINY[dtype.itemsize]
-    moves = bool(delta.any())
+    moves = disp.scale != 0.0
+    which = disp.rows if disp.sparse else (None, None, None)
 
     def chunk(sl):
         inside = 0
@@ -356,13 +360,16 @@ def _stream(p, o, s, t, u, cp, degrees, outside, falloff, dtype, out_dtype, func
                 continue
             tables = []
             for ax in range(3):
-                table = np.empty((degrees[ax] + 1, m), dtype=dtype)
-                _bernstein_rows(degrees[ax], stu[ax], table, tiny)
+                table = np.empty((len(disp.rows[ax]), m), dtype=dtype)
+                _bernstein_rows(degrees[ax], stu[ax], table, tiny, which[ax])
                 tables.append(table)
-            _kernel.displace(tables, delta, out[lo:hi], idx, w, threads=1)
+            _kernel.displace(tables, disp, out[lo:hi], idx, w, threads=1)
         return inside
 
-    inside = sum(parallel.run_chunks(chunk, n, _PARALLEL_BIND))
+    # One thread: each block is many short numpy calls, and two threads contend for the
+    # interpreter more than they gain, with one displaced point or all of them
+    # (bench/ffd_core.py --stream).
+    inside = sum(parallel.run_chunks(chunk, n, _PARALLEL_BIND, workers=1))
     return out, inside
 
 

@@ -47,24 +47,30 @@ def _local(p, o, s, t, u, func):
     return np.ascontiguousarray(_local_rows(p, o, _face_normals(s, t, u), func).T)
 
 
-_BERNSTEIN_STEP = 4096   # columns per step: the two (n+1, step) float64 rows stay in L2
+_BERNSTEIN_STEP = 16384   # columns per step: the two (n+1, step) float64 rows stay in L2
 
 
-def _bernstein_rows(n, x, out, tiny):
+def _bernstein_rows(n, x, out, tiny, which=None):
     """``out[i] = B_i^n(x) = C(n, i) x^i (1 - x)^(n - i)`` for ``i = 0..n`` (``x`` one row
     of parameters, ``out`` ``(n + 1, c)`` of the table's dtype). For ``x`` in [0, 1] these
     are products of non-negative numbers: relative error O(n eps). ``tiny``: entries below
     it stored as 0 (None: none); every ``B_i^n(x) >= m^n`` with ``m = min(x, 1 - x)``, so
-    the zeroing is skipped when no parameter is within ``tiny^(1/n)`` of 0 or 1."""
+    the zeroing is skipped when no parameter is within ``tiny^(1/n)`` of 0 or 1.
+    ``which``: only the rows of these indices (distinct), into ``out`` ``(len(which), c)``:
+    each row is computed on its own (the same values, bit for bit, as in the full table),
+    from the powers ``x^i`` and ``(1 - x)^i`` by repeated products, made once per step."""
     c = x.shape[0]
     if c == 0:
         return
     if n == 0:
         out[0] = 1.0
         return
+    which = list(range(n + 1)) if which is None else [int(i) for i in which]
+    top_up, top_down = max(which), n - min(which)          # highest powers needed
     step = min(c, _BERNSTEIN_STEP)
-    up_buf = np.empty((n + 1, step), dtype=np.float64)      # x^i
-    down_buf = np.empty((n + 1, step), dtype=np.float64)    # (1 - x)^i
+    up_buf = np.empty((max(top_up, 1) + 1, step), dtype=np.float64)      # x^i, i >= 2
+    down_buf = np.empty((max(top_down, 1) + 1, step), dtype=np.float64)  # (1 - x)^i, i >= 1
+    row_buf = np.empty(step, dtype=np.float64)
     binoms = [1.0] * (n + 1)
     for i in range(n):
         binoms[i + 1] = binoms[i] * (n - i) / (i + 1)
@@ -73,21 +79,27 @@ def _bernstein_rows(n, x, out, tiny):
         hi = min(c, lo + step)
         xs = x[lo:hi]
         up, down = up_buf[:, :hi - lo], down_buf[:, :hi - lo]
-        up[0] = 1.0
-        down[0] = 1.0
-        up[1] = xs
         np.subtract(1.0, xs, out=down[1])
-        for i in range(2, n + 1):
-            np.multiply(up[i - 1], xs, out=up[i])
-            np.multiply(down[i - 1], down[1], out=down[i])
-        for i in range(n + 1):
-            row = up[i]
-            row *= down[n - i]
+        for i in range(2, max(top_up, top_down) + 1):
+            if i <= top_up:
+                np.multiply(up[i - 1] if i > 2 else xs, xs, out=up[i])
+            if i <= top_down:
+                np.multiply(down[i - 1], down[1], out=down[i])
+        zero = edge is not None and (xs.min() < edge or xs.max() > 1.0 - edge)
+        for q, i in enumerate(which):
+            x_i = xs if i == 1 else up[i]           # x^i (i >= 1)
+            row = row_buf[:hi - lo]
+            if i == 0:
+                np.copyto(row, down[n])             # 1 * (1 - x)^n
+            elif i == n:
+                np.copyto(row, x_i)                 # x^n * 1
+            else:
+                np.multiply(x_i, down[n - i], out=row)
             if binoms[i] != 1.0:
                 row *= binoms[i]
-        if edge is not None and (xs.min() < edge or xs.max() > 1.0 - edge):
-            up[up < tiny] = 0.0
-        out[:, lo:hi] = up
+            if zero:
+                row[row < tiny] = 0.0
+            out[q, lo:hi] = row
 
 
 def _bernstein(n, t):

@@ -105,6 +105,19 @@ class FreeForm(Kind):
                         f"{lattices.resolution(data)}")
                 points = final_points
             control = lattices.to_world(matrix, points)
+            # A point left where the lattice's rest grid has it is exactly at its place in
+            # the undeformed lattice: Blender stores both in float32, whose rounding would
+            # otherwise count as a tiny displacement of every point (and keep the core from
+            # summing over the moved points alone).
+            unmoved = (points == lattices.rest_points_local(data)).all(axis=3)
+            if unmoved.any():
+                try:
+                    rest = ffd.lattice_points(origin, s, t, u,
+                                              *(n - 1 for n in points.shape[:3]))
+                except ValueError:
+                    pass            # a degenerate box: binding it reports the problem
+                else:
+                    control[unmoved] = rest[unmoved]
         except lattices.LatticeError as exc:
             raise DeformerError(str(exc)) from None
         return origin, s, t, u, control

@@ -334,6 +334,41 @@ class TestThreeWaysToAnimate(FFDTestCase):
 
 
 
+class TestFewPointsMoved(FFDTestCase):
+    """Points left at their rest place are exactly the undeformed lattice's (Blender keeps
+    both in float32): the core then sums over the moved points alone, bound or streamed."""
+
+    def test_unmoved_points_are_the_rest_lattice_exactly(self):
+        obj = add_column()
+        rest = rest_positions(obj)
+        d, lat = self.add_ffd(obj, resolution=(4, 4, 4))
+        lat.rotation_euler = (0.2, 0.1, 0.3)       # float32 rounding in every point
+        lat.location = (0.1, -0.05, 0.2)
+        set_point(lat, 1, 2, 1, (0.1, 0.4, 0.3))
+        settle()
+        kind = addon_module("operators.kinds").KINDS['FFD']
+        depsgraph = bpy.context.evaluated_depsgraph_get()
+        origin, s, t, u, control = kind.tool(d, depsgraph)
+        exact = core("ffd").lattice_points(origin, s, t, u, 3, 3, 3)
+        moved = np.zeros((4, 4, 4), dtype=bool)
+        moved[1, 2, 1] = True
+        np.testing.assert_array_equal(control[~moved], exact[~moved])
+        self.assertGreater(np.abs(control[1, 2, 1] - exact[1, 2, 1]).max(), 0.1)
+        # Blender's own rest points are not exactly there (float32): without the snap they
+        # would count as displaced
+        blender_rest = world(np.array(lat.matrix_world), lattice_grid(lat, "co"))
+        self.assertGreater(np.abs(blender_rest - exact).max(), 0.0)
+        self.assertClose(evaluated_positions(obj), expected_ffd(obj, rest, lat))
+        # the tool moving over the object (streamed every frame): the same map
+        lat.keyframe_insert("location", frame=1)
+        lat.location.z += 0.7
+        lat.keyframe_insert("location", frame=5)
+        for frame in (2, 3, 5):
+            self.scene.frame_set(frame)
+            self.assertClose(evaluated_positions(obj), expected_ffd(obj, rest, lat),
+                             msg=f"frame {frame}")
+
+
 class TestSimulationCancel(FFDTestCase):
 
     def test_escape_during_the_modal_run_changes_nothing(self):

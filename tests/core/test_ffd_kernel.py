@@ -5,11 +5,12 @@ brute-force Bernstein sum (techniques §5; issue 15), and morph_addon.parallel."
 import math
 import threading
 import unittest
+from unittest import mock
 
 import numpy as np
 
 from morph_addon import ffd, parallel
-from morph_addon.ffd import _kernel
+from morph_addon.ffd import _kernel, volume
 
 BOX = ((0.5, -1.0, 2.0), (2.0, 0.0, 0.3), (0.2, 1.5, 0.0), (0.0, -0.1, 1.0))
 
@@ -112,6 +113,103 @@ class TestKernel(unittest.TestCase):
         out = b.deform(b.rest_control_points)
         np.testing.assert_array_equal(out, pts)
         self.assertFalse(np.shares_memory(out, pts))
+
+
+class TestSparseSum(unittest.TestCase):
+    """A lattice with few displaced points is summed over those alone (the kernel's sparse
+    sum): the same deformation as the factored sum over every point, and as the brute force."""
+
+    def _displaced(self, rest, count, seed):
+        r = np.random.default_rng(seed)
+        flat = rest.copy().reshape(-1, 3)
+        chosen = r.choice(flat.shape[0], count, replace=False)
+        flat[chosen] += r.normal(0.0, 0.3, (count, 3))
+        return flat.reshape(rest.shape)
+
+    def _factored(self, fn):
+        with mock.patch.object(_kernel, "sparse_pays", lambda moved, degrees: False):
+            return fn()
+
+    def _sparse(self, fn):
+        with mock.patch.object(_kernel, "sparse_pays", lambda moved, degrees: True):
+            return fn()
+
+    def test_both_ways_agree_with_the_brute_force(self):
+        pts = _points(3000, seed=11, spread=(-0.2, 1.2))
+        for degrees in ((3, 3, 3), (7, 2, 5), (16, 1, 4), (1, 1, 1)):
+            for outside in ("KEEP", "FALLOFF"):
+                for dtype in (np.float32, np.float64):
+                    b = ffd.FFD(pts, *BOX, degrees, outside=outside, falloff=0.3, dtype=dtype)
+                    for count in (1, 2, 5):
+                        cp = self._displaced(b.rest_control_points, count, seed=count)
+                        disp = self._sparse(
+                            lambda: _kernel.Displacement(cp - b.rest_control_points, dtype))
+                        with self.subTest(degrees=degrees, outside=outside,
+                                          dtype=dtype.__name__, count=count):
+                            self.assertTrue(disp.sparse)
+                            self.assertEqual(disp.points.shape[0], count)
+                            sparse = self._sparse(lambda: b.deform(cp))
+                            factored = self._factored(lambda: b.deform(cp))
+                            scale = np.abs(cp - b.rest_control_points).max()
+                            tol = (1e-6 if dtype == np.float32 else 1e-13) * scale
+                            np.testing.assert_allclose(sparse, factored, rtol=0, atol=tol)
+                            streamed = self._sparse(lambda: ffd.apply(
+                                pts, *BOX, cp, outside=outside, falloff=0.3, dtype=dtype))
+                            np.testing.assert_allclose(streamed, factored, rtol=0, atol=tol)
+                            if outside == "KEEP":
+                                inside = b.inside
+                                np.testing.assert_allclose(sparse[inside],
+                                                           _brute(b.stu[inside], cp),
+                                                           rtol=0, atol=tol + 1e-12)
+                                np.testing.assert_array_equal(sparse[~inside], pts[~inside])
+
+    def test_threads_and_blocks_agree(self):
+        n = 3 * _kernel.MIN_PARALLEL + 123
+        pts = _points(n, seed=12)
+        b = ffd.FFD(pts, *BOX, (3, 3, 3))
+        cp = self._displaced(b.rest_control_points, 3, seed=4)
+        one = b._deform(cp, threads=1)
+        np.testing.assert_allclose(b._deform(cp, threads=2), one, rtol=0, atol=1e-6)
+        np.testing.assert_allclose(self._factored(lambda: b._deform(cp, threads=1)), one,
+                                   rtol=0, atol=1e-6)
+
+    def test_choice_follows_the_cost(self):
+        rest = ffd.lattice_points(*BOX, 3, 3, 3)
+        few = _kernel.Displacement(self._displaced(rest, 2, seed=1) - rest, np.float32)
+        many = _kernel.Displacement(self._displaced(rest, 64, seed=1) - rest, np.float32)
+        self.assertTrue(few.sparse)
+        self.assertFalse(many.sparse)
+        self.assertTrue(_kernel.sparse_pays(1, (3, 3, 3)))
+        self.assertFalse(_kernel.sparse_pays(64, (3, 3, 3)))
+        self.assertTrue(_kernel.sparse_pays(64, (7, 7, 7)))    # 8^3: 1,624 per point
+        # the rows each axis uses: those of the displaced points' indices
+        rows = [sorted(set(few.points[:, ax])) for ax in range(3)]
+        self.assertEqual([list(r) for r in few.rows], rows)
+
+    def test_rounding_noise_counts_as_unmoved(self):
+        # control points carried between spaces differ from the rest by ~1e-16 of the
+        # coordinates: with float32 tables that is no displacement (far below its rounding)
+        rest = ffd.lattice_points(*BOX, 3, 3, 3)
+        r = np.random.default_rng(3)
+        cp = rest * (1.0 + r.normal(0.0, 1e-16, rest.shape))
+        cp[1, 2, 1] += (0.0, 0.0, 0.5)
+        disp = _kernel.Displacement(cp - rest, np.float32)
+        self.assertTrue(disp.sparse)
+        self.assertEqual(disp.points.tolist(), [[1, 2, 1]])
+        # float64 tables keep displacements down to 1e-150 of the largest: all count there
+        self.assertFalse(_kernel.Displacement(cp - rest, np.float64).sparse)
+
+    def test_rows_of_some_indices_are_those_of_the_full_table(self):
+        r = np.random.default_rng(5)
+        x = np.concatenate([r.random(5000), [0.0, 1.0, 1e-12, 1.0 - 1e-12, 0.5]])
+        for n in (1, 2, 3, 5, 16):
+            full = np.empty((n + 1, x.size), dtype=np.float32)
+            volume._bernstein_rows(n, x, full, 1e-10)
+            for which in ([0], [n], [n // 2], sorted({0, n // 2, n}), list(range(n + 1))):
+                some = np.empty((len(which), x.size), dtype=np.float32)
+                volume._bernstein_rows(n, x, some, 1e-10, which)
+                with self.subTest(n=n, which=which):
+                    np.testing.assert_array_equal(some, full[which])
 
 
 class TestParallel(unittest.TestCase):

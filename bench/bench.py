@@ -455,10 +455,11 @@ def measure(build, side, rounds, frames_per_round, warmup=2):
         raise SystemExit(f"bench: a Morph deformer did not evaluate: {problems}")
     extra = {}
     cache = live._caches.get(live.object_key(morph))
-    if cache is not None and cache.bindings:
-        binding = next(iter(cache.bindings.values()))[2]
-        if hasattr(binding, "nbytes"):
-            extra["binding_bytes_per_vertex"] = binding.nbytes / len(morph.data.vertices)
+    # the FFD's binding (the memory target is its bytes per vertex)
+    ffd_bindings = [entry[2] for entry in (cache.bindings.values() if cache is not None else ())
+                    if hasattr(entry[2], "degrees") and hasattr(entry[2], "nbytes")]
+    if ffd_bindings:
+        extra["binding_bytes_per_vertex"] = ffd_bindings[0].nbytes / len(morph.data.vertices)
     return len(morph.data.vertices), results, extra
 
 

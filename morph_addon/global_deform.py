@@ -5,13 +5,18 @@ All functions take an ``(N, 3)`` coordinate array and return a NEW array of the 
 (float32 in -> float32 out, float64 in -> float64 out, integer in -> float64 out); the input is
 never modified. float32 input is computed in float32 (its trigonometry is many times faster,
 as for Blender's own float32 modifiers), anything else in float64. Bad input raises ValueError.
+
+For points deformed again and again with new parameters (an animation), :class:`Binding`
+validates them and prepares what depends on them alone (the axis coordinate, its runs of
+equal values, its extent) once; its ``taper``, ``twist`` and ``bend`` give the same arrays
+as the functions, bit for bit.
 """
 
 import numpy as np
 
 from . import _validate, parallel
 
-__all__ = ["taper", "twist", "bend", "matrix_field"]
+__all__ = ["taper", "twist", "bend", "matrix_field", "Binding"]
 
 
 def _other_axes(axis):
@@ -40,27 +45,80 @@ _MIN_CHUNK = 65536      # rows per thread at least (smaller calls run in one thr
 _RUNS_FRACTION = 16     # per-run evaluation when the runs are at most 1/16 of the rows
 
 
-def _per_value(v, fn):
-    """``fn(v)`` (a tuple of arrays shaped like ``v``), evaluated once per run of equal
-    consecutive values of ``v`` and repeated over each run when the runs are few."""
-    m = v.shape[0]
-    if m >= 2 * _RUNS_FRACTION:
-        change = v[1:] != v[:-1]
-        runs = int(np.count_nonzero(change)) + 1
-        if runs * _RUNS_FRACTION <= m:
-            starts = np.empty(runs + 1, dtype=np.intp)
-            starts[0] = 0
-            starts[1:runs] = np.flatnonzero(change)
-            starts[1:runs] += 1
-            starts[runs] = m
-            lengths = starts[1:] - starts[:-1]
-            return tuple(a.repeat(lengths) for a in fn(v[starts[:runs]]))
-    return fn(v)
+class _Points:
+    """Validated working points ``p`` (float32 or float64) and what the deformations along
+    axis ``ax`` derive from them alone, made when first needed: the axis coordinate as a
+    contiguous column, its runs of equal consecutive values (when there are few) and its
+    extent."""
+
+    def __init__(self, p, ax):
+        self.p = p
+        self.ax = ax
+        self._column = self._runs = self._extent = self._bound = None
+
+    def column(self):
+        if self._column is None:
+            self._column = np.ascontiguousarray(self.p[:, self.ax])
+        return self._column
+
+    def runs(self):
+        """``(starts, lengths)`` of the runs of equal consecutive axis values when they are
+        at most 1/``_RUNS_FRACTION`` of the rows, else ``()``."""
+        if self._runs is None:
+            self._runs = ()
+            v = self.column()
+            m = v.shape[0]
+            if m >= 2 * _RUNS_FRACTION:
+                change = v[1:] != v[:-1]
+                runs = int(np.count_nonzero(change)) + 1
+                if runs * _RUNS_FRACTION <= m:
+                    starts = np.empty(runs + 1, dtype=np.intp)
+                    starts[0] = 0
+                    starts[1:runs] = np.flatnonzero(change)
+                    starts[1:runs] += 1
+                    starts[runs] = m
+                    self._runs = (starts, starts[1:] - starts[:-1])
+        return self._runs
+
+    def extent(self):
+        """``(min, max)`` of the axis coordinate (floats)."""
+        if self._extent is None:
+            v = self.column()
+            self._extent = (float(v.min()), float(v.max()))
+        return self._extent
+
+    def bound(self):
+        """The largest ``|coordinate|`` (a float)."""
+        if self._bound is None:
+            self._bound = max(float(self.p.max()), -float(self.p.min())) if self.p.size else 0.0
+        return self._bound
+
+    def per_value(self, fn):
+        """``values(rows)``: ``fn(axis coordinates of rows)`` (a tuple of arrays shaped like
+        them). With few runs ``fn`` is evaluated once per run, here and now for every run,
+        and ``values`` repeats each run's values over its rows in the block."""
+        runs = self.runs()
+        column = self.column()
+        if not runs:
+            return lambda rows: fn(column[rows])
+        starts, lengths = runs
+        once = fn(column[starts[:-1]])
+
+        def values(rows):
+            first = int(np.searchsorted(starts, rows.start, side="right")) - 1
+            last = int(np.searchsorted(starts, rows.stop, side="left"))
+            counts = lengths[first:last].copy()
+            counts[0] -= rows.start - starts[first]
+            counts[-1] -= starts[last] - rows.stop
+            return tuple(a[first:last].repeat(counts) for a in once)
+
+        return values
 
 
-def _run(p, out, block_fn):
-    """Run ``block_fn(rows)`` over blocks of rows of ``p`` (on threads for large arrays);
-    ``block_fn`` writes ``out[rows]`` and returns whether that part is finite."""
+def _run(p, out, block_fn, workers=None):
+    """Run ``block_fn(rows)`` over blocks of rows of ``p`` (on threads for large arrays,
+    at most ``workers``); ``block_fn`` writes ``out[rows]`` and returns whether that part
+    is finite."""
     n = p.shape[0]
 
     def chunk(sl):
@@ -70,7 +128,14 @@ def _run(p, out, block_fn):
         return ok
 
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        return all(parallel.run_chunks(chunk, n, _MIN_CHUNK))
+        return all(parallel.run_chunks(chunk, n, _MIN_CHUNK, workers=workers))
+
+
+def _workers(pts):
+    """Threads for a deformation whose per-value maths runs per row or per run: with the
+    values made once per run, each row is a few products, and a second thread only waits
+    for the interpreter (measured: bench/global_core.py)."""
+    return 1 if pts.runs() else None
 
 
 def _finish(out, ok, func, dtype):
@@ -116,14 +181,20 @@ def taper(co, axis=2, start_scale=1.0, end_scale=0.0, limits=None):
     func = "taper"
     arr = _validate.points(co, func)
     ax = _validate.axis_index(axis, func)
+    return _taper(_Points(_validate.working(arr), ax), arr.dtype, start_scale, end_scale,
+                  limits)
+
+
+def _taper(pts, dtype, start_scale, end_scale, limits):
+    func = "taper"
     s0 = _validate.finite_scalar(start_scale, func, "start_scale")
     s1 = _validate.finite_scalar(end_scale, func, "end_scale")
     lim = _validate.interval(limits, func)
-    p = _validate.working(arr)
+    p, ax = pts.p, pts.ax
     if p.shape[0] == 0:
-        return p.copy().astype(arr.dtype, copy=False)
+        return p.copy().astype(dtype, copy=False)
     if lim is None:
-        zmin, zmax = float(p[:, ax].min()), float(p[:, ax].max())
+        zmin, zmax = pts.extent()
     else:
         zmin, zmax = lim
     extent = zmax - zmin
@@ -134,10 +205,10 @@ def taper(co, axis=2, start_scale=1.0, end_scale=0.0, limits=None):
             _validate.fail(func, f"degenerate extent along axis {ax} (all coordinates equal)")
         _validate.fail(func, f"degenerate extent along axis {ax} (extent {extent:g} too small)")
     a, b = _other_axes(ax)
-    dt = p.dtype
     # Limits may lie beyond float32's range: the clamped coordinate is computed in float64
     # then (as a float64 scale, the product cast back), as before.
     clamp = None if lim is None else (zmin, zmax)
+    column = pts.column()
 
     def scale(z):
         zc = z if clamp is None else np.clip(z.astype(np.float64), *clamp)
@@ -163,7 +234,7 @@ def taper(co, axis=2, start_scale=1.0, end_scale=0.0, limits=None):
     def block(rows):
         o = out[rows]
         np.copyto(o, p[rows])
-        s = scale(o[:, ax])
+        s = scale(column[rows])
         xo, yo = o[:, a], o[:, b]
         np.multiply(xo, s, out=xo, casting="unsafe")
         np.multiply(yo, s, out=yo, casting="unsafe")
@@ -172,7 +243,7 @@ def taper(co, axis=2, start_scale=1.0, end_scale=0.0, limits=None):
         return _all_finite(xo, yo)
 
     out = np.empty_like(p)
-    return _finish(out, _run(p, out, block), func, arr.dtype)
+    return _finish(out, _run(p, out, block), func, dtype)
 
 
 def twist(co, k, axis=2, limits=None):
@@ -191,10 +262,15 @@ def twist(co, k, axis=2, limits=None):
     """
     func = "twist"
     arr = _validate.points(co, func)
-    k = _validate.finite_scalar(k, func, "k")
     ax = _validate.axis_index(axis, func)
+    return _twist(_Points(_validate.working(arr), ax), arr.dtype, k, limits)
+
+
+def _twist(pts, dtype, k, limits):
+    func = "twist"
+    k = _validate.finite_scalar(k, func, "k")
     lim = _validate.interval(limits, func, allow_infinite=True)
-    p = _validate.working(arr)
+    p, ax = pts.p, pts.ax
     clamp = None if lim is None else _dtype_limits(lim, p.dtype)
     a, b = _other_axes(ax)
 
@@ -205,7 +281,11 @@ def twist(co, k, axis=2, limits=None):
     # complex loop: several times faster than four strided real ones). About Y the pair
     # (z, x) is not adjacent: each coordinate on its own.
     pair = _pair_view(out, a) if ax != 1 and p.shape[0] else None
-    limit = float(np.finfo(p.dtype).max) / 2.0
+    source = _pair_view(p, a) if pair is not None and p.flags.c_contiguous else None
+    # A rotation keeps |w| (to rounding): with every input coordinate below half the
+    # type's largest value the result is finite (no check of the result needed).
+    safe = pts.bound() < float(np.finfo(p.dtype).max) / 2.0
+    column = pts.column()
 
     def angles(z):
         theta = np.clip(z, *clamp) if clamp is not None else z.copy()
@@ -224,8 +304,8 @@ def twist(co, k, axis=2, limits=None):
         return (rot,)
 
     def by_columns(rows):
-        z = _column(p, rows, ax)
-        c, s = _per_value(z, cos_sin)
+        z = column[rows]
+        c, s = values(rows)
         # read the input columns and write the output's in place (no column copies)
         x, y = p[rows, a], p[rows, b]
         xo, yo = out[rows, a], out[rows, b]
@@ -239,18 +319,22 @@ def twist(co, k, axis=2, limits=None):
         return _all_finite(xo, yo)
 
     def by_pairs(rows):
-        o = out[rows]
-        np.copyto(o, p[rows])
-        (rot,) = _per_value(o[:, ax].copy(), rotation)
-        # A rotation keeps |w| (to rounding): with every input coordinate below half the
-        # type's largest value the result is finite (one fast contiguous max).
-        safe = float(np.abs(o).max()) < limit
+        (rot,) = values(rows)
         w = pair[rows]
-        w *= rot
+        if source is None:
+            np.copyto(out[rows], p[rows])
+            w *= rot
+        else:
+            # the rotated pair straight from the input, the axis coordinate copied
+            np.multiply(source[rows], rot, out=w)
+            out[rows, ax] = column[rows]
         return safe or _all_finite(w.real, w.imag)
 
-    block = by_columns if pair is None else by_pairs
-    return _finish(out, _run(p, out, block), func, arr.dtype)
+    if pair is None:
+        block, values = by_columns, pts.per_value(cos_sin)
+    else:
+        block, values = by_pairs, pts.per_value(rotation)
+    return _finish(out, _run(p, out, block, _workers(pts)), func, dtype)
 
 
 def _pair_view(out, first):
@@ -297,25 +381,31 @@ def bend(co, k, center=0.0, limits=None, axis=2, direction=0):
     """
     func = "bend"
     arr = _validate.points(co, func)
+    ax = _validate.axis_index(axis, func)
+    return _bend(_Points(_validate.working(arr), ax), arr.dtype, k, center, limits, direction)
+
+
+def _bend(pts, dtype, k, center, limits, direction):
+    func = "bend"
     k = _validate.finite_scalar(k, func, "k")
     y0 = _validate.finite_scalar(center, func, "center")
     lim = _validate.interval(limits, func, allow_infinite=True)
-    ax = _validate.axis_index(axis, func)
+    p, ax = pts.p, pts.ax
     dr = _validate.axis_index(direction, func, "direction")
     if dr == ax:
         _validate.fail(func, f"direction must differ from axis (both are {ax})")
-    p = _validate.working(arr)
     if k == 0.0 or p.shape[0] == 0:
-        return p.copy().astype(arr.dtype, copy=False)
+        return p.copy().astype(dtype, copy=False)
     clamp = None if lim is None else _dtype_limits(lim, p.dtype)
     # Where every |theta| is tiny the quotients are their series (as k -> 0 the plain
     # quotient would lose theta's precision to underflow).
-    y = p[:, ax]
     with np.errstate(over="ignore", invalid="ignore"):
-        reach = max(abs(float(y.max()) - y0), abs(float(y.min()) - y0))
+        y_min, y_max = pts.extent()
+        reach = max(abs(y_max - y0), abs(y_min - y0))
         if clamp is not None:
             reach = min(reach, max(abs(clamp[0] - y0), abs(clamp[1] - y0)))
     tiny = abs(k) * reach < 1e-4
+    column = pts.column()
 
     def spine(yv):
         yh = np.clip(yv, *clamp) if clamp is not None else yv
@@ -351,29 +441,94 @@ def bend(co, k, center=0.0, limits=None, axis=2, direction=0):
             return s, omc, sin_k, omc_k
         return s, omc, sin_k, omc_k, yv - yh
 
+    values = pts.per_value(spine)
+
     def block(rows):
-        yv = _column(p, rows, ax)
+        yv = column[rows]
         zv = _column(p, rows, dr)
-        parts = _per_value(yv, spine)
+        parts = values(rows)
         s, omc, e, omc_k = parts[:4]
-        # the output's columns are written in place (no column copies of the results)
-        yo, zo = out[rows, ax], out[rows, dr]
+        # computed in contiguous rows, each written once into the output's column (strided
+        # arithmetic is slower); the third coordinate comes with the block's copy
         t = s * zv
-        np.subtract(yv, t, out=yo)
+        yo = np.subtract(yv, t)
         yo += e                                     # y - sin z + (sin/k - d)
         t = np.multiply(omc, zv, out=t)
-        np.subtract(zv, t, out=zo)
+        zo = np.subtract(zv, t, out=zv)
         zo += omc_k                                 # z - (1 - cos) z + (1 - cos)/k
         if len(parts) == 5:
             rest = parts[4]
             yo -= np.multiply(omc, rest, out=t)
             zo += np.multiply(s, rest, out=t)
-        other = 3 - ax - dr
-        out[rows, other] = p[rows, other]
+        o = out[rows]
+        np.copyto(o, p[rows])
+        o[:, ax] = yo
+        o[:, dr] = zo
         return _all_finite(yo, zo)
 
     out = np.empty_like(p)
-    return _finish(out, _run(p, out, block), func, arr.dtype)
+    return _finish(out, _run(p, out, block, _workers(pts)), func, dtype)
+
+
+class Binding:
+    """Points bound for repeated global deformations along one axis (techniques §4).
+
+    ``Binding(co, axis=2)`` validates the ``(N, 3)`` points as the functions do (the same
+    ValueError for bad input), keeps a read-only copy in the working dtype (float32 input
+    stays float32, anything else float64) and prepares what the deformations derive from the
+    points alone: the axis coordinate, its runs of equal consecutive values (grids and
+    ring-ordered meshes hold each row's or ring's coordinate in consecutive vertices: the
+    trigonometry is then evaluated once per run) and its extent. Then, for any parameters:
+
+    * ``taper(start_scale=1.0, end_scale=0.0, limits=None)`` is ``taper(co, axis, ...)``,
+    * ``twist(k, limits=None)`` is ``twist(co, k, axis, limits)``,
+    * ``bend(k, center=0.0, limits=None, direction=0)`` is
+      ``bend(co, k, center, limits, axis, direction)`` (``axis`` the spine),
+
+    the same new arrays, bit for bit (the functions prepare the same things for one call).
+    Attributes: ``axis``, ``n_points``, ``dtype`` (of the results: the input's, as for the
+    functions) and ``nbytes`` (bytes held).
+    """
+
+    def __init__(self, co, axis=2):
+        func = "Binding"
+        arr = _validate.points(co, func)
+        ax = _validate.axis_index(axis, func)
+        p = np.array(_validate.working(arr), copy=True)
+        p.flags.writeable = False
+        self._points = _Points(p, ax)
+        self._dtype = arr.dtype if arr.dtype.kind == "f" else np.dtype(np.float64)
+        self._points.column()
+        self._points.runs()
+        if p.shape[0]:
+            self._points.extent()
+            self._points.bound()
+
+    axis = property(lambda self: self._points.ax, doc="The axis (0, 1 or 2).")
+    n_points = property(lambda self: self._points.p.shape[0], doc="Number of bound points.")
+    dtype = property(lambda self: self._dtype, doc="dtype of the results.")
+
+    @property
+    def nbytes(self):
+        """Bytes held: the points, their axis column and runs."""
+        pts = self._points
+        runs = sum(a.nbytes for a in pts.runs())
+        return int(pts.p.nbytes + pts.column().nbytes + runs)
+
+    def __repr__(self):
+        return f"global_deform.Binding(n_points={self.n_points}, axis={self.axis})"
+
+    def taper(self, start_scale=1.0, end_scale=0.0, limits=None):
+        """:func:`taper` of the bound points (techniques §4, "Taper")."""
+        return _taper(self._points, self._dtype, start_scale, end_scale, limits)
+
+    def twist(self, k, limits=None):
+        """:func:`twist` of the bound points (techniques §4, "Twist")."""
+        return _twist(self._points, self._dtype, k, limits)
+
+    def bend(self, k, center=0.0, limits=None, direction=0):
+        """:func:`bend` of the bound points, the axis its spine (techniques §4, bend)."""
+        return _bend(self._points, self._dtype, k, center, limits, direction)
 
 
 def matrix_field(co, fn):

@@ -14,6 +14,7 @@ import re
 import bpy
 import numpy as np
 
+from ...morph_addon import global_deform
 from ..common import DeformerError, in_scene  # noqa: F401  (re-exported)
 from .. import lattice as lattices
 
@@ -255,6 +256,18 @@ def core(call, *args, **kwargs):
         return call(*args, **kwargs)
     except ValueError as exc:
         raise DeformerError(user_message(str(exc))) from None
+
+
+def axis_binding(ctx, d, co, axis):
+    """The core's ``global_deform.Binding`` of ``co`` along ``axis`` for deformer ``d``,
+    kept between frames while ``co`` holds the same points (the rest shape: what depends
+    on the points alone is prepared once); None when ``co`` changes every frame (after an
+    animated deformer): then the caller uses the core's function, which prepares the same
+    things for one call."""
+    key = ("axis", axis)
+    if not ctx.force and ctx.cache.streams(d.uid, co, key):
+        return None
+    return ctx.cache.binding(d.uid, co, key, lambda: core(global_deform.Binding, co, axis))
 
 
 def relative(matrix, world):

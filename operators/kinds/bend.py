@@ -5,8 +5,8 @@ curvature k from Bend Center on."""
 from bpy.props import EnumProperty, FloatProperty
 
 from ...morph_addon import global_deform
-from .base import (AXES, AXIS_INDEX, DeformerError, Kind, core, draw_frame, draw_limits,
-                   reevaluate)
+from .base import (AXES, AXIS_INDEX, DeformerError, Kind, axis_binding, core, draw_frame,
+                   draw_limits, reevaluate)
 
 
 class Bend(Kind):
@@ -41,8 +41,13 @@ class Bend(Kind):
     def deform(self, d, co, ctx):
         if d.bend_direction == d.axis:
             raise DeformerError("Direction must differ from Axis")
-        return core(global_deform.bend, co, d.bend_rate, center=d.bend_center,
-                    limits=self.limits(d), axis=AXIS_INDEX[d.axis],
+        axis = AXIS_INDEX[d.axis]
+        bound = axis_binding(ctx, d, co, axis)
+        if bound is None:
+            return core(global_deform.bend, co, d.bend_rate, center=d.bend_center,
+                        limits=self.limits(d), axis=axis,
+                        direction=AXIS_INDEX[d.bend_direction])
+        return core(bound.bend, d.bend_rate, center=d.bend_center, limits=self.limits(d),
                     direction=AXIS_INDEX[d.bend_direction])
 
     def draw(self, layout, obj, d):

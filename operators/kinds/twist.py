@@ -5,7 +5,8 @@ x' = x cos kz - y sin kz, y' = x sin kz + y cos kz."""
 from bpy.props import FloatProperty
 
 from ...morph_addon import global_deform
-from .base import AXIS_INDEX, Kind, core, draw_frame, draw_limits, reevaluate
+from .base import (AXIS_INDEX, Kind, axis_binding, core, draw_frame, draw_limits,
+                   reevaluate)
 
 
 class Twist(Kind):
@@ -25,8 +26,12 @@ class Twist(Kind):
     }
 
     def deform(self, d, co, ctx):
-        return core(global_deform.twist, co, d.twist_factor, axis=AXIS_INDEX[d.axis],
-                    limits=self.limits(d))
+        axis = AXIS_INDEX[d.axis]
+        bound = axis_binding(ctx, d, co, axis)
+        if bound is None:
+            return core(global_deform.twist, co, d.twist_factor, axis=axis,
+                        limits=self.limits(d))
+        return core(bound.twist, d.twist_factor, limits=self.limits(d))
 
     def draw(self, layout, obj, d):
         draw_frame(layout, d)

@@ -100,10 +100,6 @@ class TestPerDeformerReuse(MorphTestCase):
         np.testing.assert_array_equal(evaluated_positions(obj), self.full(obj))
 
 
-if __name__ == "__main__":
-    unittest.main()
-
-
 class TestFFDStreaming(MorphTestCase):
     """An FFD whose input or lattice placement changes every frame is evaluated block by
     block without keeping a binding (``ffd.apply``); the result is the bound one's."""
@@ -164,3 +160,57 @@ class TestFFDStreaming(MorphTestCase):
 
     def test_moving_lattice(self):
         self.check_frames(*self.setup_stack(moving_lattice=True))
+
+
+class TestGlobalBinding(MorphTestCase):
+    """Taper, twist and bend keep the core's ``global_deform.Binding`` of their input while
+    it holds the same points (the rest shape), and use the core's functions when it changes
+    every frame: the same result either way."""
+
+    def animate(self, obj, d, prop, values):
+        for frame, value in zip((1, 10), values):
+            setattr(d, prop, value)
+            obj.keyframe_insert(d.path_from_id(prop), frame=frame)
+
+    def test_kept_on_the_rest_shape(self):
+        gd = addon_module("morph_addon.global_deform")
+        obj = add_cylinder(vertices=16, depth=2.0)
+        d = add_deformer('TWIST', twist_factor=0.0)
+        self.animate(obj, d, "twist_factor", (0.0, 2.0))
+        cache = live().cache_of(obj)
+        kept = None
+        for frame in (2, 3, 4, 5):
+            self.scene.frame_set(frame)
+            shown = evaluated_positions(obj)
+            binding = cache.bindings[d.uid][2]
+            self.assertIsInstance(binding, gd.Binding)
+            if kept is not None:
+                self.assertIs(binding, kept, f"frame {frame}: kept, not made again")
+            kept = binding
+            want = gd.twist(cache.rest32, d.twist_factor, axis=2)
+            self.assertClose(shown, want, atol=1e-6, msg=f"frame {frame}")
+
+    def test_after_an_animated_deformer(self):
+        obj = add_cylinder(vertices=16, depth=2.0)
+        bend = add_deformer('BEND', bend_rate=0.0)
+        self.animate(obj, bend, "bend_rate", (0.0, 0.6))
+        taper = add_deformer('TAPER', axis='Z', end_scale=0.4)
+        cache = live().cache_of(obj)
+        frames = (2, 3, 4, 5, 6)
+        shown = []
+        for frame in frames:
+            self.scene.frame_set(frame)
+            shown.append(evaluated_positions(obj))
+            if frame >= 4:
+                self.assertNotIn(taper.uid, cache.bindings, f"frame {frame}: nothing kept")
+        # the same frames again, each evaluated with a binding (forced: kept)
+        for frame, streamed in zip(frames, shown):
+            self.scene.frame_set(frame)
+            live().evaluate_object(obj, force=True)
+            self.assertIn(taper.uid, cache.bindings)
+            np.testing.assert_array_equal(streamed, evaluated_positions(obj), f"frame {frame}")
+        self.assertNotClose(shown[0], shown[-1], msg="the frames differ")
+
+
+if __name__ == "__main__":
+    unittest.main()

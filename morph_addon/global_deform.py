@@ -406,6 +406,17 @@ def _bend(pts, dtype, k, center, limits, direction):
             reach = min(reach, max(abs(clamp[0] - y0), abs(clamp[1] - y0)))
     tiny = abs(k) * reach < 1e-4
     column = pts.column()
+    other = 3 - ax - dr
+    # With B the largest |coordinate| and H the largest |y_hat| (y clamped into the limits):
+    # |d| <= H + |y0|, |y - y_hat| <= B + H, |sin|, |cos| <= 1 and the quotients
+    # (sin theta)/k, (1 - cos theta)/k at most |d| in size, so every term is at most a few
+    # times B + H + |y0|; with that and |k| times it far below the type's largest value
+    # (theta finite) the result is finite: no check needed.
+    reach_hat = max(abs(y_min), abs(y_max)) if clamp is None else max(
+        abs(min(max(y_min, clamp[0]), clamp[1])), abs(min(max(y_max, clamp[0]), clamp[1])))
+    size = pts.bound() + reach_hat + abs(y0)
+    limit = float(np.finfo(p.dtype).max) / 16.0
+    finite = size < limit and abs(k) * size < limit
 
     def spine(yv):
         yh = np.clip(yv, *clamp) if clamp is not None else yv
@@ -460,11 +471,10 @@ def _bend(pts, dtype, k, center, limits, direction):
             rest = parts[4]
             yo -= np.multiply(omc, rest, out=t)
             zo += np.multiply(s, rest, out=t)
-        o = out[rows]
-        np.copyto(o, p[rows])
-        o[:, ax] = yo
-        o[:, dr] = zo
-        return _all_finite(yo, zo)
+        out[rows, ax] = yo
+        out[rows, dr] = zo
+        out[rows, other] = p[rows, other]
+        return finite or _all_finite(yo, zo)
 
     out = np.empty_like(p)
     return _finish(out, _run(p, out, block, _workers(pts)), func, dtype)

@@ -49,8 +49,8 @@ _TINY_DELTA = {4: 1e-9, 8: 1e-150}
 _SPARSE_MACS = 5
 _SPARSE_SLOWDOWN = 3
 # Bytes of the per-block outer-product buffer (the block size follows from it).
-_BLOCK_BYTES = 1 << 20
-_MIN_BLOCK, _MAX_BLOCK = 256, 8192
+_BLOCK_BYTES = 2 << 20
+_MIN_BLOCK, _MAX_BLOCK = 256, 16384
 # Points per block of the sparse sum (its K weight rows stay in the core's cache).
 _SPARSE_BLOCK = 16384
 

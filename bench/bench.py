@@ -480,6 +480,52 @@ def gemm_macs_per_s(rows, points, runs=3, block_bytes=256 * 2 ** 20):
     return block * points * 3 / best, block
 
 
+def ffd_kernel_profile(count, points=4, runs=7):
+    """Where the core's per-frame FFD sum goes at ``count`` points (random, all inside, a
+    ``points``^3 lattice, every point displaced): the whole ``FFD.deform`` on the default
+    threads and on one, and on one thread its matrix products alone, timed as the kernel
+    makes them (``D'^T @ W`` per block, ``_kernel.sizes``); medians of ``runs``."""
+    ffd = addon("morph_addon.ffd")
+    kernel = addon("morph_addon.ffd._kernel")
+    degrees = (points - 1,) * 3
+    rng = np.random.default_rng(0)
+    pts = rng.random((count, 3)).astype(np.float32)
+    box = ((0.0, 0.0, 0.0), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+    binding = ffd.FFD(pts, *box, degrees)
+    cp = binding.rest_control_points + rng.normal(0.0, 0.05, binding.rest_control_points.shape)
+    a, b, f = kernel.plan(degrees)
+    k = points * points
+    rows = 3 * points
+    block, sub = kernel.sizes(degrees, 4)
+    dmat = rng.random((rows, k), dtype=np.float32)
+    w = rng.random((k, block), dtype=np.float32)
+    y = np.empty((rows, block), dtype=np.float32)
+
+    def products():
+        for lo in range(0, count, block):
+            c = min(block, count - lo)
+            for q in range(0, c, sub):
+                r = min(c, q + sub)
+                np.matmul(dmat, w[:, q:r], out=y[:, q:r])
+
+    times = {"deform": [], "deform_1": [], "products_1": []}
+    for _ in range(runs):
+        for key, call in (("deform", lambda: binding._deform(cp, out_dtype=np.float32)),
+                          ("deform_1", lambda: binding._deform(cp, threads=1,
+                                                               out_dtype=np.float32)),
+                          ("products_1", products)):
+            start = time.perf_counter()
+            call()
+            times[key].append((time.perf_counter() - start) * 1000.0)
+    out = {key: statistics.median(v) for key, v in times.items()}
+    macs = count * rows * k
+    out.update(points=points, products_macs_per_vertex=rows * k,
+               macs_per_vertex=kernel.multiply_adds(1, degrees),
+               products_gmacs=macs / (out["products_1"] / 1000.0) / 1e9,
+               threads=kernel.THREADS or addon("morph_addon.parallel").thread_count())
+    return out
+
+
 def output_path_ms(side, frames=20):
     """The floor of Morph's output: writing a live shape key in frame_change_post and Blender
     re-evaluating the mesh with it, with no deformation maths at all (median per frame)."""
@@ -800,6 +846,17 @@ def limits_notes(rows, floor):
                              "whatever the maths cost.")
                 else:
                     line += "."
+        prof = r.get("kernel_profile")
+        if prof:
+            line += (f" Profile of the core's sum alone at this size (random points, "
+                     f"{prof['points']}^3, every point displaced): {prof['deform']:.2f} ms on "
+                     f"{prof['threads']} threads, {prof['deform_1']:.2f} ms on one, of which "
+                     f"its matrix products ({prof['products_macs_per_vertex']} of its "
+                     f"{prof['macs_per_vertex']} multiply-adds per vertex) take "
+                     f"{prof['products_1']:.2f} ms at {prof['products_gmacs']:.1f} G "
+                     f"mult-adds/s, numpy's rate for products of that shape on one thread; "
+                     f"the outer products, the third axis and the sum into the points the "
+                     f"other {prof['deform_1'] - prof['products_1']:.2f} ms.")
         notes.append(line)
     return notes
 
@@ -987,6 +1044,8 @@ def main():
             for key, value in extra.items():
                 extras[f"{label}: {key}"] = value
             row = row_for(label, native_label, build, size, count, res, extra, baseline)
+            if row.get("met") is False and label.startswith("FFD 4x4x4"):
+                row["kernel_profile"] = ffd_kernel_profile(count)
             rows.append(row)
             result, goal = describe(row)
             print(f"{label:50s} {count:>9,} vertices: Morph {row['morph_ms']:9.2f} ms, "

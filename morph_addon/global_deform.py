@@ -55,6 +55,7 @@ class _Points:
         self.p = p
         self.ax = ax
         self._column = self._runs = self._extent = self._bound = None
+        self._pieces = {}           # (start, stop) of a block -> its runs (per_value)
 
     def column(self):
         if self._column is None:
@@ -103,13 +104,19 @@ class _Points:
             return lambda rows: fn(column[rows])
         starts, lengths = runs
         once = fn(column[starts[:-1]])
+        pieces = self._pieces
 
         def values(rows):
-            first = int(np.searchsorted(starts, rows.start, side="right")) - 1
-            last = int(np.searchsorted(starts, rows.stop, side="left"))
-            counts = lengths[first:last].copy()
-            counts[0] -= rows.start - starts[first]
-            counts[-1] -= starts[last] - rows.stop
+            key = (rows.start, rows.stop)
+            piece = pieces.get(key)
+            if piece is None:        # the runs in these rows (the same rows every frame)
+                first = int(np.searchsorted(starts, rows.start, side="right")) - 1
+                last = int(np.searchsorted(starts, rows.stop, side="left"))
+                counts = lengths[first:last].copy()
+                counts[0] -= rows.start - starts[first]
+                counts[-1] -= starts[last] - rows.stop
+                piece = pieces[key] = (first, last, counts)
+            first, last, counts = piece
             return tuple(a[first:last].repeat(counts) for a in once)
 
         return values

@@ -100,6 +100,26 @@ class TestPerDeformerReuse(MorphTestCase):
         np.testing.assert_array_equal(evaluated_positions(obj), self.full(obj))
 
 
+def streamed_then_bound(case, obj, uid, compare, frames=(2, 3, 4, 5, 6)):
+    """Play ``frames`` while deformer ``uid``'s input changes every frame: from the third
+    frame on nothing is kept for it (no binding); then show each frame again evaluated with
+    a binding (forced: kept) and ``compare(streamed, bound, message)`` the two."""
+    cache = live().cache_of(obj)
+    shown = []
+    for frame in frames:
+        case.scene.frame_set(frame)
+        shown.append(evaluated_positions(obj))
+        if frame >= frames[2]:
+            case.assertNotIn(uid, cache.bindings, f"frame {frame}: nothing kept")
+            case.assertGreaterEqual(cache.rebinds[uid], 2)
+    for frame, streamed in zip(frames, shown):
+        case.scene.frame_set(frame)
+        live().evaluate_object(obj, force=True)
+        case.assertIn(uid, cache.bindings)
+        compare(streamed, evaluated_positions(obj), f"frame {frame}")
+    case.assertNotClose(shown[0], shown[-1], msg="the frames differ")
+
+
 class TestFFDStreaming(MorphTestCase):
     """An FFD whose input or lattice placement changes every frame is evaluated block by
     block without keeping a binding (``ffd.apply``); the result is the bound one's."""
@@ -127,21 +147,8 @@ class TestFFDStreaming(MorphTestCase):
 
     def check_frames(self, obj, d):
         cache = live().cache_of(obj)
-        frames = (2, 3, 4, 5, 6)
-        shown = []
-        for frame in frames:
-            self.scene.frame_set(frame)
-            shown.append(evaluated_positions(obj))
-            if frame >= 4:
-                self.assertNotIn(d.uid, cache.bindings, f"frame {frame}: nothing kept")
-                self.assertGreaterEqual(cache.rebinds[d.uid], 2)
-        # the same frames again, each evaluated with a binding (forced: kept)
-        for frame, streamed in zip(frames, shown):
-            self.scene.frame_set(frame)
-            live().evaluate_object(obj, force=True)
-            self.assertIn(d.uid, cache.bindings)
-            self.assertClose(streamed, evaluated_positions(obj), atol=2e-6, msg=f"frame {frame}")
-        self.assertNotClose(shown[0], shown[-1], msg="the frames differ")
+        streamed_then_bound(self, obj, d.uid, lambda streamed, bound, msg: self.assertClose(
+            streamed, bound, atol=2e-6, msg=msg))
         # after the animation the inputs stop changing: the next change (a lattice point
         # edited) binds, and the binding is kept from then on
         for frame in (12, 13):
@@ -195,21 +202,7 @@ class TestGlobalBinding(MorphTestCase):
         bend = add_deformer('BEND', bend_rate=0.0)
         self.animate(obj, bend, "bend_rate", (0.0, 0.6))
         taper = add_deformer('TAPER', axis='Z', end_scale=0.4)
-        cache = live().cache_of(obj)
-        frames = (2, 3, 4, 5, 6)
-        shown = []
-        for frame in frames:
-            self.scene.frame_set(frame)
-            shown.append(evaluated_positions(obj))
-            if frame >= 4:
-                self.assertNotIn(taper.uid, cache.bindings, f"frame {frame}: nothing kept")
-        # the same frames again, each evaluated with a binding (forced: kept)
-        for frame, streamed in zip(frames, shown):
-            self.scene.frame_set(frame)
-            live().evaluate_object(obj, force=True)
-            self.assertIn(taper.uid, cache.bindings)
-            np.testing.assert_array_equal(streamed, evaluated_positions(obj), f"frame {frame}")
-        self.assertNotClose(shown[0], shown[-1], msg="the frames differ")
+        streamed_then_bound(self, obj, taper.uid, np.testing.assert_array_equal)
 
 
 if __name__ == "__main__":

@@ -23,8 +23,8 @@ With ``--sparse`` it times instead, per lattice, the deform with ``K`` displaced
 points, summed over those alone and by the factored sum over all, for growing ``K``: where
 the two cross is where ``_kernel.sparse_pays`` should switch (its choice is printed too).
 With ``--stream`` it times ``ffd.apply`` (no binding kept: a lattice moving relative to the
-object) with one displaced point and with every point displaced, per thread count forced
-through ``MORPH_THREADS``.
+object) with one displaced point and with every point displaced, per thread count (set through
+``morph_addon.ffd.binding.STREAM_THREADS``, which is 1).
 """
 
 import argparse
@@ -137,20 +137,18 @@ def stream_rows(vertices=262144, threads=(1, 2), repeat=7, seed=0):
     one[1, 1, 1] += (0.0, 0.0, 0.3)
     every = rest + rng.normal(0.0, 0.05, rest.shape)
     times = {}
-    old = os.environ.get("MORPH_THREADS")
+    from morph_addon.ffd import binding
+    old = binding.STREAM_THREADS
     try:
         for _ in range(repeat):
             for th in threads:
-                os.environ["MORPH_THREADS"] = str(th)
+                binding.STREAM_THREADS = th
                 for case, cp in (("one point displaced", one), ("every point", every)):
                     t0 = time.perf_counter()
                     ffd.apply(pts, *box, cp, dtype=np.float32, out_dtype=np.float32)
                     times.setdefault((th, case), []).append(time.perf_counter() - t0)
     finally:
-        if old is None:
-            os.environ.pop("MORPH_THREADS", None)
-        else:
-            os.environ["MORPH_THREADS"] = old
+        binding.STREAM_THREADS = old
     return [(th, case, float(np.median(t)) * 1e3) for (th, case), t in times.items()]
 
 

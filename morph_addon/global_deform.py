@@ -249,7 +249,7 @@ def _taper(pts, dtype, start_scale, end_scale, limits):
             return True
         return _all_finite(xo, yo)
 
-    out = np.empty_like(p)
+    out = np.empty(p.shape, dtype=p.dtype)
     return _finish(out, _run(p, out, block), func, dtype)
 
 
@@ -281,17 +281,26 @@ def _twist(pts, dtype, k, limits):
     clamp = None if lim is None else _dtype_limits(lim, p.dtype)
     a, b = _other_axes(ax)
 
-    out = np.empty_like(p)
+    out = np.empty(p.shape, dtype=p.dtype)     # C order: the pair views need it
     # The rotated pair is adjacent in each row about Z (x, y) and X (y, z): one complex
     # number w = a + ib per row, and w' = w e^(i theta) is one complex product on a strided
     # complex view of the output (the same four products and two sums per row, in numpy's
-    # complex loop: several times faster than four strided real ones). About Y the pair
+    # complex loop: faster than four strided real ones). About Y the pair
     # (z, x) is not adjacent: each coordinate on its own.
     pair = _pair_view(out, a) if ax != 1 and p.shape[0] else None
     source = _pair_view(p, a) if pair is not None and p.flags.c_contiguous else None
     # A rotation keeps |w| (to rounding): with every input coordinate below half the
-    # type's largest value the result is finite (no check of the result needed).
-    safe = pts.bound() < float(np.finfo(p.dtype).max) / 2.0
+    # type's largest value and every angle finite (|k| times the largest clamped axis
+    # coordinate, k itself in the type) the result is finite (no check of it needed).
+    big = float(np.finfo(p.dtype).max) / 2.0
+    if p.shape[0]:
+        z_lo, z_hi = pts.extent()
+        if clamp is not None:
+            z_lo, z_hi = (min(max(z, clamp[0]), clamp[1]) for z in (z_lo, z_hi))
+        reach = max(abs(z_lo), abs(z_hi))
+    else:
+        reach = 0.0
+    safe = pts.bound() < big and abs(k) < big and abs(k) * reach < big
     column = pts.column()
 
     def angles(z):
@@ -423,7 +432,8 @@ def _bend(pts, dtype, k, center, limits, direction):
         abs(min(max(y_min, clamp[0]), clamp[1])), abs(min(max(y_max, clamp[0]), clamp[1])))
     size = pts.bound() + reach_hat + abs(y0)
     limit = float(np.finfo(p.dtype).max) / 16.0
-    finite = size < limit and abs(k) * size < limit
+    # (k itself must fit the type too: the products with k run in it)
+    finite = size < limit and abs(k) < limit and abs(k) * size < limit
 
     def spine(yv):
         yh = np.clip(yv, *clamp) if clamp is not None else yv
@@ -442,16 +452,21 @@ def _bend(pts, dtype, k, center, limits, direction):
             omc_k *= half
             omc_k *= d                              # (1 - cos(theta))/k
         else:
-            zero = theta == 0.0
+            # theta 0, or so small (subnormal) that theta/2 is 0: the quotients' limits
+            zero = half == 0.0
+            some_zero = bool(zero.any())
             safe = theta.copy()
-            if zero.any():
-                np.copyto(safe, 1.0, where=zero)    # sin(x)/x = 0/1 where d = 0
+            if some_zero:
+                np.copyto(safe, 1.0, where=zero)
             sin_k = s / safe
             sin_k *= d
             safe *= 0.5
             omc_k = h / safe
             omc_k *= h
             omc_k *= d
+            if some_zero:
+                np.copyto(sin_k, d, where=zero)     # d sin(theta)/theta -> d
+                np.copyto(omc_k, 0.0, where=zero)   # d sin^2(theta/2)/(theta/2) -> 0
         omc = h * h
         omc *= 2.0                                  # 1 - cos(theta)
         sin_k -= d                                  # sin(theta)/k - d
@@ -483,7 +498,7 @@ def _bend(pts, dtype, k, center, limits, direction):
         out[rows, other] = p[rows, other]
         return finite or _all_finite(yo, zo)
 
-    out = np.empty_like(p)
+    out = np.empty(p.shape, dtype=p.dtype)
     return _finish(out, _run(p, out, block, _workers(pts)), func, dtype)
 
 
@@ -511,7 +526,7 @@ class Binding:
         func = "Binding"
         arr = _validate.points(co, func)
         ax = _validate.axis_index(axis, func)
-        p = np.array(_validate.working(arr), copy=True)
+        p = np.array(_validate.working(arr), copy=True, order="C")
         p.flags.writeable = False
         self._points = _Points(p, ax)
         self._dtype = arr.dtype if arr.dtype.kind == "f" else np.dtype(np.float64)

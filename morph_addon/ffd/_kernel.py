@@ -39,9 +39,9 @@ from .. import parallel
 # hand-off costs milliseconds on a busy machine); the threads here are ours.
 _GEMM_MACS = 2 * 65536 * 4 - 1
 # Displacement entries below this fraction of the largest are dropped, by item size (far
-# below the rounding: float32's is 6e-8 of it; keeps the products out of the subnormal
-# range). For float32 this also drops the rounding noise of control points carried from the
-# lattice's space into the object's (about 1e-16 of the coordinates): they count as unmoved.
+# below the rounding: float32's is 6e-8 of it). For float32 this also drops the rounding noise
+# of control points carried from the lattice's space into the object's (about 1e-16 of the
+# coordinates): they count as unmoved.
 _TINY_DELTA = {4: 1e-9, 8: 1e-150}
 # Multiply-adds per point and displaced control point of the sparse sum (2 products for the
 # weight, 3 in the matrix product), and the weight of one element-wise multiply-add against
@@ -51,7 +51,8 @@ _SPARSE_SLOWDOWN = 3
 # Bytes of the per-block outer-product buffer (the block size follows from it).
 _BLOCK_BYTES = 2 << 20
 _MIN_BLOCK, _MAX_BLOCK = 256, 16384
-# Points per block of the sparse sum (its K weight rows stay in the core's cache).
+# Points per block of the sparse sum at most (its K weight rows take at most _BLOCK_BYTES:
+# fewer points per block when many control points are displaced).
 _SPARSE_BLOCK = 16384
 
 # Points per thread below which a deform runs in the calling thread only.
@@ -160,12 +161,13 @@ def displace(tables, delta, out, rows=None, weight=None, threads=None):
     degrees = disp.degrees
     narrow = out.dtype == np.float32 and dtype == np.float32
     if disp.sparse:
-        block, sub = _SPARSE_BLOCK, _SPARSE_BLOCK
+        count = disp.points.shape[0]
+        block = min(_SPARSE_BLOCK, max(_MIN_BLOCK, _BLOCK_BYTES // (count * dtype.itemsize)))
+        sub = block
         # the table row of each displaced point's index, per axis (tables of every index,
         # or of disp.rows only)
         where = [disp.points[:, ax] if tables[ax].shape[0] == degrees[ax] + 1
                  else np.searchsorted(disp.rows[ax], disp.points[:, ax]) for ax in range(3)]
-        count = disp.points.shape[0]
     else:
         a, b, f = plan(degrees)
         ta, tb, tf = tables[a], tables[b], tables[f]

@@ -20,6 +20,10 @@ from .volume import _bernstein_rows, _face_normals, _local, _local_rows, _rest
 _BIND_BLOCK = 16384
 # Points per thread below which a bind runs in the calling thread only.
 _PARALLEL_BIND = 65536
+# Threads of a streamed FFD (``apply``): each block is many short numpy calls, and two threads
+# contend for the interpreter more than they gain, with one displaced point or all of them
+# (bench/ffd_core.py --stream compares thread counts through this setting).
+STREAM_THREADS = 1
 
 # Table entries below these (by table item size) are stored as 0: their weight is far below
 # the tables' rounding, and products of such values would be subnormal numbers, which
@@ -366,10 +370,7 @@ def _stream(p, o, s, t, u, cp, degrees, outside, falloff, dtype, out_dtype, func
             _kernel.displace(tables, disp, out[lo:hi], idx, w, threads=1)
         return inside
 
-    # One thread: each block is many short numpy calls, and two threads contend for the
-    # interpreter more than they gain, with one displaced point or all of them
-    # (bench/ffd_core.py --stream).
-    inside = sum(parallel.run_chunks(chunk, n, _PARALLEL_BIND, workers=1))
+    inside = sum(parallel.run_chunks(chunk, n, _PARALLEL_BIND, workers=STREAM_THREADS))
     return out, inside
 
 

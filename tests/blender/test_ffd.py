@@ -354,6 +354,11 @@ class TestFewPointsMoved(FFDTestCase):
         moved[1, 2, 1] = True
         np.testing.assert_array_equal(control[~moved], exact[~moved])
         self.assertGreater(np.abs(control[1, 2, 1] - exact[1, 2, 1]).max(), 0.1)
+        # so the core sums over that one point alone
+        kernel = core("ffd._kernel")
+        disp = kernel.Displacement(control - exact, np.float32)
+        self.assertTrue(disp.sparse)
+        self.assertEqual(disp.points.tolist(), [[1, 2, 1]])
         # Blender's own rest points are not exactly there (float32): without the snap they
         # would count as displaced
         blender_rest = world(np.array(lat.matrix_world), lattice_grid(lat, "co"))

@@ -22,11 +22,16 @@ def _points(n, seed, spread):
 
 
 def _with_threads(threads, make):
+    """``make()`` with ``threads`` threads for bindings (MORPH_THREADS) and streamed FFDs
+    (binding.STREAM_THREADS, one by default)."""
     saved = os.environ.get("MORPH_THREADS")
+    saved_stream = binding_module.STREAM_THREADS
     os.environ["MORPH_THREADS"] = str(threads)
+    binding_module.STREAM_THREADS = threads
     try:
         return make()
     finally:
+        binding_module.STREAM_THREADS = saved_stream
         if saved is None:
             os.environ.pop("MORPH_THREADS", None)
         else:

@@ -173,6 +173,22 @@ class TestSparseSum(unittest.TestCase):
         np.testing.assert_allclose(self._factored(lambda: b._deform(cp, threads=1)), one,
                                    rtol=0, atol=1e-6)
 
+    def test_memory_bounded_with_many_displaced_points(self):
+        # 17^3 with a thousand displaced points is still summed sparsely: the weight rows of
+        # a block stay within the kernel's block budget, not K rows of a full block
+        import tracemalloc
+        pts = _points(20000, seed=13)
+        b = ffd.FFD(pts, *BOX, (16, 16, 16))
+        cp = self._displaced(b.rest_control_points, 1000, seed=2)
+        self.assertTrue(_kernel.Displacement(cp - b.rest_control_points, np.float32).sparse)
+        tracemalloc.start()
+        try:
+            b._deform(cp, threads=1, out_dtype=np.float32)
+            peak = tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+        self.assertLess(peak, 3 * _kernel._BLOCK_BYTES + 2 * pts.nbytes)
+
     def test_choice_follows_the_cost(self):
         rest = ffd.lattice_points(*BOX, 3, 3, 3)
         few = _kernel.Displacement(self._displaced(rest, 2, seed=1) - rest, np.float32)

@@ -77,6 +77,52 @@ class TestBinding(unittest.TestCase):
             per_row = gd.twist(points, 1.3)
         np.testing.assert_allclose(b.twist(1.3), per_row, rtol=0, atol=1e-6)
 
+    def test_runs_give_the_per_row_values(self):
+        # values made once per run and repeated equal those made row by row (to rounding)
+        points = _grid(61, np.float64)
+        with mock.patch.object(gd, "_BLOCK", 333):
+            by_run = [bound(gd.Binding(points, 2), 2) for _, bound, _ in CASES]
+            with mock.patch.object(gd, "_RUNS_FRACTION", 10 ** 9):      # no runs at all
+                self.assertEqual(gd.Binding(points, 2)._points.runs(), ())
+                by_row = [bound(gd.Binding(points, 2), 2) for _, bound, _ in CASES]
+        for (label, _, _), a, b in zip(CASES, by_run, by_row):
+            with self.subTest(case=label):
+                np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
+
+    def test_any_memory_layout(self):
+        # Fortran-ordered and strided inputs give the C-ordered input's arrays
+        base = _scattered(500, np.float64, seed=9)
+        for layout in (np.asfortranarray(base), np.repeat(base, 2, axis=0)[::2]):
+            for label, bound, free in CASES:
+                with self.subTest(case=label, contiguous=layout.flags.c_contiguous):
+                    np.testing.assert_array_equal(free(layout, 2), free(base, 2))
+                    np.testing.assert_array_equal(bound(gd.Binding(layout, 2), 2),
+                                                  free(base, 2))
+
+    def test_never_a_non_finite_result(self):
+        # angles that overflow or underflow: a finite result or ValueError, never NaN
+        f64 = np.array([[1.0, 0.0, 1e10], [1.0, 0.0, 0.0]])
+        f32 = np.array([[1.0, 0.0, 1e-3], [1.0, 0.0, 0.0]], dtype=np.float32)
+        calls = (
+            lambda: gd.twist(f64, 1e300), lambda: gd.twist(f32, 1e39),
+            lambda: gd.twist(f32, 1e30), lambda: gd.Binding(f64).twist(1e300),
+            lambda: gd.bend(f32, 1e39), lambda: gd.Binding(f32).bend(1e39),
+            lambda: gd.bend(np.array([[0.0, 0.0, 5e-324], [0.0, 0.0, 1.0]]), 1.0),
+            lambda: gd.bend(np.array([[0.0, 0.0, 1e-45], [0.0, 0.0, 1.0]], np.float32), 1.0),
+            lambda: gd.bend(f64, 1e300, limits=(-math.inf, 1e300)),
+        )
+        for index, call in enumerate(calls):
+            with self.subTest(call=index):
+                try:
+                    out = call()
+                except ValueError as exc:
+                    self.assertIn("not finite", str(exc))
+                else:
+                    self.assertTrue(np.isfinite(out).all())
+        # the subnormal spine point stays (its angle is below any rounding)
+        out = gd.bend(np.array([[0.0, 0.0, 5e-324], [0.0, 0.0, 1.0]]), 1.0)
+        np.testing.assert_array_equal(out[0], [0.0, 0.0, 5e-324])
+
     def test_input_kept_and_not_mutated(self):
         points = _grid(20, np.float64)
         before = points.copy()

@@ -88,6 +88,16 @@ class _Points:
             self._extent = (float(v.min()), float(v.max()))
         return self._extent
 
+    def reach(self, clamp=None):
+        """The largest ``|axis coordinate|`` once clamped into ``clamp = (lo, hi)`` (None:
+        not clamped), from the extent (a float; 0 for no points)."""
+        if self.p.shape[0] == 0:
+            return 0.0
+        ends = self.extent()
+        if clamp is not None:
+            ends = tuple(min(max(z, clamp[0]), clamp[1]) for z in ends)
+        return max(abs(ends[0]), abs(ends[1]))
+
     def bound(self):
         """The largest ``|coordinate|`` (a float)."""
         if self._bound is None:
@@ -293,14 +303,7 @@ def _twist(pts, dtype, k, limits):
     # type's largest value and every angle finite (|k| times the largest clamped axis
     # coordinate, k itself in the type) the result is finite (no check of it needed).
     big = float(np.finfo(p.dtype).max) / 2.0
-    if p.shape[0]:
-        z_lo, z_hi = pts.extent()
-        if clamp is not None:
-            z_lo, z_hi = (min(max(z, clamp[0]), clamp[1]) for z in (z_lo, z_hi))
-        reach = max(abs(z_lo), abs(z_hi))
-    else:
-        reach = 0.0
-    safe = pts.bound() < big and abs(k) < big and abs(k) * reach < big
+    safe = pts.bound() < big and abs(k) < big and abs(k) * pts.reach(clamp) < big
     column = pts.column()
 
     def angles(z):
@@ -428,9 +431,7 @@ def _bend(pts, dtype, k, center, limits, direction):
     # (sin theta)/k, (1 - cos theta)/k at most |d| in size, so every term is at most a few
     # times B + H + |y0|; with that and |k| times it far below the type's largest value
     # (theta finite) the result is finite: no check needed.
-    reach_hat = max(abs(y_min), abs(y_max)) if clamp is None else max(
-        abs(min(max(y_min, clamp[0]), clamp[1])), abs(min(max(y_max, clamp[0]), clamp[1])))
-    size = pts.bound() + reach_hat + abs(y0)
+    size = pts.bound() + pts.reach(clamp) + abs(y0)
     limit = float(np.finfo(p.dtype).max) / 16.0
     # (k itself must fit the type too: the products with k run in it)
     finite = size < limit and abs(k) < limit and abs(k) * size < limit

@@ -104,7 +104,6 @@ class Displacement:
     def __init__(self, delta, dtype):
         dtype = np.dtype(dtype)
         self.degrees = tuple(d - 1 for d in delta.shape[:3])
-        self.dtype = dtype
         self.scale = float(np.abs(delta).max()) if delta.size else 0.0
         self.sparse = False
         self.rows = tuple(np.arange(d + 1) for d in self.degrees)
@@ -228,17 +227,13 @@ def displace(tables, delta, out, rows=None, weight=None, threads=None):
                 factor = None
             else:
                 factor = scale if weight is None else scale * weight[lo:hi]
-            if rows is None:
-                block_out = out[lo:hi]
-                for x in range(3):
-                    col = block_out[:, x]
-                    np.add(col, d[x] if factor is None else d[x] * factor, out=col,
-                           casting="unsafe")
-            else:
-                r = rows[lo:hi]
-                for x in range(3):
-                    col = out[:, x]
-                    col[r] += d[x] if factor is None else d[x] * factor
+            for x in range(3):
+                add = d[x] if factor is None else d[x] * factor
+                if rows is None:
+                    col = out[lo:hi, x]
+                    np.add(col, add, out=col, casting="unsafe")
+                else:
+                    out[rows[lo:hi], x] += add
 
     if threads is None:
         threads = THREADS

@@ -351,7 +351,6 @@ def _stream(p, o, s, t, u, cp, degrees, outside, falloff, dtype, out_dtype, func
     use_falloff = outside == "FALLOFF" and falloff > 0.0
     tiny = _TINY[dtype.itemsize]
     moves = disp.scale != 0.0
-    which = disp.rows if disp.sparse else (None, None, None)
 
     def chunk(sl):
         inside = 0
@@ -365,7 +364,7 @@ def _stream(p, o, s, t, u, cp, degrees, outside, falloff, dtype, out_dtype, func
             tables = []
             for ax in range(3):
                 table = np.empty((len(disp.rows[ax]), m), dtype=dtype)
-                _bernstein_rows(degrees[ax], stu[ax], table, tiny, which[ax])
+                _bernstein_rows(degrees[ax], stu[ax], table, tiny, disp.rows[ax])
                 tables.append(table)
             _kernel.displace(tables, disp, out[lo:hi], idx, w, threads=1)
         return inside

@@ -258,16 +258,18 @@ def core(call, *args, **kwargs):
         raise DeformerError(user_message(str(exc))) from None
 
 
-def axis_binding(ctx, d, co, axis):
-    """The core's ``global_deform.Binding`` of ``co`` along ``axis`` for deformer ``d``,
-    kept between frames while ``co`` holds the same points (the rest shape: what depends
-    on the points alone is prepared once); None when ``co`` changes every frame (after an
-    animated deformer): then the caller uses the core's function, which prepares the same
-    things for one call."""
+def axis_deform(ctx, d, co, axis, name, *args, **kwargs):
+    """``global_deform.<name>`` (taper, twist or bend) of ``co`` along ``axis`` for deformer
+    ``d``, through the core's ``global_deform.Binding`` of ``co`` kept between frames while
+    ``co`` holds the same points (the rest shape: what depends on the points alone is
+    prepared once), or through the function when ``co`` changes every frame (after an
+    animated deformer: the function prepares the same things for one call, with the same
+    result)."""
     key = ("axis", axis)
     if not ctx.force and ctx.cache.streams(d.uid, co, key):
-        return None
-    return ctx.cache.binding(d.uid, co, key, lambda: core(global_deform.Binding, co, axis))
+        return core(getattr(global_deform, name), co, *args, axis=axis, **kwargs)
+    bound = ctx.cache.binding(d.uid, co, key, lambda: core(global_deform.Binding, co, axis))
+    return core(getattr(bound, name), *args, **kwargs)
 
 
 def relative(matrix, world):

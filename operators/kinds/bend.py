@@ -4,8 +4,7 @@ curvature k from Bend Center on."""
 
 from bpy.props import EnumProperty, FloatProperty
 
-from ...morph_addon import global_deform
-from .base import (AXES, AXIS_INDEX, DeformerError, Kind, axis_binding, core, draw_frame,
+from .base import (AXES, AXIS_INDEX, DeformerError, Kind, axis_deform, draw_frame,
                    draw_limits, reevaluate)
 
 
@@ -41,14 +40,9 @@ class Bend(Kind):
     def deform(self, d, co, ctx):
         if d.bend_direction == d.axis:
             raise DeformerError("Direction must differ from Axis")
-        axis = AXIS_INDEX[d.axis]
-        bound = axis_binding(ctx, d, co, axis)
-        if bound is None:
-            return core(global_deform.bend, co, d.bend_rate, center=d.bend_center,
-                        limits=self.limits(d), axis=axis,
-                        direction=AXIS_INDEX[d.bend_direction])
-        return core(bound.bend, d.bend_rate, center=d.bend_center, limits=self.limits(d),
-                    direction=AXIS_INDEX[d.bend_direction])
+        return axis_deform(ctx, d, co, AXIS_INDEX[d.axis], "bend", d.bend_rate,
+                           center=d.bend_center, limits=self.limits(d),
+                           direction=AXIS_INDEX[d.bend_direction])
 
     def draw(self, layout, obj, d):
         draw_frame(layout, d)

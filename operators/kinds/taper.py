@@ -4,9 +4,7 @@ Start to End Scale: x' = s x, y' = s y."""
 
 from bpy.props import FloatProperty
 
-from ...morph_addon import global_deform
-from .base import (AXIS_INDEX, Kind, axis_binding, core, draw_frame, draw_limits,
-                   reevaluate)
+from .base import AXIS_INDEX, Kind, axis_deform, draw_frame, draw_limits, reevaluate
 
 
 class Taper(Kind):
@@ -34,13 +32,8 @@ class Taper(Kind):
     }
 
     def deform(self, d, co, ctx):
-        axis = AXIS_INDEX[d.axis]
-        bound = axis_binding(ctx, d, co, axis)
-        if bound is None:
-            return core(global_deform.taper, co, axis=axis, start_scale=d.start_scale,
-                        end_scale=d.end_scale, limits=self.limits(d))
-        return core(bound.taper, start_scale=d.start_scale, end_scale=d.end_scale,
-                    limits=self.limits(d))
+        return axis_deform(ctx, d, co, AXIS_INDEX[d.axis], "taper", start_scale=d.start_scale,
+                           end_scale=d.end_scale, limits=self.limits(d))
 
     def draw(self, layout, obj, d):
         draw_frame(layout, d)

@@ -4,9 +4,7 @@ x' = x cos kz - y sin kz, y' = x sin kz + y cos kz."""
 
 from bpy.props import FloatProperty
 
-from ...morph_addon import global_deform
-from .base import (AXIS_INDEX, Kind, axis_binding, core, draw_frame, draw_limits,
-                   reevaluate)
+from .base import AXIS_INDEX, Kind, axis_deform, draw_frame, draw_limits, reevaluate
 
 
 class Twist(Kind):
@@ -26,12 +24,8 @@ class Twist(Kind):
     }
 
     def deform(self, d, co, ctx):
-        axis = AXIS_INDEX[d.axis]
-        bound = axis_binding(ctx, d, co, axis)
-        if bound is None:
-            return core(global_deform.twist, co, d.twist_factor, axis=axis,
-                        limits=self.limits(d))
-        return core(bound.twist, d.twist_factor, limits=self.limits(d))
+        return axis_deform(ctx, d, co, AXIS_INDEX[d.axis], "twist", d.twist_factor,
+                           limits=self.limits(d))
 
     def draw(self, layout, obj, d):
         draw_frame(layout, d)

@@ -137,8 +137,10 @@ def sparse_pays(moved, degrees):
     return moved * _SPARSE_MACS * _SPARSE_SLOWDOWN < multiply_adds(1, degrees)
 
 
-def displace(tables, delta, out, rows=None, weight=None, threads=None):
-    """``out[rows] += weight * sum_ijk A_i B_j C_k delta_ijk`` in place (see the module).
+def displace(tables, delta, out, rows=None, weight=None, threads=None, base=None):
+    """``out[rows] += weight * sum_ijk A_i B_j C_k delta_ijk`` in place (see the module);
+    with ``base`` (``(N, 3)``, only when ``rows`` is None) ``out = base + ...`` instead:
+    ``out``'s values are not read (it may be ``np.empty``), each column is written once.
 
     ``tables``: three ``(deg+1, M)`` C-contiguous arrays of one float dtype (row ``i`` holds
     ``B_i`` of every point; the products run in that dtype), or, for a sparse
@@ -147,14 +149,22 @@ def displace(tables, delta, out, rows=None, weight=None, threads=None):
     ``out``: ``(N, 3)`` float64 or float32 (the sums are
     added in ``out``'s type: float32 keeps the whole frame in float32); ``rows``: None (``M == N``,
     column ``r`` of the tables is point ``r``) or ``(M,)`` distinct indices into ``out``;
-    ``weight``: None or ``(M,)`` float64.
+    ``weight``: None or ``(M,)`` float64. Each sum is added in the type numpy's promotion
+    of ``out``'s and the sum's dtypes gives (with or without ``base``: the same values).
     """
+    if base is not None and rows is not None:
+        raise ValueError("displace: base needs every point evaluated (rows None)")
+    if base is not None and base.dtype != out.dtype:
+        # rounded to out's type first, as a copy would be: the same values either way
+        np.copyto(out, base, casting="unsafe")
+        base = None
     n_eval = tables[0].shape[1]
-    if n_eval == 0:
-        return out
     dtype = tables[0].dtype
-    disp = delta if isinstance(delta, Displacement) else Displacement(delta, dtype)
-    if disp.scale == 0.0:
+    disp = (delta if isinstance(delta, Displacement) or n_eval == 0
+            else Displacement(delta, dtype))
+    if n_eval == 0 or disp.scale == 0.0:
+        if base is not None:
+            np.copyto(out, base, casting="unsafe")
         return out
     scale = disp.scale
     degrees = disp.degrees
@@ -231,7 +241,11 @@ def displace(tables, delta, out, rows=None, weight=None, threads=None):
                 add = d[x] if factor is None else d[x] * factor
                 if rows is None:
                     col = out[lo:hi, x]
-                    np.add(col, add, out=col, casting="unsafe")
+                    if base is None:
+                        np.add(col, add, out=col, casting="unsafe")
+                    else:           # one pass instead of a copy of base and an add
+                        np.add(base[lo:hi, x], add, out=col, casting="unsafe",
+                               dtype=np.result_type(out.dtype, add.dtype))
                 else:
                     out[rows[lo:hi], x] += add
 

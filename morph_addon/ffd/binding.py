@@ -253,16 +253,36 @@ class FFD:
         cp = _control_points(control_points, "FFD.deform", degrees=self._degrees)
         out_dtype = _float_dtype(out_dtype, "FFD.deform")
         with np.errstate(over="ignore", invalid="ignore"):   # e.g. float32 tables: checked
-            out = self._deform(cp, out_dtype=out_dtype)
+            out, bound = self._deform(cp, out_dtype=out_dtype, with_bound=True)
+        if bound < np.finfo(out_dtype).max / 4:
+            return out          # finite: no value can exceed the bound (see _deform)
         return _finite_result(out, "FFD.deform", "deformed points")
 
-    def _deform(self, cp, threads=None, out_dtype=np.float64):
-        out = np.array(self._p, dtype=out_dtype)
+    def _deform(self, cp, threads=None, out_dtype=np.float64, with_bound=False):
+        """The deformed points; ``with_bound``: ``(points, bound)`` with ``bound`` a bound
+        on their magnitude, ``max |p| + 2 max |P - P_rest|`` (each point moves by
+        ``w sum B D``, ``0 <= w <= 1``, Bernstein weights of sum 1: at most ``max |D|``, the
+        factor 2 covering the rounding; the bound is infinite if ``D`` overflowed)."""
+        n_eval = self._tables[0].shape[1]
         delta = cp - self._rest
-        if self._tables[0].shape[1] and delta.any():
-            _kernel.displace(self._tables, delta, out, self._rows, self._weight,
-                             threads=threads)
-        return out
+        disp = _kernel.Displacement(delta, self._dtype) if n_eval else None
+        moves = disp is not None and disp.scale != 0.0
+        if moves and self._rows is None:
+            # every point is evaluated: the sum is added to the bound points as each column
+            # is written (no copy of them first)
+            out = np.empty(self._p.shape, dtype=out_dtype)
+            _kernel.displace(self._tables, disp, out, None, self._weight, threads=threads,
+                             base=self._p)
+        else:
+            out = np.array(self._p, dtype=out_dtype)
+            if moves:
+                _kernel.displace(self._tables, disp, out, self._rows, self._weight,
+                                 threads=threads)
+        if not with_bound:
+            return out
+        if self._reach is None:
+            self._reach = float(np.abs(self._p).max()) if self._n else 0.0
+        return out, self._reach + 2.0 * (disp.scale if moves else 0.0)
 
     def _table_rows(self, idx):
         """Table rows of the points ``idx`` (-1 where the point is kept unchanged)."""
@@ -453,4 +473,5 @@ def _bind(p, o, s, t, u, degrees, outside, falloff, dtype, func):
         "_weight": None if weight is None else _frozen(weight),
         "_tables": tables,
         "_rest": _frozen(_rest(o, s, t, u, degrees)),
+        "_reach": None,             # max |p|, found by the first deform that needs it
     }

@@ -10,6 +10,7 @@ from bpy.props import EnumProperty, FloatProperty, PointerProperty
 import bpy
 
 from ...morph_addon import ffd
+from ...morph_addon._validate import all_finite
 from .. import budget
 from .. import lattice as lattices
 from .base import (DeformerError, Kind, affine, check_invertible, control_object, core,
@@ -29,6 +30,9 @@ class FreeForm(Kind):
                    "map controlled by a Blender Lattice object (techniques §5)")
     params = ('ffd_outside', 'ffd_falloff')
     uses_frame = False
+    # the core refuses non-finite results; the falloff paths' return to object space is
+    # checked here (_object_space)
+    finite_output = True
     add_operator = "morph.add_ffd"
     controls = ("lattice_object", "ffd_final", "ffd_parent")
     overlay_toggle = ("show_ffd_cage", "FFD Cages",
@@ -187,7 +191,7 @@ class FreeForm(Kind):
             return out
         out = core(ffd.apply, affine(co, world, np.float64), *world_tool,
                    outside=d.ffd_outside, falloff=d.ffd_falloff, dtype=np.float32)
-        return affine(out, np.linalg.inv(world), np.float64).astype(co.dtype, copy=False)
+        return _object_space(out, world, co.dtype)
 
     @staticmethod
     def binding_control(binding, control_world, world):
@@ -264,7 +268,18 @@ class WorldBinding:
 
     def deform(self, control_local, out_dtype=np.float64):
         out = self.binding.deform(affine(control_local, self.world, np.float64))
-        return affine(out, np.linalg.inv(self.world), np.float64).astype(out_dtype, copy=False)
+        return _object_space(out, self.world, out_dtype)
+
+
+def _object_space(out, world, dtype):
+    """World points ``out`` in the object's space as ``dtype``, refused when not finite (a
+    huge world placement can overflow there, or in float32)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        back = affine(out, np.linalg.inv(world), np.float64).astype(dtype, copy=False)
+    if not all_finite(back):
+        raise DeformerError("its result is not finite in the object's space (check the "
+                            "object's and the lattice's transforms): it is skipped")
+    return back
 
 
 KIND = FreeForm()

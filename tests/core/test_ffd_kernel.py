@@ -115,6 +115,84 @@ class TestKernel(unittest.TestCase):
         self.assertFalse(np.shares_memory(out, pts))
 
 
+class TestBase(unittest.TestCase):
+    """``displace(..., base=p)`` writes ``p + sum`` in one pass: the very values of copying
+    ``p`` and adding the sum, for every sum, weight and type."""
+
+    def _pair(self, tables, disp, p, out_dtype, weight=None, threads=1):
+        added = np.array(p, dtype=out_dtype)
+        _kernel.displace(tables, disp, added, None, weight, threads=threads)
+        fused = np.full(p.shape, np.nan, dtype=out_dtype)     # never read
+        _kernel.displace(tables, disp, fused, None, weight, threads=threads, base=p)
+        return added, fused
+
+    def test_same_values_as_copy_then_add(self):
+        r = np.random.default_rng(21)
+        n = 5000
+        for tdtype in (np.float32, np.float64):
+            tables = [np.ascontiguousarray(r.random((4, n)), dtype=tdtype) for _ in range(3)]
+            for pdtype in (np.float32, np.float64):
+                p = (r.standard_normal((n, 3)) * 10).astype(pdtype)
+                for out_dtype in (np.float32, np.float64):
+                    for moved in (64, 1):           # the factored and the sparse sum
+                        delta = np.zeros((4, 4, 4, 3))
+                        delta.reshape(-1, 3)[:moved] = r.standard_normal((moved, 3))
+                        for weight in (None, r.random(n)):
+                            for threads in (1, 2):
+                                with self.subTest(tdtype=tdtype, pdtype=pdtype,
+                                                  out=out_dtype, moved=moved,
+                                                  weight=weight is not None, threads=threads):
+                                    added, fused = self._pair(tables, delta, p, out_dtype,
+                                                              weight, threads)
+                                    np.testing.assert_array_equal(fused, added)
+
+    def test_nothing_moved_copies_the_base(self):
+        r = np.random.default_rng(22)
+        tables = [np.ascontiguousarray(r.random((4, 50)), dtype=np.float32) for _ in range(3)]
+        p = r.standard_normal((50, 3)).astype(np.float32)
+        added, fused = self._pair(tables, np.zeros((4, 4, 4, 3)), p, np.float64)
+        np.testing.assert_array_equal(fused, p.astype(np.float64))
+        np.testing.assert_array_equal(added, fused)
+
+    def test_base_needs_every_point(self):
+        tables = [np.ones((2, 3), dtype=np.float32)] * 3
+        with self.assertRaises(ValueError):
+            _kernel.displace(tables, np.ones((2, 2, 2, 3)), np.empty((5, 3)),
+                             rows=np.array([0, 2, 4]), base=np.zeros((5, 3)))
+
+
+class TestFiniteness(unittest.TestCase):
+    """A deform whose result cannot overflow (``max |p| + 2 max |P - P_rest|`` far below the
+    type's largest value) skips the finiteness pass; one that can is still checked."""
+
+    def test_overflow_is_still_reported(self):
+        pts = np.array([[0.5, 0.5, 0.5], [0.1, 0.2, 0.3]]) * 3.0e38
+        box = ((0.0, 0.0, 0.0), (3.4e38, 0.0, 0.0), (0.0, 3.4e38, 0.0), (0.0, 0.0, 3.4e38))
+        for dtype in (np.float32, np.float64):
+            b = ffd.FFD(pts.astype(dtype), *box, (1, 1, 1), dtype=dtype)
+            cp = b.rest_control_points
+            cp[..., 0] += 3.0e38                    # pushes x past float32's largest value
+            with self.subTest(dtype=dtype):
+                with self.assertRaisesRegex(ValueError, "overflow"):
+                    b.deform(cp, out_dtype=np.float32)
+                out = b.deform(cp, out_dtype=np.float64)   # float64 holds it
+                self.assertTrue(np.isfinite(out).all())
+                np.testing.assert_allclose(out[:, 0], pts[:, 0] + 3.0e38, rtol=1e-6)
+
+    def test_bounded_deform_skips_the_check(self):
+        pts = _points(2000, seed=23)
+        b = ffd.FFD(pts, *BOX, (3, 3, 3))
+        cp = b.rest_control_points + np.random.default_rng(24).normal(0, 0.5, (4, 4, 4, 3))
+        calls = []
+        real = ffd.binding._finite_result
+        with mock.patch.object(ffd.binding, "_finite_result",
+                               lambda *a: calls.append(1) or real(*a)):
+            out = b.deform(cp, out_dtype=np.float32)
+        self.assertEqual(calls, [])
+        np.testing.assert_allclose(out, _brute(b.stu, cp), atol=1e-5)
+        self.assertTrue(np.isfinite(out).all())
+
+
 class TestSparseSum(unittest.TestCase):
     """A lattice with few displaced points is summed over those alone (the kernel's sparse
     sum): the same deformation as the factored sum over every point, and as the brute force."""

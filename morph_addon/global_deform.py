@@ -388,8 +388,9 @@ def bend(co, k, center=0.0, limits=None, axis=2, direction=0):
 
     It is evaluated in the algebraically equal, singularity-free form (``d = y_hat - y0``)::
 
-        Y = y - sin(theta) z + (sin(theta)/k - d) - (1 - cos(theta)) (y - y_hat)
-        Z = z - (1 - cos(theta)) z + (1 - cos(theta))/k + sin(theta) (y - y_hat)
+        Y = [y + (sin(theta)/k - d) - (1 - cos(theta)) (y - y_hat)] - sin(theta) z
+        Z = cos(theta) z + [(1 - cos(theta))/k + sin(theta) (y - y_hat)]
+        cos(theta)         = 1 - (1 - cos(theta))
         sin(theta)/k       = d * sin(theta) / theta
         (1 - cos(theta))/k = d * sin(theta/2) * sin(theta/2) / (theta/2)
         1 - cos(theta)     = 2 sin(theta/2)**2
@@ -424,7 +425,6 @@ def _bend(pts, dtype, k, center, limits, direction):
         if clamp is not None:
             reach = min(reach, max(abs(clamp[0] - y0), abs(clamp[1] - y0)))
     tiny = abs(k) * reach < 1e-4
-    column = pts.column()
     other = 3 - ax - dr
     # With B the largest |coordinate| and H the largest |y_hat| (y clamped into the limits):
     # |d| <= H + |y0|, |y - y_hat| <= B + H, |sin|, |cos| <= 1 and the quotients
@@ -475,25 +475,32 @@ def _bend(pts, dtype, k, center, limits, direction):
             return s, omc, sin_k, omc_k
         return s, omc, sin_k, omc_k, yv - yh
 
-    values = pts.per_value(spine)
-
-    def block(rows):
-        yv = column[rows]
-        zv = _column(p, rows, dr)
-        parts = values(rows)
+    def terms(yv):
+        # Y = A - sin z and Z = cos z + C with A = y + (sin/k - d) - (1 - cos)(y - y_hat),
+        # cos = 1 - (1 - cos) and C = (1 - cos)/k + sin (y - y_hat): functions of y alone,
+        # made once per run of equal y when there are runs (the same values as per row)
+        parts = spine(yv)
         s, omc, e, omc_k = parts[:4]
-        # computed in contiguous rows, each written once into the output's column (strided
-        # arithmetic is slower); the third coordinate comes with the block's copy
-        t = s * zv
-        yo = np.subtract(yv, t)
-        yo += e                                     # y - sin z + (sin/k - d)
-        t = np.multiply(omc, zv, out=t)
-        zo = np.subtract(zv, t, out=zv)
-        zo += omc_k                                 # z - (1 - cos) z + (1 - cos)/k
+        a = e
+        a += yv
         if len(parts) == 5:
             rest = parts[4]
-            yo -= np.multiply(omc, rest, out=t)
-            zo += np.multiply(s, rest, out=t)
+            a -= omc * rest
+            omc_k += s * rest
+        cos = np.subtract(1.0, omc, out=omc)
+        return a, s, cos, omc_k
+
+    values = pts.per_value(terms)
+
+    def block(rows):
+        a, s, cos, c = values(rows)
+        # computed in contiguous rows, each written once into the output's column (strided
+        # arithmetic is slower); the third coordinate comes with the block's copy
+        zv = _column(p, rows, dr)
+        yo = np.multiply(zv, s)
+        np.subtract(a, yo, out=yo)                  # Y = A - sin z
+        zo = np.multiply(zv, cos, out=zv)
+        zo += c                                     # Z = cos z + C
         out[rows, ax] = yo
         out[rows, dr] = zo
         out[rows, other] = p[rows, other]

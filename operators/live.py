@@ -97,6 +97,18 @@ class ObjectCache:
         self.kept = {}              # kept while the object lives (e.g. last good controls)
         self.applied_notice = None  # why the stack was switched off (result in the mesh)
         self.key_notice = None      # what Morph found about its live key (ownership)
+        self._reference_rows = None  # (reference, its ownership.reference_rows)
+
+    def reference_rows(self):
+        """``ownership.reference_rows`` of :attr:`reference`, kept while it is the same
+        array (a new reading replaces the array; it is never changed in place)."""
+        ref = self.reference
+        if ref is None:
+            return None
+        kept = self._reference_rows
+        if kept is None or kept[0] is not ref:
+            kept = self._reference_rows = (ref, ownership.reference_rows(ref))
+        return kept[1]
 
     def drop_bindings(self):
         self.edges = None
@@ -267,19 +279,21 @@ def user_key_state(obj, depsgraph=None):
 
 
 def read_rest(obj, depsgraph=None, group=None):
-    """(rest float64 (N,3), reference float32 (N,3)) of a mesh object (see module doc).
-    Key values are taken from ``depsgraph``'s copy when given (animated in renders);
-    ``group(name)`` supplies vertex-group weights (cached by the caller)."""
+    """(rest float64 (N,3), reference float32 (N,3), read-only) of a mesh object (see
+    module doc). Key values are taken from ``depsgraph``'s copy when given (animated in
+    renders); ``group(name)`` supplies vertex-group weights (cached by the caller)."""
     mesh = obj.data
     keys = mesh.shape_keys
     if keys is None or keys.reference_key is None:
         ref = read_positions(mesh)
         _check_finite_points(ref, f"the mesh of '{obj.name}'")
+        ref.flags.writeable = False
         return ref.astype(np.float64), ref
     n = len(mesh.vertices)
     reference = keys.reference_key
     ref = read_points(reference.points, n)
     _check_finite_points(ref, f"the reference shape key '{reference.name}' of '{obj.name}'")
+    ref.flags.writeable = False
     rest = ref.astype(np.float64)
     if not keys.use_relative:
         return rest, ref
@@ -732,7 +746,8 @@ def _write(obj, coords, checked=False):
     kb.points.foreach_set("co", coords.ravel())
     cache = _caches.get(object_key(obj))
     ownership.set_live_fingerprint(
-        keys, ownership.fingerprint(coords, None if cache is None else cache.reference))
+        keys, ownership.fingerprint(coords, None if cache is None else cache.reference,
+                                    None if cache is None else cache.reference_rows()))
     if cache is not None:
         cache.live_pointer = kb.as_pointer()
         cache.live_count = len(coords)

@@ -44,17 +44,30 @@ def _spread(n):
     return spread
 
 
-def sample_indices(coords, reference=None):
+def _stride(n):
+    """Peaks are looked for among every stride-th vertex: about 1024 rows, not N."""
+    return max(1, n // 1024)
+
+
+def reference_rows(reference):
+    """The rows of ``reference`` that :func:`sample_indices` compares a write with, as a
+    float32 copy (a caller writing many times against one reference keeps it: the
+    reference's rows are spread over its whole memory, slow to gather every time)."""
+    return np.array(reference[::_stride(len(reference))], dtype=np.float32)
+
+
+def sample_indices(coords, reference=None, rows=None):
     """Indices of the sample vertices of a write: spread over the mesh, plus up to
-    ``_PEAKS`` vertices where ``coords`` differs most from ``reference``."""
+    ``_PEAKS`` vertices where ``coords`` differs most from ``reference`` (``rows``: its
+    :func:`reference_rows`, when the caller has them)."""
     n = len(coords)
     spread = _spread(n)
     if reference is None or reference.shape != coords.shape or n <= _SPREAD:
         return spread
-    # Peaks among every stride-th vertex: a write reads about 1024 sampled rows, not N.
-    stride = max(1, n // 1024)
-    moved = np.abs(np.ascontiguousarray(coords[::stride])
-                   - np.asarray(reference[::stride], dtype=np.float32))
+    stride = _stride(n)
+    if rows is None:
+        rows = np.asarray(reference[::stride], dtype=np.float32)
+    moved = np.abs(np.ascontiguousarray(coords[::stride]) - rows)
     # the largest of the three coordinates (numpy's reduce along a 3-wide axis is slow)
     moved = np.maximum(np.maximum(moved[:, 0], moved[:, 1]), moved[:, 2])
     k = min(_PEAKS, len(moved))
@@ -65,12 +78,13 @@ def sample_indices(coords, reference=None):
                     dtype=np.int64)
 
 
-def fingerprint(coords, reference=None):
-    """The fingerprint (a short string) of writing ``coords`` ((N, 3)) into a key."""
+def fingerprint(coords, reference=None, rows=None):
+    """The fingerprint (a short string) of writing ``coords`` ((N, 3)) into a key
+    (``rows``: :func:`reference_rows` of ``reference``, if known)."""
     c = np.ascontiguousarray(coords, dtype=np.float32).reshape(-1, 3)
     # Only the sampled rows of the reference are read (converted to float32 there).
     ref = None if reference is None else np.asarray(reference).reshape(-1, 3)
-    idx = sample_indices(c, ref)
+    idx = sample_indices(c, ref, rows)
     return f"{_VERSION};{len(c)};{','.join(str(int(i)) for i in idx)};{c[idx].tobytes().hex()}"
 
 

@@ -319,6 +319,51 @@ class TestScriptsThatReplaceTheLiveKey(MorphTestCase):
         self.assertEqual([kb.name for kb in obj.data.shape_keys.key_blocks], ["Basis", "Result"])
 
 
+class TestFingerprintReferenceRows(MorphTestCase):
+    """The live key's fingerprint compares a write with the reference's sampled rows,
+    kept while the reference is the same array: the same fingerprint as gathering them."""
+
+    def test_kept_rows_give_the_same_fingerprint(self):
+        own = addon_module("operators.ownership")
+        r = np.random.default_rng(3)
+        for n in (10, 17, 5000, 70001):
+            ref = r.standard_normal((n, 3)).astype(np.float32)
+            co = ref.copy()
+            co[r.choice(n, min(n, 40), replace=False)] += 1.0
+            with self.subTest(n=n):
+                self.assertEqual(own.fingerprint(co, ref, own.reference_rows(ref)),
+                                 own.fingerprint(co, ref))
+
+    def test_the_cache_keeps_them_for_its_reference_only(self):
+        obj = add_grid(40, 40)
+        activate(obj)
+        d = add_deformer('TWIST', twist_factor=1.0)
+        scene = bpy.context.scene
+        for frame, value in ((1, 0.0), (10, 2.0)):
+            d.twist_factor = value
+            obj.keyframe_insert(d.path_from_id("twist_factor"), frame=frame)
+        scene.frame_set(2)
+        scene.frame_set(3)
+        cache = live()._caches[live().object_key(obj)]
+        ref = cache.reference
+        self.assertFalse(ref.flags.writeable)       # never changed in place
+        rows = cache.reference_rows()
+        scene.frame_set(4)                          # an animated frame: the same reference
+        self.assertIs(cache.reference, ref)
+        self.assertIs(cache.reference_rows(), rows)
+        own = addon_module("operators.ownership")
+        np.testing.assert_array_equal(rows, own.reference_rows(ref))
+        # the Basis edited: a new reference, new rows
+        obj.data.shape_keys.reference_key.data[0].co.z += 0.25
+        live().invalidate(obj)
+        scene.frame_set(5)
+        self.assertIsNot(cache.reference, ref)
+        np.testing.assert_array_equal(cache.reference_rows(),
+                                      own.reference_rows(cache.reference))
+        kb = obj.data.shape_keys.key_blocks[obj.morph.live_key]
+        self.assertEqual(live().live_key(obj), kb)   # the write is still proven Morph's
+
+
 class TestFiniteOrNothing(MorphTestCase):
 
     def setUp(self):

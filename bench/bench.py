@@ -374,7 +374,7 @@ class Split:
     def __init__(self):
         self.live = addon("operators.live")
         self.handlers = addon("operators.handlers")
-        self.handler_ms, self.apply_ms = [0.0], [0.0]
+        self.handler_ms, self.apply_ms, self.core_ms = [0.0], [0.0], [0.0]
         # Morph's handler evaluates every stack in the scene, hidden objects too: while
         # the native side is measured it is switched off, or the native time would
         # include Morph's work on the hidden object.
@@ -403,6 +403,25 @@ class Split:
             finally:
                 split.apply_ms[-1] += (time.perf_counter() - start) * 1000.0
 
+        # The kinds call the numpy core through kinds.base.core (each kind module holds the
+        # name): timing it splits the deformers' time into the core's calls (validation and
+        # maths) and the add-on's Python around them.
+        base = addon("operators.kinds.base")
+        original_core = base.core
+
+        def core(*args, **kwargs):
+            start = time.perf_counter()
+            try:
+                return original_core(*args, **kwargs)
+            finally:
+                split.core_ms[-1] += (time.perf_counter() - start) * 1000.0
+
+        prefix = f"{ADDON}.operators.kinds."
+        self.core_holders = [m for name, m in sys.modules.items()
+                             if name.startswith(prefix) and getattr(m, "core", None) is original_core]
+        self.original_core = original_core
+        for module in self.core_holders:
+            module.core = core
         post[self.index] = handler
         self.live._apply = apply
         return self
@@ -410,6 +429,8 @@ class Split:
     def __exit__(self, *_exc):
         bpy.app.handlers.frame_change_post[self.index] = self.original_handler
         self.live._apply = self.original_apply
+        for module in self.core_holders:
+            module.core = self.original_core
 
     def frames(self, scene, obj, frames, record):
         """time_frames with the handler and _apply times of each frame recorded."""
@@ -417,6 +438,7 @@ class Split:
         for frame in frames:
             self.handler_ms.append(0.0)
             self.apply_ms.append(0.0)
+            self.core_ms.append(0.0)
             start = time.perf_counter()
             scene.frame_set(frame)
             depsgraph = bpy.context.evaluated_depsgraph_get()
@@ -424,7 +446,7 @@ class Split:
             wall = (time.perf_counter() - start) * 1000.0
             times.append(wall)
             if record is not None:
-                record.append((wall, self.handler_ms[-1], self.apply_ms[-1]))
+                record.append((wall, self.handler_ms[-1], self.apply_ms[-1], self.core_ms[-1]))
         return statistics.median(times) / 1000.0
 
 
@@ -447,6 +469,7 @@ def measure(build, side, rounds, frames_per_round, warmup=2):
     results["split"] = {
         "frame_ms": statistics.median(r[0] for r in record),
         "deformers_ms": statistics.median(r[2] for r in record),
+        "core_ms": statistics.median(r[3] for r in record),
         "handler_rest_ms": statistics.median(r[1] - r[2] for r in record),
         "blender_ms": statistics.median(r[0] - r[1] for r in record)}
     live = addon("operators.live")
@@ -524,6 +547,36 @@ def ffd_kernel_profile(count, points=4, runs=7):
                products_gmacs=macs / (out["products_1"] / 1000.0) / 1e9,
                threads=kernel.THREADS or addon("morph_addon.parallel").thread_count())
     return out
+
+
+def pass_ms(count, runs=15):
+    """numpy's time (ms, median of ``runs``) for one pass over ``count`` rows, three ways:
+    writing one strided column of a float32 ``(count, 3)`` array from a contiguous one
+    (``column``), a contiguous float32 product of ``count`` values (``contiguous``) and a
+    copy of the whole ``(count, 3)`` array (``copy``): the units the global deformations'
+    blocks are made of."""
+    rng = np.random.default_rng(0)
+    rows = rng.random((count, 3), dtype=np.float32)
+    out = np.empty_like(rows)
+    col = rng.random(count, dtype=np.float32)
+    res = np.empty_like(col)
+
+    def column():
+        out[:, 0] = col
+
+    def contiguous():
+        np.multiply(col, col, out=res)
+
+    def copy():
+        np.copyto(out, rows)
+
+    times = {"column": [], "contiguous": [], "copy": []}
+    for _ in range(runs):
+        for key, call in (("column", column), ("contiguous", contiguous), ("copy", copy)):
+            start = time.perf_counter()
+            call()
+            times[key].append((time.perf_counter() - start) * 1000.0)
+    return {key: statistics.median(v) for key, v in times.items()}
 
 
 def output_path_ms(side, frames=20):
@@ -846,6 +899,18 @@ def limits_notes(rows, floor):
                              "whatever the maths cost.")
                 else:
                     line += "."
+        if "core_ms" in sp:
+            line += (f" Of the deformers' time the numpy core's calls (validation and maths) "
+                     f"take {sp['core_ms']:.2f} ms, the add-on's Python around them "
+                     f"{sp['deformers_ms'] - sp['core_ms']:.2f}.")
+        passes = r.get("pass_ms")
+        if passes:
+            line += (f" numpy's rate for one pass over the rows at this size: a strided "
+                     f"column of the (N, 3) array {passes['column']:.2f} ms, a contiguous "
+                     f"float array of N {passes['contiguous']:.2f} ms, the whole (N, 3) array "
+                     f"copied {passes['copy']:.2f} ms; the core's time is "
+                     f"{sp.get('core_ms', sp['deformers_ms']) / passes['column']:.1f} strided "
+                     f"column passes.")
         prof = r.get("kernel_profile")
         if prof:
             line += (f" Profile of the core's sum alone at this size (random points, "
@@ -1046,6 +1111,8 @@ def main():
             row = row_for(label, native_label, build, size, count, res, extra, baseline)
             if row.get("met") is False and label.startswith("FFD 4x4x4"):
                 row["kernel_profile"] = ffd_kernel_profile(count)
+            if row.get("met") is False and label in ("Taper", "Twist", "Bend"):
+                row["pass_ms"] = pass_ms(count)
             rows.append(row)
             result, goal = describe(row)
             print(f"{label:50s} {count:>9,} vertices: Morph {row['morph_ms']:9.2f} ms, "

@@ -75,6 +75,9 @@ class TestBenchmark(MorphTestCase):
             split = r["morph_split"]
             self.assertGreater(split["frame_ms"], 0.0)
             self.assertGreaterEqual(split["frame_ms"] + 1e-6, split["deformers_ms"])
+            # the numpy core's calls are part of the deformers' time
+            self.assertGreaterEqual(split["deformers_ms"] + 1e-6, split["core_ms"])
+        self.assertGreater(rows["Twist"]["morph_split"]["core_ms"], 0.0)
         # --render re-writes the table from the JSON, without measuring
         again = tempfile.mkdtemp()
         sys.argv = ["bench.py", "--", "--render", os.path.join(out, "benchmarks.json"),
@@ -91,6 +94,12 @@ class TestBenchmark(MorphTestCase):
         self.assertEqual(len(notes), 1)
         self.assertIn("deformers", notes[0])
         self.assertIn("output floor", notes[0])
+        self.assertIn("numpy core's calls", notes[0])
+        # and, for the global deformations, numpy's time for one pass over the rows
+        twist["pass_ms"] = passes = bench.pass_ms(3000, runs=2)
+        self.assertEqual(set(passes), {"column", "contiguous", "copy"})
+        self.assertTrue(all(v > 0.0 for v in passes.values()))
+        self.assertIn("strided column passes", bench.limits_notes([twist], {262: 1.0})[0])
         # an FFD 4x4x4 row missing its target carries a profile of the core's sum
         ffd = dict(rows["FFD 4x4x4, all 64 points keyframed, grid"], met=False, size_k=262)
         ffd["kernel_profile"] = profile = bench.ffd_kernel_profile(3000, runs=2)

@@ -739,15 +739,16 @@ def _write(obj, coords, checked=False):
     if sink is not None:
         sink(coords)
         return None
-    notice = _verify_live_key(obj, _caches.get(object_key(obj)))
+    cache = _caches.get(object_key(obj))
+    # (taken while the result is still in the processor's caches; stored once written)
+    fp = ownership.fingerprint(coords, None if cache is None else cache.reference,
+                               None if cache is None else cache.reference_rows())
+    notice = _verify_live_key(obj, cache)
     kb = ensure_live_key(obj, settled=True)
     keys = obj.data.shape_keys
     _enforce_live_key_settings(kb, keys)
     kb.points.foreach_set("co", coords.ravel())
-    cache = _caches.get(object_key(obj))
-    ownership.set_live_fingerprint(
-        keys, ownership.fingerprint(coords, None if cache is None else cache.reference,
-                                    None if cache is None else cache.reference_rows()))
+    ownership.set_live_fingerprint(keys, fp)
     if cache is not None:
         cache.live_pointer = kb.as_pointer()
         cache.live_count = len(coords)

@@ -494,8 +494,8 @@ def _bend(pts, dtype, k, center, limits, direction):
 
     def block(rows):
         a, s, cos, c = values(rows)
-        # computed in contiguous rows, each written once into the output's column (strided
-        # arithmetic is slower); the third coordinate comes with the block's copy
+        # computed in contiguous rows (a copy of the direction column), each written once
+        # into the output's column (strided arithmetic is slower); the third copied as is
         zv = _column(p, rows, dr)
         yo = np.multiply(zv, s)
         np.subtract(a, yo, out=yo)                  # Y = A - sin z

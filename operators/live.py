@@ -33,6 +33,7 @@ the price of the shape-key route that a modifier would not pay.
 
 import math
 import traceback
+import weakref
 
 import bpy
 import numpy as np
@@ -74,7 +75,7 @@ class ObjectCache:
         self.rest = None            # float64 (N, 3): the rest shape the stack deforms
         self.rest32 = None          # the same in float32: what the stack runs on
         self.rest_is_reference = False  # no user shape key offsets: live key = result
-        self.reference = None       # float32 (N, 3): the reference key / mesh positions
+        self.reference = None       # float32 (N, 3), read-only: the reference key / mesh
         self.signature = None       # inputs of the last written result
         self.touched = True         # the mesh may have changed: re-read the rest shape
         self.mode = None
@@ -97,17 +98,18 @@ class ObjectCache:
         self.kept = {}              # kept while the object lives (e.g. last good controls)
         self.applied_notice = None  # why the stack was switched off (result in the mesh)
         self.key_notice = None      # what Morph found about its live key (ownership)
-        self._reference_rows = None  # (reference, its ownership.reference_rows)
+        self._reference_rows = None  # (weak reference to the reference, its rows)
 
     def reference_rows(self):
         """``ownership.reference_rows`` of :attr:`reference`, kept while it is the same
-        array (a new reading replaces the array; it is never changed in place)."""
+        array (a new reading replaces the array; it is never changed in place). The kept
+        rows do not keep a replaced reference alive."""
         ref = self.reference
         if ref is None:
             return None
         kept = self._reference_rows
-        if kept is None or kept[0] is not ref:
-            kept = self._reference_rows = (ref, ownership.reference_rows(ref))
+        if kept is None or kept[0]() is not ref:
+            kept = self._reference_rows = (weakref.ref(ref), ownership.reference_rows(ref))
         return kept[1]
 
     def drop_bindings(self):

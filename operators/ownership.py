@@ -53,7 +53,8 @@ def reference_rows(reference):
     """The rows of ``reference`` that :func:`sample_indices` compares a write with, as a
     float32 copy (a caller writing many times against one reference keeps it: the
     reference's rows are spread over its whole memory, slow to gather every time)."""
-    return np.array(reference[::_stride(len(reference))], dtype=np.float32)
+    ref = np.asarray(reference).reshape(-1, 3)
+    return np.array(ref[::_stride(len(ref))], dtype=np.float32)
 
 
 def sample_indices(coords, reference=None, rows=None):
@@ -65,7 +66,7 @@ def sample_indices(coords, reference=None, rows=None):
     if reference is None or reference.shape != coords.shape or n <= _SPREAD:
         return spread
     stride = _stride(n)
-    if rows is None:
+    if rows is None or len(rows) != -(-n // stride):
         rows = np.asarray(reference[::stride], dtype=np.float32)
     moved = np.abs(np.ascontiguousarray(coords[::stride]) - rows)
     # the largest of the three coordinates (numpy's reduce along a 3-wide axis is slow)

@@ -146,11 +146,11 @@ def displace(tables, delta, out, rows=None, weight=None, threads=None, base=None
     ``B_i`` of every point; the products run in that dtype), or, for a sparse
     :class:`Displacement`, only the rows of its ``rows`` (in that order); ``delta``:
     ``(l+1, m+1, n+1, 3)`` float64, or a :class:`Displacement` of the tables' dtype;
-    ``out``: ``(N, 3)`` float64 or float32 (the sums are
-    added in ``out``'s type: float32 keeps the whole frame in float32); ``rows``: None (``M == N``,
-    column ``r`` of the tables is point ``r``) or ``(M,)`` distinct indices into ``out``;
-    ``weight``: None or ``(M,)`` float64. Each sum is added in the type numpy's promotion
-    of ``out``'s and the sum's dtypes gives (with or without ``base``: the same values).
+    ``out``: ``(N, 3)`` float64 or float32; ``rows``: None (``M == N``, column ``r`` of the
+    tables is point ``r``) or ``(M,)`` distinct indices into ``out``; ``weight``: None or
+    ``(M,)`` float64. Each sum is added in the type numpy's promotion of ``out``'s and the
+    sum's dtypes gives (float32 tables, ``out`` and no weight keep the whole frame in
+    float32; with or without ``base``: the same values).
     """
     if base is not None and rows is not None:
         raise ValueError("displace: base needs every point evaluated (rows None)")

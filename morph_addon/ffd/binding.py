@@ -254,7 +254,8 @@ class FFD:
         out_dtype = _float_dtype(out_dtype, "FFD.deform")
         with np.errstate(over="ignore", invalid="ignore"):   # e.g. float32 tables: checked
             out, bound = self._deform(cp, out_dtype=out_dtype, with_bound=True)
-        if bound < np.finfo(out_dtype).max / 4:
+        # (the sum runs in the tables' type, the result is of out_dtype: the smaller limit)
+        if bound < min(np.finfo(out_dtype).max, np.finfo(self._dtype).max) / 4:
             return out          # finite: no value can exceed the bound (see _deform)
         return _finite_result(out, "FFD.deform", "deformed points")
 

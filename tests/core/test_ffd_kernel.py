@@ -126,9 +126,21 @@ class TestBase(unittest.TestCase):
         _kernel.displace(tables, disp, fused, None, weight, threads=threads, base=p)
         return added, fused
 
+    def setUp(self):
+        # many blocks and two threads for these small inputs
+        patches = [mock.patch.object(_kernel, "MIN_PARALLEL", 600),
+                   mock.patch.object(_kernel, "_MIN_BLOCK", 64),
+                   mock.patch.object(_kernel, "_MAX_BLOCK", 700),
+                   mock.patch.object(_kernel, "_SPARSE_BLOCK", 500)]
+        for patch in patches:
+            patch.start()
+            self.addCleanup(patch.stop)
+
     def test_same_values_as_copy_then_add(self):
         r = np.random.default_rng(21)
         n = 5000
+        self.assertGreater(len(parallel.slices(n, 2, _kernel.MIN_PARALLEL)), 1)
+        self.assertLess(_kernel.sizes((3, 3, 3), 4)[0], n // 2)
         for tdtype in (np.float32, np.float64):
             tables = [np.ascontiguousarray(r.random((4, n)), dtype=tdtype) for _ in range(3)]
             for pdtype in (np.float32, np.float64):
@@ -149,10 +161,13 @@ class TestBase(unittest.TestCase):
     def test_nothing_moved_copies_the_base(self):
         r = np.random.default_rng(22)
         tables = [np.ascontiguousarray(r.random((4, 50)), dtype=np.float32) for _ in range(3)]
-        p = r.standard_normal((50, 3)).astype(np.float32)
-        added, fused = self._pair(tables, np.zeros((4, 4, 4, 3)), p, np.float64)
-        np.testing.assert_array_equal(fused, p.astype(np.float64))
-        np.testing.assert_array_equal(added, fused)
+        for pdtype in (np.float32, np.float64):
+            p = r.standard_normal((50, 3)).astype(pdtype)
+            for out_dtype in (np.float32, np.float64):
+                with self.subTest(p=pdtype, out=out_dtype):
+                    added, fused = self._pair(tables, np.zeros((4, 4, 4, 3)), p, out_dtype)
+                    np.testing.assert_array_equal(fused, p.astype(out_dtype))
+                    np.testing.assert_array_equal(added, fused)
 
     def test_base_needs_every_point(self):
         tables = [np.ones((2, 3), dtype=np.float32)] * 3
@@ -178,6 +193,22 @@ class TestFiniteness(unittest.TestCase):
                 out = b.deform(cp, out_dtype=np.float64)   # float64 holds it
                 self.assertTrue(np.isfinite(out).all())
                 np.testing.assert_allclose(out[:, 0], pts[:, 0] + 3.0e38, rtol=1e-6)
+
+    def test_a_displacement_beyond_the_tables_type_is_reported(self):
+        # float32 tables sum in float32: a displacement beyond its range overflows there,
+        # even for a float64 result (the bound uses the smaller of the two types' limits)
+        pts = np.array([[0.5, 0.5, 0.5], [0.1, 0.2, 0.3]])
+        b = ffd.FFD(pts, (0.0, 0.0, 0.0), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0),
+                    (1, 1, 1), dtype=np.float32)
+        cp = b.rest_control_points
+        cp[..., 0] += 1e39
+        for out_dtype in (np.float32, np.float64):
+            with self.subTest(out=out_dtype):
+                with self.assertRaisesRegex(ValueError, "overflow"):
+                    b.deform(cp, out_dtype=out_dtype)
+        b64 = ffd.FFD(pts, (0.0, 0.0, 0.0), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0),
+                      (0.0, 0.0, 1.0), (1, 1, 1), dtype=np.float64)
+        np.testing.assert_allclose(b64.deform(cp)[:, 0], pts[:, 0] + 1e39, rtol=1e-12)
 
     def test_bounded_deform_skips_the_check(self):
         pts = _points(2000, seed=23)

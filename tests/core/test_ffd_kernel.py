@@ -195,17 +195,24 @@ class TestFiniteness(unittest.TestCase):
                 np.testing.assert_allclose(out[:, 0], pts[:, 0] + 3.0e38, rtol=1e-6)
 
     def test_a_displacement_beyond_the_tables_type_is_reported(self):
-        # float32 tables sum in float32: a displacement beyond its range overflows there,
-        # even for a float64 result (the bound uses the smaller of the two types' limits)
+        # float32 tables sum in float32: a displacement beyond its range can overflow there
+        # even for a float64 result (numpy 2 keeps float32 times a Python float in float32,
+        # numpy 1 made it float64), so the bound uses the smaller of the two types' limits:
+        # the result is checked, refused or finite (and right), never inf or NaN
         pts = np.array([[0.5, 0.5, 0.5], [0.1, 0.2, 0.3]])
         b = ffd.FFD(pts, (0.0, 0.0, 0.0), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0),
                     (1, 1, 1), dtype=np.float32)
         cp = b.rest_control_points
         cp[..., 0] += 1e39
-        for out_dtype in (np.float32, np.float64):
-            with self.subTest(out=out_dtype):
-                with self.assertRaisesRegex(ValueError, "overflow"):
-                    b.deform(cp, out_dtype=out_dtype)
+        with self.assertRaisesRegex(ValueError, "overflow"):
+            b.deform(cp, out_dtype=np.float32)
+        try:
+            out = b.deform(cp, out_dtype=np.float64)
+        except ValueError as exc:
+            self.assertIn("overflow", str(exc))
+        else:
+            np.testing.assert_allclose(out[:, 0], pts[:, 0] + 1e39, rtol=1e-6)
+            np.testing.assert_array_equal(out[:, 1:], pts[:, 1:])
         b64 = ffd.FFD(pts, (0.0, 0.0, 0.0), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0),
                       (0.0, 0.0, 1.0), (1, 1, 1), dtype=np.float64)
         np.testing.assert_allclose(b64.deform(cp)[:, 0], pts[:, 0] + 1e39, rtol=1e-12)

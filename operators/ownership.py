@@ -67,7 +67,7 @@ def sample_indices(coords, reference=None, rows=None):
         return spread
     stride = _stride(n)
     if rows is None or len(rows) != -(-n // stride):
-        rows = np.asarray(reference[::stride], dtype=np.float32)
+        rows = reference_rows(reference)
     moved = np.abs(np.ascontiguousarray(coords[::stride]) - rows)
     # the largest of the three coordinates (numpy's reduce along a 3-wide axis is slow)
     moved = np.maximum(np.maximum(moved[:, 0], moved[:, 1]), moved[:, 2])

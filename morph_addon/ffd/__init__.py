@@ -24,7 +24,8 @@ The package's modules follow techniques §5:
 * :mod:`.volume`: local coordinates, the lattice, the Bernstein basis, the map and its
   derivative;
 * :mod:`.binding`: the cached binding for animation (:class:`FFD`), its outside rule, its
-  memory (:func:`binding_bytes`) and the one-shot :func:`apply`; :mod:`._kernel` its
+  memory (:func:`binding_bytes`), the one-shot :func:`apply` and :class:`SlidingFFD` (a
+  lattice translated relative to fixed points, :func:`sliding_bytes`); :mod:`._kernel` its
   per-frame evaluation;
 * :mod:`.continuity`: continuity between adjacent blocks;
 * :mod:`.hierarchy`: hierarchical FFDs;
@@ -37,7 +38,7 @@ and never modifies its inputs; bad input raises ``ValueError("<function>: <probl
 """
 
 from ._checks import INSIDE_TOLERANCE, MAX_DEGREE, OUTSIDE_MODES
-from .binding import FFD, apply, binding_bytes
+from .binding import FFD, SlidingFFD, apply, binding_bytes, sliding_bytes
 from .continuity import continuity_jump, enforce_continuity
 from .degree import resample
 from .drag import drag_points
@@ -56,7 +57,9 @@ __all__ = [
     "derivative",
     "apply",
     "FFD",
+    "SlidingFFD",
     "binding_bytes",
+    "sliding_bytes",
     "enforce_continuity",
     "continuity_jump",
     "freeze_boundary",

@@ -255,7 +255,7 @@ class FFD:
         with np.errstate(over="ignore", invalid="ignore"):   # e.g. float32 tables: checked
             out, bound = self._deform(cp, out_dtype=out_dtype, with_bound=True)
         # (the sum runs in the tables' type, the result is of out_dtype: the smaller limit)
-        if bound < min(np.finfo(out_dtype).max, np.finfo(self._dtype).max) / 4:
+        if bound < float(min(np.finfo(out_dtype).max, np.finfo(self._dtype).max)) / 4:
             return out          # finite: no value can exceed the bound (see _deform)
         return _finite_result(out, "FFD.deform", "deformed points")
 
@@ -330,12 +330,138 @@ class FFD:
         return self._affine(idx)[0]
 
 
+def sliding_bytes(n_vertices, points_dtype=np.float64):
+    """Upper bound of the bytes a :class:`SlidingFFD` of ``n_vertices`` points of
+    ``points_dtype`` keeps (techniques §5): its copy of the points and three float64 rows of
+    the points' part of the local coordinates, ``n (3 p + 24)`` bytes, plus the bounded
+    temporaries of making those rows (blocks of points). Raises ValueError for a negative
+    count or a dtype other than float32/float64."""
+    func = "sliding_bytes"
+    n = _validate.count(n_vertices, func, "n_vertices")
+    p_item = _float_dtype(points_dtype, func).itemsize
+    scratch = _BIND_BLOCK * 8 * 3 * 4 * max(parallel.MAX_THREADS, parallel.thread_count())
+    return int(n * (3 * p_item + 24) + (scratch if n else 0))
+
+
+class SlidingFFD:
+    """FFD of fixed points in a box whose edges stay while its origin moves (techniques §5).
+
+    ``SlidingFFD(points, S, T, U, outside="KEEP", falloff=0.0, dtype=np.float32)``: the seed
+    formulas ``s = (T x U).(P - P0) / ((T x U).S)`` (likewise t, u) are linear in
+    ``P - P0``, so ``s = (T x U).P / ((T x U).S) - (T x U).P0 / ((T x U).S)``: the first
+    part, which depends on the points alone, is computed once per point (three float64
+    rows, 24 bytes a point, see :func:`sliding_bytes`) and every :meth:`deform` with a new
+    origin subtracts the second, one number per axis, before the inside test, the falloff,
+    the Bernstein tables (``dtype``) and the sum of :func:`apply`. For a lattice translated
+    relative to the points every frame (keyframed location), where a binding would be made
+    again each frame: the same result as :func:`apply` with that origin, up to the rounding
+    of the local coordinates (about ``1e-16`` times the points' distance from the origin of
+    their space, over the box's size, where apply's is relative to the distance from
+    ``P0``). An undeformed lattice still returns every point exactly.
+
+    Raises ValueError for non-finite or non-(N, 3) points, degenerate edges, an unknown
+    ``outside``, a negative or non-finite ``falloff`` or a dtype other than
+    float32/float64.
+    """
+
+    def __init__(self, points, S, T, U, outside="KEEP", falloff=0.0, dtype=np.float32):
+        func = "SlidingFFD"
+        p = _validate.points(points, func, "points")
+        _, s, t, u = _frame(np.zeros(3), S, T, U, func)
+        outside = _validate.choice(outside, OUTSIDE_MODES, func, "outside")
+        falloff = _validate.finite_scalar(falloff, func, "falloff", minimum=0.0)
+        dtype = _float_dtype(dtype, func)
+        n = p.shape[0]
+        normals = _face_normals(s, t, u)
+        zero = np.zeros(3)
+        try:
+            pts = _frozen(np.array(p, copy=True))
+            linear = np.empty((3, n), dtype=np.float64)
+
+            def chunk(sl):
+                for lo in range(sl.start, sl.stop, _BIND_BLOCK):
+                    hi = min(sl.stop, lo + _BIND_BLOCK)
+                    # the seed formulas with P0 = 0 (the subtraction of zero is exact)
+                    linear[:, lo:hi] = _local_rows(pts[lo:hi], zero, normals, func)
+
+            with np.errstate(over="ignore", invalid="ignore"):
+                parallel.run_chunks(chunk, n, _PARALLEL_BIND)
+        except MemoryError:
+            raise MemoryError(f"{func}: not enough memory for {n} points (needs about "
+                              f"{sliding_bytes(n, p.dtype) / 2**20:.0f} MB)") from None
+        self._p, self._linear = pts, _frozen(linear)
+        self._reach = float(np.abs(linear).max()) if n else 0.0
+        self._edges, self._normals = (s, t, u), normals
+        self._outside, self._falloff, self._dtype = outside, falloff, dtype
+
+    n_points = property(lambda self: self._p.shape[0], doc="Number of points (techniques §5).")
+    S = property(lambda self: self._edges[0], doc="Edge vector S (techniques §5).")
+    T = property(lambda self: self._edges[1], doc="Edge vector T (techniques §5).")
+    U = property(lambda self: self._edges[2], doc="Edge vector U (techniques §5).")
+    outside = property(lambda self: self._outside, doc="Outside rule (techniques §5).")
+    falloff = property(lambda self: self._falloff, doc="Falloff distance (techniques §5).")
+    dtype = property(lambda self: self._dtype, doc="dtype of the tables (techniques §5).")
+
+    @property
+    def nbytes(self):
+        """Bytes held (the points and the three rows; techniques §5)."""
+        return int(self._p.nbytes + self._linear.nbytes)
+
+    def __repr__(self):
+        return (f"SlidingFFD(n_points={self.n_points}, outside={self._outside!r}, "
+                f"falloff={self._falloff!r}, dtype={self._dtype.name})")
+
+    def deform(self, origin, control_points, out_dtype=np.float64, with_inside=False):
+        """The FFD of the points in the box at ``origin`` (edges ``S, T, U``) with
+        ``control_points`` ``(l+1, m+1, n+1, 3)`` (any degrees in ``1..MAX_DEGREE``): what
+        ``apply(points, origin, S, T, U, control_points, outside, falloff, dtype,
+        out_dtype, with_inside)`` returns (see the class for the rounding), a new
+        ``(N, 3)`` array of ``out_dtype``; with ``with_inside`` the pair ``(points, number
+        of points inside the box)``."""
+        func = "SlidingFFD.deform"
+        cp = _control_points(control_points, func)
+        degrees = tuple(d - 1 for d in cp.shape[:3])
+        out_dtype = _float_dtype(out_dtype, func)
+        o = _validate.vector(origin, func, "origin")
+        shift = np.empty(3)
+        with np.errstate(over="ignore", invalid="ignore"):       # checked below
+            for a, (nrm, e) in enumerate(self._normals):
+                # in the order of _local_rows' products: a point at the origin gets 0
+                shift[a] = (o[0] * nrm[0] + o[1] * nrm[1] + o[2] * nrm[2]) / np.dot(nrm, e)
+        s, t, u = self._edges
+        # a difference of finite values overflows only near the type's limit
+        check = not self._reach + float(np.abs(shift).max()) < np.finfo(np.float64).max / 4
+        linear = self._linear
+
+        def local(lo, hi):
+            stu = np.subtract(linear[:, lo:hi], shift[:, None])
+            return _finite_result(stu, func, "local coordinates") if check else stu
+
+        try:
+            with np.errstate(over="ignore", invalid="ignore"):
+                out, inside = _stream(self._p, o, s, t, u, cp, degrees, self._outside,
+                                      self._falloff, self._dtype, out_dtype, func,
+                                      local=local)
+        except MemoryError:
+            raise MemoryError(f"{func}: not enough memory to deform {self.n_points} points "
+                              f"(needs about {self.n_points * 3 * out_dtype.itemsize / 2**20:.0f}"
+                              " MB for the result)") from None
+        out = _finite_result(out, func, "deformed points")
+        return (out, inside) if with_inside else out
+
+
 def _block(pts, lo, hi, o, normals, edges, use_falloff, falloff, func):
-    """One block of points ``lo:hi``: ``(inside, stu of the evaluated points (3, m),
-    their indices in the block or None for all, their falloff weights or None)``; falloff
-    points get the clamped parameter (see :class:`FFD`)."""
+    """One block of points ``lo:hi``: :func:`_classify` of their local coordinates."""
+    return _classify(_local_rows(pts[lo:hi], o, normals, func), edges, use_falloff, falloff)
+
+
+def _classify(stu, edges, use_falloff, falloff):
+    """One block's local coordinates ``stu`` ``(3, c)`` float64 (the caller's own array:
+    falloff points' columns are clamped in it): ``(inside, stu of the evaluated points
+    (3, m), their indices in the block or None for all, their falloff weights or None)``;
+    falloff points get the clamped parameter (see :class:`FFD`)."""
     tol = INSIDE_TOLERANCE
-    stu = _local_rows(pts[lo:hi], o, normals, func)                 # (3, c)
+    c = stu.shape[1]
     ins = ((stu >= -tol) & (stu <= 1.0 + tol)).all(axis=0)
     if ins.all():
         return ins, stu, None, None
@@ -350,18 +476,21 @@ def _block(pts, lo, hi, o, normals, edges, use_falloff, falloff, func):
         w_out = _smooth_weight(dist, falloff)
         stu[:, out_idx] = clamped              # falloff points: the clamped parameter
         sel[out_idx[w_out > 0.0]] = True
-        w = np.ones(hi - lo, dtype=np.float64)
+        w = np.ones(c, dtype=np.float64)
         w[out_idx] = w_out
     idx = np.flatnonzero(sel)
     # (np.take: indexing the second axis with an index array is slower)
     return ins, np.take(stu, idx, axis=1), idx, None if w is None else w[idx]
 
 
-def _stream(p, o, s, t, u, cp, degrees, outside, falloff, dtype, out_dtype, func):
+def _stream(p, o, s, t, u, cp, degrees, outside, falloff, dtype, out_dtype, func,
+            local=None):
     """``(deformed points, number inside)`` without keeping a binding: each block's local
     coordinates and tables are made and summed at once (what a binding made for one frame
     would give; for inputs that change every frame, e.g. after an animated deformer, or a
-    lattice moving relative to the object). Only block-sized temporaries."""
+    lattice moving relative to the object). Only block-sized temporaries. ``local(lo, hi)``:
+    the local coordinates ``(3, hi - lo)`` float64 of the points ``lo:hi``, a new array
+    (None: the seed formulas, :func:`_local_rows`)."""
     n = p.shape[0]
     out = np.array(p, dtype=out_dtype)
     # prepared once; when few control points are displaced only the table rows their
@@ -377,7 +506,11 @@ def _stream(p, o, s, t, u, cp, degrees, outside, falloff, dtype, out_dtype, func
         inside = 0
         for lo in range(sl.start, sl.stop, _BIND_BLOCK):
             hi = min(sl.stop, lo + _BIND_BLOCK)
-            ins, stu, idx, w = _block(p, lo, hi, o, normals, edges, use_falloff, falloff, func)
+            if local is None:
+                ins, stu, idx, w = _block(p, lo, hi, o, normals, edges, use_falloff, falloff,
+                                          func)
+            else:
+                ins, stu, idx, w = _classify(local(lo, hi), edges, use_falloff, falloff)
             inside += int(np.count_nonzero(ins))
             m = stu.shape[1]
             if not moves or m == 0:

@@ -1,7 +1,8 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """The FFD binding made in one pass over blocks split between threads (techniques §5;
 issue 15): the same binding on one thread and on several, points inside, outside and in
-the falloff, and its tables against the Bernstein polynomials term by term."""
+the falloff, and its tables against the Bernstein polynomials term by term; the sliding
+FFD (a lattice translated relative to fixed points) against ``ffd.apply``."""
 
 import math
 import os
@@ -142,6 +143,110 @@ class TestBindThreads(unittest.TestCase):
         b = ffd.FFD(pts, *BOX, (16, 16, 16))
         for table in b._tables:
             self.assertFalse(((table > 0) & (table < 1e-10)).any())
+
+
+class TestSliding(unittest.TestCase):
+    """``ffd.SlidingFFD``: points bound to a box's edges once, deformed for any origin (a
+    lattice translated relative to them) as ``ffd.apply`` deforms them."""
+    N = 2 * binding_module._PARALLEL_BIND + 12345      # two threads, several blocks
+
+    def setUp(self):
+        self.pts = _points(self.N, 11, (-0.3, 1.3))
+        self.rng = np.random.default_rng(12)
+
+    def test_equals_apply_at_any_origin(self):
+        o, s, t, u = (np.asarray(v, dtype=np.float64) for v in BOX)
+        for kw in ({}, {"outside": "FALLOFF", "falloff": 0.4}):
+            for dtype in (np.float32, np.float64):
+                for threads in (1, 2):
+                    sliding = _with_threads(threads, lambda: ffd.SlidingFFD(
+                        self.pts, s, t, u, dtype=dtype, **kw))
+                    for shift in ((0.0, 0.0, 0.0), (0.37, -0.2, 0.05), (-1.1, 0.4, 0.9)):
+                        origin = o + shift
+                        for shape in ((4, 3, 5), (2, 2, 2)):
+                            rest = ffd.lattice_points(origin, s, t, u,
+                                                      *(n - 1 for n in shape))
+                            cp = rest + self.rng.normal(scale=0.1, size=rest.shape)
+                            want, n_in = ffd.apply(self.pts, origin, s, t, u, cp,
+                                                   dtype=dtype, out_dtype=dtype,
+                                                   with_inside=True, **kw)
+                            got, inside = _with_threads(threads, lambda: sliding.deform(
+                                origin, cp, out_dtype=dtype, with_inside=True))
+                            with self.subTest(kw=kw, dtype=dtype, threads=threads,
+                                              shift=shift, shape=shape):
+                                self.assertEqual(got.dtype, dtype)
+                                self.assertEqual(inside, n_in)
+                                self.assertGreater(n_in, 0)
+                                self.assertLess(n_in, self.N)
+                                scale = np.abs(cp - rest).max()
+                                tol = (2e-6 if dtype == np.float32 else 1e-12) * scale
+                                np.testing.assert_allclose(got, want, rtol=0, atol=tol)
+                            # an undeformed lattice returns the points exactly
+                            np.testing.assert_array_equal(
+                                sliding.deform(origin, rest, out_dtype=np.float64), self.pts)
+
+    def test_far_from_the_origin(self):
+        # points and box 1e4 away from their space's origin: the local coordinates' rounding
+        # is relative to that distance (see the class), still far below float32's
+        far = np.array([1e4, -2e4, 5e3])
+        pts = self.pts + far
+        o, s, t, u = (np.asarray(v, dtype=np.float64) for v in BOX)
+        sliding = ffd.SlidingFFD(pts, s, t, u, dtype=np.float64)
+        rest = ffd.lattice_points(o + far, s, t, u, 3, 3, 3)
+        cp = rest + self.rng.normal(scale=0.1, size=rest.shape)
+        want = ffd.apply(pts, o + far, s, t, u, cp, dtype=np.float64)
+        np.testing.assert_allclose(sliding.deform(o + far, cp), want, rtol=0, atol=1e-9)
+
+    def test_inputs_untouched_and_own_copy(self):
+        pts = self.pts.astype(np.float32)
+        keep = pts.copy()
+        o, s, t, u = (np.asarray(v, dtype=np.float64) for v in BOX)
+        sliding = ffd.SlidingFFD(pts, s, t, u)
+        rest = ffd.lattice_points(o, s, t, u, 2, 2, 2)
+        cp = rest + 0.05
+        cp_keep = cp.copy()
+        first = sliding.deform(o, cp, out_dtype=np.float32)
+        np.testing.assert_array_equal(pts, keep)
+        np.testing.assert_array_equal(cp, cp_keep)
+        pts += 1.0                                  # the caller's array changes later
+        np.testing.assert_array_equal(sliding.deform(o, cp, out_dtype=np.float32), first)
+        self.assertEqual(sliding.n_points, self.N)
+        self.assertLessEqual(sliding.nbytes, ffd.sliding_bytes(self.N, np.float32))
+        self.assertGreaterEqual(sliding.nbytes, self.N * (12 + 24))
+
+    def test_bad_input_is_refused_by_name(self):
+        o, s, t, u = (np.asarray(v, dtype=np.float64) for v in BOX)
+        bad = self.pts.copy()
+        bad[5, 1] = np.nan
+        cases = [
+            (lambda: ffd.SlidingFFD(bad, s, t, u), "points"),
+            (lambda: ffd.SlidingFFD(self.pts, s, t, s + 1e-300 * u), "coplanar"),
+            (lambda: ffd.SlidingFFD(self.pts, s, t, u, outside="WRAP"), "outside"),
+            (lambda: ffd.SlidingFFD(self.pts, s, t, u, falloff=-1.0), "falloff"),
+            (lambda: ffd.SlidingFFD(self.pts, s, t, u, dtype=np.int32), "dtype"),
+            (lambda: ffd.sliding_bytes(-1), "n_vertices"),
+        ]
+        sliding = ffd.SlidingFFD(self.pts[:100], s, t, u)
+        rest = ffd.lattice_points(o, s, t, u, 2, 2, 2)
+        cases += [
+            (lambda: sliding.deform((np.nan, 0.0, 0.0), rest), "origin"),
+            (lambda: sliding.deform(o, rest[:, :, :, :2]), "control_points"),
+            # a finite origin whose local coordinates overflow: refused, never inf or NaN
+            (lambda: sliding.deform((1e308, -1e308, 1e308), rest), "overflow"),
+        ]
+        for call, word in cases:
+            with self.subTest(word=word):
+                with self.assertRaises(ValueError) as caught:
+                    call()
+                self.assertIn(word, str(caught.exception))
+
+    def test_empty(self):
+        o, s, t, u = (np.asarray(v, dtype=np.float64) for v in BOX)
+        sliding = ffd.SlidingFFD(np.empty((0, 3)), s, t, u)
+        out, inside = sliding.deform(o, ffd.lattice_points(o, s, t, u, 1, 1, 1) + 1.0,
+                                     with_inside=True)
+        self.assertEqual(out.shape, (0, 3))
+        self.assertEqual(inside, 0)
 
 
 if __name__ == "__main__":

@@ -8,6 +8,8 @@ with the first axis varying fastest. Here they become the core's layout
 gives the parallelepiped's origin ``P0`` and edge vectors ``S, T, U``.
 """
 
+import math
+
 import numpy as np
 
 from ..morph_addon import ffd
@@ -81,7 +83,11 @@ def rest_points_local(lattice_data):
 
 def rest_box_local(lattice_data):
     """(min corner, edge lengths) of the undeformed grid in lattice space."""
-    rest = rest_points_local(lattice_data).reshape(-1, 3)
+    return _box(rest_points_local(lattice_data))
+
+
+def _box(rest_grid):
+    rest = rest_grid.reshape(-1, 3)
     lo, hi = rest.min(axis=0), rest.max(axis=0)
     return lo, hi - lo
 
@@ -97,8 +103,11 @@ def box_matrix(lattice_data):
 
 def frame(matrix_world, lattice_data):
     """The parallelepiped (P0, S, T, U) in world space (non-orthogonal when sheared)."""
+    return _frame(matrix_world, *rest_box_local(lattice_data))
+
+
+def _frame(matrix_world, lo, size):
     m = np.asarray(matrix_world, dtype=np.float64)
-    lo, size = rest_box_local(lattice_data)
     lin = m[:3, :3]
     origin = lin @ lo + m[:3, 3]
     return origin, lin[:, 0] * size[0], lin[:, 1] * size[1], lin[:, 2] * size[2]
@@ -133,9 +142,41 @@ def state(lattice_obj, depsgraph):
         except (RuntimeError, ReferenceError):
             source = lattice_obj
     data = source.data
-    if len(data.points) != np.prod(resolution(data)):
+    if len(data.points) != math.prod(resolution(data)):
         data = lattice_obj.data
     return np.array(source.matrix_world, dtype=np.float64), control_points_local(data), data
+
+
+class Reading:
+    """A lattice as :func:`state` reads it (``matrix``, ``points``, ``data``), with its
+    rest grid and rest box read on first use and kept: one evaluation reads a lattice for
+    its signature and again to deform (``EvalContext.lattice`` keeps one reading per
+    lattice for the evaluation). ``rest`` raises LatticeError as
+    :func:`rest_points_local` does. Its arrays are shared: read-only."""
+
+    __slots__ = ("matrix", "points", "data", "_rest", "_box")
+
+    def __init__(self, lattice_obj, depsgraph):
+        self.matrix, self.points, self.data = state(lattice_obj, depsgraph)
+        self._rest = self._box = None
+
+    @property
+    def rest(self):
+        """:func:`rest_points_local` of the data."""
+        if self._rest is None:
+            self._rest = rest_points_local(self.data)
+        return self._rest
+
+    @property
+    def rest_box(self):
+        """:func:`rest_box_local` of the data."""
+        if self._box is None:
+            self._box = _box(self.rest)
+        return self._box
+
+    def frame(self):
+        """:func:`frame` of the lattice."""
+        return _frame(self.matrix, *self.rest_box)
 
 
 def cage_lines(control_world, samples=16):

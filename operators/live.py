@@ -226,6 +226,17 @@ class EvalContext:
         self.deformers = list(deformers)
         self.warnings = {}
         self.force = False          # a forced evaluation keeps every binding it makes
+        self._lattices = {}         # lattice object pointer -> its lattice.Reading
+
+    def lattice(self, lat):
+        """``lattice.Reading`` of lattice object ``lat`` in this evaluation's depsgraph,
+        read once per evaluation (a deformer's signature and its deform read the same
+        lattice; nothing changes it in between)."""
+        key = lat.as_pointer()
+        reading = self._lattices.get(key)
+        if reading is None:
+            reading = self._lattices[key] = lattices.Reading(lat, self.depsgraph)
+        return reading
 
     @property
     def depsgraph(self):

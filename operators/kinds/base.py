@@ -210,14 +210,16 @@ def control_object(obj, kind_type, what, d):
     return obj
 
 
-def lattice_signature(lat, depsgraph):
-    """Everything of a control lattice a result depends on (placement, points, rest box)."""
+def lattice_signature(lat, depsgraph, read=None):
+    """Everything of a control lattice a result depends on (placement, points, rest box).
+    ``read(lat)``: its ``lattice.Reading`` (e.g. ``EvalContext.lattice``, one reading per
+    evaluation; None: read it here)."""
     if lat is None or lat.type != 'LATTICE':
         return None
     try:
-        matrix, points, data = lattices.state(lat, depsgraph)
-        return (lat.name, matrix.tobytes(), points.tobytes(), lattices.resolution(data),
-                lattices.rest_box_local(data)[1].tobytes())
+        r = lattices.Reading(lat, depsgraph) if read is None else read(lat)
+        return (lat.name, r.matrix.tobytes(), r.points.tobytes(),
+                lattices.resolution(r.data), r.rest_box[1].tobytes())
     except lattices.LatticeError as exc:
         return (lat.name, str(exc))
 

@@ -18,6 +18,7 @@ from .base import (DeformerError, Kind, affine, check_invertible, control_object
                    reevaluate)
 
 COLOR = (1.0, 0.55, 0.1, 0.9)
+SLIDING = "ffd sliding"     # the cache's ``bound`` slot of a deformer's ffd.SlidingFFD
 CHILD_COLOR = (0.2, 0.8, 1.0, 0.9)
 
 
@@ -78,7 +79,7 @@ class FreeForm(Kind):
             return sig + (None,)
         parts = [sig, tool.name, in_scene(tool)]
         for lat in (tool, d.ffd_final):
-            parts.append(lattice_signature(lat, ctx.depsgraph))
+            parts.append(lattice_signature(lat, ctx.depsgraph, ctx.lattice))
         parts.append(np.asarray(ctx.world, dtype=np.float64).tobytes())
         parts.append(d.ffd_parent.name if d.ffd_parent else None)
         if d.ffd_parent is not None:
@@ -89,19 +90,26 @@ class FreeForm(Kind):
                                if x.kind == 'FFD' and x.lattice_object is not None))
         return tuple(parts)
 
-    def tool(self, d, depsgraph):
+    def tool(self, d, depsgraph, read=None):
         """(P0, S, T, U, control points in world space (l+1, m+1, n+1, 3)) of the
-        deformer's lattice as ``depsgraph`` evaluates it (None: the original data)."""
+        deformer's lattice as ``depsgraph`` evaluates it (None: the original data).
+        ``read(lattice)``: its ``lattice.Reading`` (``EvalContext.lattice``: the one the
+        signature made; None: read here)."""
         tool = control_object(d.lattice_object, 'LATTICE',
                               "lattice (pick a Lattice object, or use Add FFD)", d)
-        matrix, points, data = lattices.state(tool, depsgraph)
+        if read is None:
+            def read(lat):
+                return lattices.Reading(lat, depsgraph)
+        reading = read(tool)
+        matrix, points, data = reading.matrix, reading.points, reading.data
         try:
             lattices.check_resolution(data, tool.name)
-            origin, s, t, u = lattices.frame(matrix, data)
+            origin, s, t, u = reading.frame()
             if d.ffd_final is not None:
                 # A deformation tool from two lattices: the final one's deformation,
                 # carried over onto the initial one's box.
-                _, final_points, final_data = lattices.state(d.ffd_final, depsgraph)
+                final = read(d.ffd_final)
+                final_points, final_data = final.points, final.data
                 if lattices.resolution(final_data) != lattices.resolution(data):
                     raise DeformerError(
                         f"final lattice '{d.ffd_final.name}' has resolution "
@@ -113,7 +121,7 @@ class FreeForm(Kind):
             # the undeformed lattice: Blender stores both in float32, whose rounding would
             # otherwise count as a tiny displacement of every point (and keep the core from
             # summing over the moved points alone).
-            unmoved = (points == lattices.rest_points_local(data)).all(axis=3)
+            unmoved = (points == reading.rest).all(axis=3)
             if unmoved.any():
                 try:
                     rest = ffd.lattice_points(origin, s, t, u,
@@ -133,7 +141,7 @@ class FreeForm(Kind):
 
     def deform(self, d, co, ctx):
         self.check_hierarchy(d, ctx)
-        origin, s, t, u, control = self.tool(d, ctx.depsgraph)
+        origin, s, t, u, control = self.tool(d, ctx.depsgraph, ctx.lattice)
         if not np.all(np.isfinite(control)):
             last = self.last_good(ctx.cache, d)
             if last is None or last.shape != control.shape:
@@ -172,6 +180,7 @@ class FreeForm(Kind):
             # The input or the lattice's placement changes every frame: one pass, nothing kept.
             return self.stream(d, co, ctx, world, (origin_l, s_l, t_l, u_l, control_l),
                                (origin, s, t, u, control))
+        ctx.cache.bound.pop((SLIDING, d.uid), None)
         binding = ctx.cache.binding(d.uid, co, key, bind)
         if not binding.inside.any() and d.ffd_outside == 'KEEP':
             ctx.warn(d, "No vertex is inside the lattice: nothing to deform")
@@ -182,16 +191,53 @@ class FreeForm(Kind):
     def stream(d, co, ctx, world, local, world_tool):
         """The FFD of ``co`` made and applied block by block (``ffd.apply``), in the space
         a binding would use: the object's (outside unchanged) or the world (falloff, a world
-        distance). The same result as binding then deforming."""
-        if d.ffd_outside == 'KEEP':
+        distance). The same result as binding then deforming. When the same input comes
+        again and the lattice's edges in that space stay (a lattice translated relative to
+        the object), through a ``ffd.SlidingFFD`` of the input kept while they do (the part
+        of the local coordinates that depends on the points is made once)."""
+        keep = d.ffd_outside == 'KEEP'
+        origin, s, t, u, control = local if keep else world_tool
+        sliding = FreeForm.sliding(d, co, ctx, world, (s, t, u))
+        if sliding is not None:
+            out, inside = core(sliding.deform, origin, control,
+                               out_dtype=co.dtype if keep else np.float64, with_inside=True)
+        elif keep:
             out, inside = core(ffd.apply, co, *local, dtype=np.float32, out_dtype=co.dtype,
                                with_inside=True)
-            if not inside:
-                ctx.warn(d, "No vertex is inside the lattice: nothing to deform")
-            return out
-        out = core(ffd.apply, affine(co, world, np.float64), *world_tool,
-                   outside=d.ffd_outside, falloff=d.ffd_falloff, dtype=np.float32)
-        return _object_space(out, world, co.dtype)
+        else:
+            out = core(ffd.apply, affine(co, world, np.float64), *world_tool,
+                       outside=d.ffd_outside, falloff=d.ffd_falloff, dtype=np.float32)
+        if not keep:
+            return _object_space(out, world, co.dtype)
+        if not inside:
+            ctx.warn(d, "No vertex is inside the lattice: nothing to deform")
+        return out
+
+    @staticmethod
+    def sliding(d, co, ctx, world, edges):
+        """The ``ffd.SlidingFFD`` of ``co`` for a streamed frame, or None (stream as usual):
+        made at the second frame in a row with the same input array and the same edges,
+        outside rule and (falloff, in world space) object placement, kept with the cache's
+        bindings while they stay; None as well when it would exceed the memory budget."""
+        keep = d.ffd_outside == 'KEEP'
+        key = (np.array(edges, dtype=np.float64).tobytes(), d.ffd_outside, d.ffd_falloff,
+               None if keep else world.tobytes())
+        slot = (SLIDING, d.uid)
+        entry = ctx.cache.bound.get(slot)
+        if entry is None or entry[0] != key or entry[1] is not co:
+            ctx.cache.bound[slot] = (key, co, None)       # seen once: stream this frame
+            return None
+        if entry[2] is None:
+            points = co if keep else affine(co, world, np.float64)
+            if ffd.sliding_bytes(len(points), points.dtype) > budget.MEMORY_BUDGET:
+                return None
+            try:
+                sliding = core(ffd.SlidingFFD, points, *edges, outside=d.ffd_outside,
+                               falloff=d.ffd_falloff, dtype=np.float32)
+            except MemoryError:
+                return None
+            ctx.cache.bound[slot] = (key, co, sliding)
+        return ctx.cache.bound[slot][2]
 
     @staticmethod
     def binding_control(binding, control_world, world):

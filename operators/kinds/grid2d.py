@@ -34,17 +34,18 @@ class Grid2D(Kind):
 
     def signature(self, d, ctx):
         grid = d.grid_object
-        return (lattice_signature(grid, ctx.depsgraph),
+        return (lattice_signature(grid, ctx.depsgraph, ctx.lattice),
                 grid is not None and in_scene(grid),
                 np.asarray(ctx.world, dtype=np.float64).tobytes())
 
     def deform(self, d, co, ctx):
         grid = control_object(d.grid_object, 'LATTICE',
                               "grid (pick a flat Lattice, or use Add 2D Grid)", d)
-        matrix, points, data = lattices.state(grid, ctx.depsgraph)
+        reading = ctx.lattice(grid)
+        matrix, points, data = reading.matrix, reading.points, reading.data
         u, v, w = lattices.resolution(data)
         try:
-            rest_points = lattices.rest_points_local(data)
+            rest_points = reading.rest
         except lattices.LatticeError as exc:
             raise DeformerError(str(exc)) from None
         if w != 1 or u < 2 or v < 2:

@@ -168,6 +168,59 @@ class TestFFDStreaming(MorphTestCase):
     def test_moving_lattice(self):
         self.check_frames(*self.setup_stack(moving_lattice=True))
 
+    def play_sliding(self, obj, d, expect_sliding, frames=(2, 3, 4, 5, 6, 7)):
+        """Play ``frames`` of a lattice moving relative to the object: from the third
+        streamed frame on a translated lattice is evaluated through one kept
+        ``ffd.SlidingFFD`` (a lattice whose edges change never makes one); then each frame
+        again with a binding (forced): the same points."""
+        ffd = addon_module("morph_addon.ffd")
+        slot = (addon_module("operators.kinds.ffd").SLIDING, d.uid)
+        cache = live().cache_of(obj)
+        shown, made = [], []
+        for frame in frames:
+            self.scene.frame_set(frame)
+            shown.append(evaluated_positions(obj))
+            entry = cache.bound.get(slot)
+            if frame >= frames[3]:
+                self.assertIsNotNone(entry, f"frame {frame}")
+                self.assertNotIn(d.uid, cache.bindings, f"frame {frame}: streamed")
+                if expect_sliding:
+                    self.assertIsInstance(entry[2], ffd.SlidingFFD, f"frame {frame}")
+                    made.append(entry[2])
+                else:
+                    self.assertIsNone(entry[2], f"frame {frame}: edges change, none made")
+        if expect_sliding:
+            self.assertTrue(all(m is made[0] for m in made), "made once, then kept")
+        for frame, streamed in zip(frames, shown):
+            self.scene.frame_set(frame)
+            live().evaluate_object(obj, force=True)
+            self.assertIn(d.uid, cache.bindings)
+            self.assertClose(streamed, evaluated_positions(obj), atol=2e-6,
+                             msg=f"frame {frame}")
+        self.assertNotIn(slot, cache.bound, "a binding drops it")
+        self.assertNotClose(shown[0], shown[-1], msg="the frames differ")
+
+    def test_translated_lattice_slides(self):
+        obj, d = self.setup_stack(moving_lattice=True)
+        self.play_sliding(obj, d, expect_sliding=True)
+
+    def test_translated_lattice_with_falloff_slides_in_world_space(self):
+        obj, d = self.setup_stack(moving_lattice=True)
+        d.ffd_outside = 'FALLOFF'
+        d.ffd_falloff = 0.7
+        obj.rotation_euler = (0.3, 0.0, 0.4)       # world space is not the object's
+        self.play_sliding(obj, d, expect_sliding=True)
+
+    def test_rotating_lattice_does_not_slide(self):
+        obj, d = self.setup_stack(moving_lattice=False)
+        lat = d.lattice_object
+        obj.morph.deformers.remove(0)               # the FFD alone, its lattice turning
+        d = obj.morph.deformers[0]
+        for frame, angle in ((1, 0.0), (10, 0.8)):
+            lat.rotation_euler.z = angle
+            lat.keyframe_insert("rotation_euler", index=2, frame=frame)
+        self.play_sliding(obj, d, expect_sliding=False)
+
 
 class TestGlobalBinding(MorphTestCase):
     """Taper, twist and bend keep the core's ``global_deform.Binding`` of their input while

@@ -8,9 +8,12 @@ Each side is timed end to end: ``scene.frame_set(f)`` until the evaluated mesh i
 available, the median over the measured frames of a round after a warm-up. Morph's frame
 handler is off while the native side is measured (it evaluates every stack in the scene,
 hidden objects too; earlier versions of this benchmark let the native side pay for it). Rounds
-alternate (Morph, then native, ``--rounds`` times, 5 by default; only the measured object
-is visible while it is measured); each round gives one ratio, and the table shows the
-median, min and max of the rounds' ratios. Targets are checked on the median ratio.
+alternate (Morph, then native, then the output floor, ``--rounds`` times, 5 by default; only
+the measured object is visible while it is measured); each round gives one ratio, and the
+table shows the median, min and max of the rounds' ratios. Targets are checked on the median
+ratio. The output floor (a plain copy of the row's mesh whose live shape key a frame handler
+writes, no maths: what any Morph frame costs at least) is measured in the same rounds, so a
+row missing its target is explained against a floor taken in the same machine state.
 
 The meshes: a flat grid (``primitive_grid_add``) and, for the FFD rows that name it, a
 closed UV sphere of about the same vertex count built directly with ``foreach_set``. The FFD
@@ -450,19 +453,51 @@ class Split:
         return statistics.median(times) / 1000.0
 
 
+class Floor:
+    """The output floor measured beside a row: a plain copy of the native object's mesh
+    (no modifiers, no Morph stack) whose live shape key a frame handler writes every frame,
+    as Morph's handler does, with no maths; only while ``on``."""
+
+    def __init__(self, native):
+        mesh = native.data.copy()
+        self.obj = bpy.data.objects.new("Floor", mesh)
+        bpy.context.scene.collection.objects.link(self.obj)
+        self.obj.shape_key_add(name="Basis")
+        self.key = self.obj.shape_key_add(name="Live")
+        self.key.value = 1.0
+        self.co = np.empty(len(mesh.vertices) * 3, dtype=np.float32)
+        mesh.vertices.foreach_get("co", self.co)
+        self.on = False
+
+    def write(self, scene, depsgraph=None):
+        if self.on:
+            self.key.points.foreach_set("co", self.co)
+            self.obj.data.shape_keys.update_tag()
+
+    def __enter__(self):
+        bpy.app.handlers.frame_change_post.append(self.write)
+        return self
+
+    def __exit__(self, *_exc):
+        bpy.app.handlers.frame_change_post.remove(self.write)
+
+
 def measure(build, side, rounds, frames_per_round, warmup=2):
-    """Per-round medians (ms) of both sides, alternating Morph then native each round, and
-    the split of Morph's frames (see Split)."""
+    """Per-round medians (ms) of both sides and of the output floor (:class:`Floor`),
+    alternating Morph, native and floor each round, and the split of Morph's frames (see
+    Split)."""
     scene = fresh_scene()
     morph, native = build(side)
-    results = {"morph": [], "native": []}
+    results = {"morph": [], "native": [], "floor": []}
     frames = list(range(2, 2 + frames_per_round))
     record = []
-    with Split() as split:
+    with Split() as split, Floor(native) as floor:
+        shown = (morph, native, floor.obj)
         for _ in range(rounds):
-            for key, obj in (("morph", morph), ("native", native)):
-                only_visible((morph, native), obj)
+            for key, obj in (("morph", morph), ("native", native), ("floor", floor.obj)):
+                only_visible(shown, obj)
                 split.morph_on = key == "morph"
+                floor.on = key == "floor"
                 split.frames(scene, obj, frames[:warmup], None)   # warm-up
                 took = split.frames(scene, obj, frames, record if key == "morph" else None)
                 results[key].append(took * 1000.0)
@@ -808,6 +843,9 @@ def row_for(label, native_label, build, size, count, res, extra, baseline):
            "native_ms": statistics.median(native), "morph_rounds_ms": morph,
            "native_rounds_ms": native, "load": load_now()[0],
            "target": limit if targeted else None}
+    if res.get("floor"):
+        row["floor_ms"] = statistics.median(res["floor"])
+        row["floor_rounds_ms"] = res["floor"]
     ratios = [m / n for m, n in zip(morph, native)]
     row["ratio"], row["ratio_min"], row["ratio_max"] = (statistics.median(ratios), min(ratios),
                                                         max(ratios))
@@ -889,9 +927,13 @@ def limits_notes(rows, floor):
             line += (f" Blender's part of Morph's frame alone is {sp['blender_ms'] / native:.2f}"
                      f" x the native frame; under the target {limit:g} x native the deformers "
                      f"would have {budget:.2f} ms (they take {sp['deformers_ms']:.2f}).")
-            out_floor = floor.get(r["size_k"], floor.get(str(r["size_k"])))
+            out_floor = r.get("floor_ms")
+            where = "measured in this row's rounds, on a copy of its mesh"
+            if out_floor is None:
+                out_floor = floor.get(r["size_k"], floor.get(str(r["size_k"])))
+                where = "measured once, on a grid of this size"
             if out_floor is not None:
-                line += (f" The output floor (live key written, no maths) at this size: "
+                line += (f" The output floor (live key written, no maths; {where}): "
                          f"{out_floor:.2f} ms = {out_floor / native:.2f} x native")
                 if out_floor > limit * native:
                     line += (": the target is below the floor of the output route (writing "
@@ -947,7 +989,8 @@ def render(data, out):
              f"{load['minutes']:.1f} minutes.", ""]
     if rows:
         lines += [f"End to end per frame (`frame_set` until the evaluated mesh is available). "
-                  f"{rounds} rounds alternate Morph and native, each the median of "
+                  f"{rounds} rounds alternate Morph, native and the output floor (a copy of "
+                  f"the row's mesh whose live key is written with no maths), each the median of "
                   f"{frames} frames after a warm-up (fewer for the 17^3 lattice); Morph "
                   f"and native are the medians of the rounds, the ratio is the median (min - "
                   f"max) of the rounds' ratios, and targets (at {TARGET_MIN_SIZE_K}k vertices "

@@ -59,6 +59,8 @@ class TestBenchmark(MorphTestCase):
         for r in data["rows"]:
             self.assertEqual(len(r["morph_rounds_ms"]), 2)
             self.assertEqual(len(r["native_rounds_ms"]), 2)
+            self.assertEqual(len(r["floor_rounds_ms"]), 2)
+            self.assertGreater(r["floor_ms"], 0.0)
             self.assertGreater(r["morph_ms"], 0.0)
             self.assertGreater(r["native_ms"], 0.0)
             self.assertLessEqual(r["ratio_min"], r["ratio"])
@@ -94,6 +96,11 @@ class TestBenchmark(MorphTestCase):
         self.assertEqual(len(notes), 1)
         self.assertIn("deformers", notes[0])
         self.assertIn("output floor", notes[0])
+        self.assertIn("measured in this row's rounds", notes[0])
+        self.assertIn(f"{twist['floor_ms']:.2f} ms", notes[0])
+        # a row without its own floor (an older JSON) falls back to the one measured once
+        older = {k: v for k, v in twist.items() if not k.startswith("floor")}
+        self.assertIn("measured once", bench.limits_notes([older], {262: 1.0})[0])
         self.assertIn("numpy core's calls", notes[0])
         # and, for the global deformations, numpy's time for one pass over the rows
         twist["pass_ms"] = passes = bench.pass_ms(3000, runs=2)

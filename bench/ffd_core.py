@@ -24,7 +24,8 @@ points, summed over those alone and by the factored sum over all, for growing ``
 the two cross is where ``_kernel.sparse_pays`` should switch (its choice is printed too).
 With ``--stream`` it times ``ffd.apply`` (no binding kept: a lattice moving relative to the
 object) with one displaced point and with every point displaced, per thread count (set through
-``morph_addon.ffd.binding.STREAM_THREADS``, which is 1).
+``morph_addon.ffd.binding.STREAM_THREADS``; None by default: one thread for a sparse sum,
+the default count for a full one).
 """
 
 import argparse

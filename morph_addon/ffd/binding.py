@@ -20,10 +20,12 @@ from .volume import _bernstein_rows, _face_normals, _local, _local_rows, _rest
 _BIND_BLOCK = 16384
 # Points per thread below which a bind runs in the calling thread only.
 _PARALLEL_BIND = 65536
-# Threads of a streamed FFD (``apply``): each block is many short numpy calls, and two threads
-# contend for the interpreter more than they gain, with one displaced point or all of them
-# (bench/ffd_core.py --stream compares thread counts through this setting).
-STREAM_THREADS = 1
+# Threads of a streamed FFD (``apply``, ``SlidingFFD``); None: one for a sparse sum (few
+# displaced control points: each block is many short numpy calls, and a second thread
+# contends for the interpreter more than it gains), the default count for the factored sum
+# over every point (its blocks are long enough for two threads to gain). bench/ffd_core.py
+# --stream compares thread counts through this setting.
+STREAM_THREADS = None
 
 # Table entries below these (by table item size) are stored as 0: their weight is far below
 # the tables' rounding, and products of such values would be subnormal numbers, which
@@ -523,7 +525,10 @@ def _stream(p, o, s, t, u, cp, degrees, outside, falloff, dtype, out_dtype, func
             _kernel.displace(tables, disp, out[lo:hi], idx, w, threads=1)
         return inside
 
-    inside = sum(parallel.run_chunks(chunk, n, _PARALLEL_BIND, workers=STREAM_THREADS))
+    workers = STREAM_THREADS
+    if workers is None and (not moves or disp.sparse):
+        workers = 1
+    inside = sum(parallel.run_chunks(chunk, n, _PARALLEL_BIND, workers=workers))
     return out, inside
 
 

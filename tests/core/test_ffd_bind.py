@@ -24,7 +24,7 @@ def _points(n, seed, spread):
 
 def _with_threads(threads, make):
     """``make()`` with ``threads`` threads for bindings (MORPH_THREADS) and streamed FFDs
-    (binding.STREAM_THREADS, one by default)."""
+    (binding.STREAM_THREADS, None by default: chosen by the sum)."""
     saved = os.environ.get("MORPH_THREADS")
     saved_stream = binding_module.STREAM_THREADS
     os.environ["MORPH_THREADS"] = str(threads)

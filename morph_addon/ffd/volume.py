@@ -54,8 +54,10 @@ def _bernstein_rows(n, x, out, tiny, which=None):
     """``out[i] = B_i^n(x) = C(n, i) x^i (1 - x)^(n - i)`` for ``i = 0..n`` (``x`` one row
     of parameters, ``out`` ``(n + 1, c)`` of the table's dtype). For ``x`` in [0, 1] these
     are products of non-negative numbers: relative error O(n eps). ``tiny``: entries below
-    it stored as 0 (None: none); every ``B_i^n(x) >= m^n`` with ``m = min(x, 1 - x)``, so
-    the zeroing is skipped when no parameter is within ``tiny^(1/n)`` of 0 or 1.
+    it (once rounded to the table's type) stored as 0 (None: none); every
+    ``B_i^n(x) >= m^n`` with ``m = min(x, 1 - x)``, so the zeroing is skipped when no
+    parameter is within ``(2 tiny)^(1/n)`` of 0 or 1 (entries of at least ``2 tiny`` stay
+    at least ``tiny`` once rounded).
     ``which``: only the rows of these indices (distinct), into ``out`` ``(len(which), c)``:
     each row is computed on its own (the same values, bit for bit, as in the full table),
     from the powers ``x^i`` and ``(1 - x)^i`` by repeated products, made once per step."""
@@ -74,7 +76,7 @@ def _bernstein_rows(n, x, out, tiny, which=None):
     binoms = [1.0] * (n + 1)
     for i in range(n):
         binoms[i + 1] = binoms[i] * (n - i) / (i + 1)
-    edge = None if tiny is None else tiny ** (1.0 / n)
+    edge = None if tiny is None else (2.0 * tiny) ** (1.0 / n)
     for lo in range(0, c, step):
         hi = min(c, lo + step)
         xs = x[lo:hi]
@@ -88,18 +90,18 @@ def _bernstein_rows(n, x, out, tiny, which=None):
         zero = edge is not None and (xs.min() < edge or xs.max() > 1.0 - edge)
         for q, i in enumerate(which):
             x_i = xs if i == 1 else up[i]           # x^i (i >= 1)
-            row = row_buf[:hi - lo]
+            target = out[q, lo:hi]
+            # the last product (or the copy) writes the table row, rounded to its type once
             if i == 0:
-                np.copyto(row, down[n])             # 1 * (1 - x)^n
+                np.copyto(target, down[n], casting="same_kind")     # 1 * (1 - x)^n
             elif i == n:
-                np.copyto(row, x_i)                 # x^n * 1
-            else:
+                np.copyto(target, x_i, casting="same_kind")         # x^n * 1
+            else:                                   # C(n, i) >= 2 here
+                row = row_buf[:hi - lo]
                 np.multiply(x_i, down[n - i], out=row)
-            if binoms[i] != 1.0:
-                row *= binoms[i]
+                np.multiply(row, binoms[i], out=target, casting="same_kind")
             if zero:
-                row[row < tiny] = 0.0
-            out[q, lo:hi] = row
+                target[target < tiny] = 0.0
 
 
 def _bernstein(n, t):

@@ -158,13 +158,16 @@ class Reading:
 
     def __init__(self, lattice_obj, depsgraph):
         self.matrix, self.points, self.data = state(lattice_obj, depsgraph)
+        self.matrix.flags.writeable = self.points.flags.writeable = False
         self._rest = self._box = None
 
     @property
     def rest(self):
-        """:func:`rest_points_local` of the data."""
+        """:func:`rest_points_local` of the data (a read-only view)."""
         if self._rest is None:
-            self._rest = rest_points_local(self.data)
+            rest = rest_points_local(self.data).view()
+            rest.flags.writeable = False
+            self._rest = rest
         return self._rest
 
     @property

@@ -392,7 +392,8 @@ class SlidingFFD:
             raise MemoryError(f"{func}: not enough memory for {n} points (needs about "
                               f"{sliding_bytes(n, p.dtype) / 2**20:.0f} MB)") from None
         self._p, self._linear = pts, _frozen(linear)
-        self._reach = float(np.abs(linear).max()) if n else 0.0
+        # (no |linear| temporary: that would be another 24 bytes a point)
+        self._reach = max(float(linear.max()), -float(linear.min())) if n else 0.0
         self._edges, self._normals = (s, t, u), normals
         self._outside, self._falloff, self._dtype = outside, falloff, dtype
 
@@ -504,10 +505,10 @@ def _stream(p, o, s, t, u, cp, degrees, outside, falloff, dtype, out_dtype, func
     tiny = _TINY[dtype.itemsize]
     moves = disp.scale != 0.0
 
-    def chunk(sl):
+    def chunk(blocks):
         inside = 0
-        for lo in range(sl.start, sl.stop, _BIND_BLOCK):
-            hi = min(sl.stop, lo + _BIND_BLOCK)
+        for b in range(blocks.start, blocks.stop):
+            lo, hi = b * _BIND_BLOCK, min(n, (b + 1) * _BIND_BLOCK)
             if local is None:
                 ins, stu, idx, w = _block(p, lo, hi, o, normals, edges, use_falloff, falloff,
                                           func)
@@ -528,7 +529,10 @@ def _stream(p, o, s, t, u, cp, degrees, outside, falloff, dtype, out_dtype, func
     workers = STREAM_THREADS
     if workers is None and (not moves or disp.sparse):
         workers = 1
-    inside = sum(parallel.run_chunks(chunk, n, _PARALLEL_BIND, workers=workers))
+    # Threads take whole blocks: the blocks (and so every product and its rounding) are the
+    # same whatever the thread count.
+    inside = sum(parallel.run_chunks(chunk, -(-n // _BIND_BLOCK), _PARALLEL_BIND // _BIND_BLOCK,
+                                     workers=workers))
     return out, inside
 
 

@@ -218,7 +218,8 @@ class FreeForm(Kind):
         """The ``ffd.SlidingFFD`` of ``co`` for a streamed frame, or None (stream as usual):
         made at the second frame in a row with the same input array and the same edges,
         outside rule and (falloff, in world space) object placement, kept with the cache's
-        bindings while they stay; None as well when it would exceed the memory budget."""
+        bindings while they stay; None as well when it would exceed the memory budget or
+        numpy could not allocate it (not tried again while the same inputs stay)."""
         keep = d.ffd_outside == 'KEEP'
         key = (np.array(edges, dtype=np.float64).tobytes(), d.ffd_outside, d.ffd_falloff,
                None if keep else world.tobytes())
@@ -228,16 +229,17 @@ class FreeForm(Kind):
             ctx.cache.bound[slot] = (key, co, None)       # seen once: stream this frame
             return None
         if entry[2] is None:
-            points = co if keep else affine(co, world, np.float64)
-            if ffd.sliding_bytes(len(points), points.dtype) > budget.MEMORY_BUDGET:
-                return None
-            try:
-                sliding = core(ffd.SlidingFFD, points, *edges, outside=d.ffd_outside,
-                               falloff=d.ffd_falloff, dtype=np.float32)
-            except MemoryError:
-                return None
+            sliding = False                               # False: not made, not to retry
+            dtype = co.dtype if keep else np.dtype(np.float64)
+            if ffd.sliding_bytes(len(co), dtype) <= budget.MEMORY_BUDGET:
+                try:
+                    points = co if keep else affine(co, world, np.float64)
+                    sliding = core(ffd.SlidingFFD, points, *edges, outside=d.ffd_outside,
+                                   falloff=d.ffd_falloff, dtype=np.float32)
+                except MemoryError:
+                    pass
             ctx.cache.bound[slot] = (key, co, sliding)
-        return ctx.cache.bound[slot][2]
+        return ctx.cache.bound[slot][2] or None
 
     @staticmethod
     def binding_control(binding, control_world, world):

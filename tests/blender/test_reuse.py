@@ -176,8 +176,18 @@ class TestFFDStreaming(MorphTestCase):
         ffd = addon_module("morph_addon.ffd")
         slot = (addon_module("operators.kinds.ffd").SLIDING, d.uid)
         cache = live().cache_of(obj)
+        calls = []
+        original = ffd.SlidingFFD.deform
+
+        def counting(this, *args, **kwargs):
+            calls.append(this)
+            return original(this, *args, **kwargs)
+
+        ffd.SlidingFFD.deform = counting
+        self.addCleanup(setattr, ffd.SlidingFFD, "deform", original)
         shown, made = [], []
         for frame in frames:
+            calls.clear()
             self.scene.frame_set(frame)
             shown.append(evaluated_positions(obj))
             entry = cache.bound.get(slot)
@@ -186,9 +196,11 @@ class TestFFDStreaming(MorphTestCase):
                 self.assertNotIn(d.uid, cache.bindings, f"frame {frame}: streamed")
                 if expect_sliding:
                     self.assertIsInstance(entry[2], ffd.SlidingFFD, f"frame {frame}")
+                    self.assertEqual(calls, [entry[2]], f"frame {frame}: deformed through it")
                     made.append(entry[2])
                 else:
-                    self.assertIsNone(entry[2], f"frame {frame}: edges change, none made")
+                    self.assertFalse(entry[2], f"frame {frame}: none made")
+                    self.assertEqual(calls, [], f"frame {frame}")
         if expect_sliding:
             self.assertTrue(all(m is made[0] for m in made), "made once, then kept")
         for frame, streamed in zip(frames, shown):
@@ -210,6 +222,26 @@ class TestFFDStreaming(MorphTestCase):
         d.ffd_falloff = 0.7
         obj.rotation_euler = (0.3, 0.0, 0.4)       # world space is not the object's
         self.play_sliding(obj, d, expect_sliding=True)
+
+    def test_falloff_with_a_moving_object_does_not_slide(self):
+        # in world space the points move with the object: nothing to keep
+        obj, d = self.setup_stack(moving_lattice=True)
+        d.ffd_outside = 'FALLOFF'
+        d.ffd_falloff = 0.7
+        for frame, angle in ((1, 0.0), (10, 0.5)):
+            obj.rotation_euler.z = angle
+            obj.keyframe_insert("rotation_euler", index=2, frame=frame)
+        self.play_sliding(obj, d, expect_sliding=False)
+
+    def test_over_the_memory_budget_does_not_slide(self):
+        # (the budget itself stays: the bindings of this small mesh must fit it)
+        budget = addon_module("operators.budget")
+        ffd = addon_module("morph_addon.ffd")
+        saved = ffd.sliding_bytes
+        ffd.sliding_bytes = lambda *args: budget.MEMORY_BUDGET + 1
+        self.addCleanup(setattr, ffd, "sliding_bytes", saved)
+        obj, d = self.setup_stack(moving_lattice=True)
+        self.play_sliding(obj, d, expect_sliding=False)
 
     def test_rotating_lattice_does_not_slide(self):
         obj, d = self.setup_stack(moving_lattice=False)

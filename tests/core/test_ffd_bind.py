@@ -240,6 +240,42 @@ class TestSliding(unittest.TestCase):
                     call()
                 self.assertIn(word, str(caught.exception))
 
+    def test_same_digits_on_any_thread_count(self):
+        # threads take whole blocks: a streamed frame is the same, bit for bit, on one, two
+        # or three threads (every control point displaced: the factored sum's products)
+        o, s, t, u = (np.asarray(v, dtype=np.float64) for v in BOX)
+        pts = self.pts.astype(np.float32)
+        rest = ffd.lattice_points(o, s, t, u, 3, 3, 3)
+        cp = rest + self.rng.normal(scale=0.1, size=rest.shape)
+        sliding = ffd.SlidingFFD(pts, s, t, u)
+        first = None
+        for threads in (1, 2, 3):
+            got = _with_threads(threads, lambda: (
+                ffd.apply(pts, o, s, t, u, cp, dtype=np.float32, out_dtype=np.float32),
+                sliding.deform(o, cp, out_dtype=np.float32)))
+            if first is None:
+                first = got
+            for a, b in zip(first, got):
+                np.testing.assert_array_equal(a, b, f"{threads} threads")
+
+    def test_estimate_bounds_the_peak_allocation(self):
+        # the whole construction, temporaries included (tracemalloc sees numpy's
+        # allocations), within sliding_bytes, at a size where a temporary of 24 bytes a
+        # point would exceed the estimate's allowance for the blocks
+        import tracemalloc
+        n = 600_000
+        pts = _points(n, 13, (-0.3, 1.3)).astype(np.float32)
+        s, t, u = (np.asarray(v, dtype=np.float64) for v in BOX[1:])
+        tracemalloc.start()
+        try:
+            base = tracemalloc.get_traced_memory()[0]
+            sliding = ffd.SlidingFFD(pts, s, t, u)
+            peak = tracemalloc.get_traced_memory()[1] - base
+        finally:
+            tracemalloc.stop()
+        self.assertLessEqual(peak, ffd.sliding_bytes(n, np.float32))
+        self.assertGreaterEqual(peak, sliding.nbytes)
+
     def test_empty(self):
         o, s, t, u = (np.asarray(v, dtype=np.float64) for v in BOX)
         sliding = ffd.SlidingFFD(np.empty((0, 3)), s, t, u)

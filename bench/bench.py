@@ -968,6 +968,40 @@ def limits_notes(rows, floor):
     return notes
 
 
+def run_summary(data):
+    """What :func:`across_runs` needs of one run's benchmarks.json data: its start, its
+    machine marker and, per row, the case, vertices, kind, value and ratio."""
+    keep = ("case", "vertices", "size_k", "kind", "value", "ratio", "target")
+    return {"started_utc": data.get("started_utc"),
+            "minutes": data.get("load", {}).get("minutes"),
+            "rows": [{k: r.get(k) for k in keep} for r in data.get("rows", ())]}
+
+
+def across_runs(runs):
+    """Rows seen in every one of ``runs`` (:func:`run_summary` dicts, the last one the
+    current run) with at least two runs: ``(case, vertices, kind, values per run, median,
+    target, met, size_k)``, the target checked on the median of the runs' values (each a run's
+    median over its rounds), size in thousands); None values (no baseline) leave a row
+    out."""
+    if len(runs) < 2:
+        return []
+    tables = [{(r["case"], r["vertices"]): r for r in run["rows"]} for run in runs]
+    out = []
+    for key, last in tables[-1].items():
+        rows = [t.get(key) for t in tables]
+        if any(r is None or r.get("value") is None for r in rows):
+            continue
+        values = [r["value"] for r in rows]
+        med = statistics.median(values)
+        target = last.get("target")
+        met = None
+        if target is not None:
+            met = med >= target if last["kind"] == "macs" else med <= target
+        out.append((key[0], key[1], last["kind"], values, med, target, met,
+                    last.get("size_k")))
+    return out
+
+
 def render(data, out):
     """Write benchmarks.md from the data benchmarks.json holds (``--render`` re-renders a
     saved run without measuring)."""
@@ -1040,6 +1074,38 @@ def render(data, out):
     notes = limits_notes(rows, floor)
     if notes:
         lines += ["", "What limits the rows not met (measured in this run):", ""] + notes
+    earlier = data.get("earlier_runs") or []
+    combined = across_runs(earlier + [run_summary(data)])
+    if combined:
+        starts = [run.get("started_utc") or "?" for run in earlier] + [
+            data.get("started_utc") or "?"]
+        lines += ["", f"Across runs: this run and {len(earlier)} earlier one"
+                  f"{'s' if len(earlier) != 1 else ''} of the same code (started "
+                  f"{', '.join(starts)} UTC; `--also`). Each value is a run's median over its "
+                  f"rounds (the ratio; for the multiply-add rows the fraction of GEMM's rate, "
+                  f"for the 2D rows the time against the baseline, for the idle row the "
+                  f"add-on's cost in ms); the target is checked on the median of the runs. "
+                  f"On a shared virtual machine one run's medians move with the machine's "
+                  f"state (free cores, clock): this is the figure to decide a row near its "
+                  f"line with.", "",
+                  "| case | vertices | per run | median of runs | target |",
+                  "| --- | ---: | --- | ---: | --- |"]
+        for case, vertices, kind, values, med, target, met, _size in combined:
+            fmt = "{:.3f}" if kind == "cost" else "{:.2f}"
+            goal = "(no target at this size)"
+            if target is not None:
+                sign = ">=" if kind == "macs" else "<="
+                goal = f"{sign} {target:g}: {_mark(met)}"
+            lines.append(f"| {case} | {vertices:,} | {' / '.join(fmt.format(v) for v in values)}"
+                         f" | {fmt.format(med)} | {goal} |")
+        lines.append("")
+        for size in sizes:
+            mine = [c for c in combined if c[7] == size and c[5] is not None]
+            if mine:
+                missed = [c[0] for c in mine if not c[6]]
+                lines.append(f"- Across runs, {mine[0][1]:,} vertices: {len(mine) - len(missed)}"
+                             f" of {len(mine)} targets met on the median of the runs"
+                             + (f" (not met: {', '.join(missed)})" if missed else ""))
     if ray or once:
         lines += ["", "Measured once:", "",
                   "| measurement | Morph | reference | result | target |",
@@ -1123,6 +1189,10 @@ def main():
     parser.add_argument("--render", default=None,
                         help="re-write benchmarks.md in --out from this benchmarks.json "
                              "(no measuring)")
+    parser.add_argument("--also", default="",
+                        help="comma-separated benchmarks.json files of earlier runs of the "
+                             "same code: benchmarks.md adds each row's value across them and "
+                             "this run, the target checked on the median of the runs")
     parser.add_argument("--baseline", default=None,
                         help="benchmarks.json to compare the 2D grid and polyline rows with "
                              "(default: the one in --out, read before it is overwritten)")
@@ -1135,9 +1205,14 @@ def main():
     sizes = [int(s) for s in args.sizes.split(",")]
     only = [w.strip().lower() for w in args.only.split(",") if w.strip()]
     baseline = read_baseline(args.baseline or os.path.join(args.out, "benchmarks.json"))
+    earlier = []
+    for path in (p for p in args.also.split(",") if p.strip()):
+        with open(path.strip(), encoding="utf-8") as fh:
+            earlier.append(run_summary(json.load(fh)))
     install()
     load_start = load_now()
     started = time.time()
+    started_utc = time.strftime("%Y-%m-%d %H:%M", time.gmtime(started))
     rows, extras = [], {}
     for label, native_label, build in CASES:
         if not wanted(label, only):
@@ -1199,7 +1274,8 @@ def main():
                 "targets": {"per_case": TARGETS, "min_size_k": TARGET_MIN_SIZE_K,
                             "ray": RAY_TARGET, "once_s": ONCE_TARGETS_S},
                 "rows": rows, "hop_distance_ms": hops, "output_path_ms": floor,
-                "ray_sampling": ray, "once": once, "extras": extras}
+                "ray_sampling": ray, "once": once, "extras": extras,
+                "started_utc": started_utc, "earlier_runs": earlier}
         json.dump(data, fh, indent=2)
     render(data, args.out)
     print(f"Wrote {os.path.join(args.out, 'benchmarks.md')}")

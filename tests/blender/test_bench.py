@@ -90,6 +90,34 @@ class TestBenchmark(MorphTestCase):
             sys.argv = argv
         with open(os.path.join(again, "benchmarks.md"), encoding="utf-8") as f:
             self.assertEqual(f.read(), table)
+        # --also: earlier runs' values beside this run's, the target on their median
+        earlier = bench.run_summary(data)
+        for r in earlier["rows"]:
+            r["target"] = {"ratio": 1.0, "cost": 0.5, "macs": 0.5}.get(r["kind"])
+            if r["value"] is not None:
+                r["value"] *= 3.0
+        combined = data | {"earlier_runs": [earlier, earlier], "started_utc": "now"}
+        for r in combined["rows"]:
+            if r["case"] == "Twist":
+                r.update(target=1.0, value=0.5, size_k=262)
+        combined["sizes"] = [1, 262]
+        again = tempfile.mkdtemp()
+        bench.render(combined, again)
+        with open(os.path.join(again, "benchmarks.md"), encoding="utf-8") as f:
+            md = f.read()
+        self.assertIn("Across runs: this run and 2 earlier ones", md)
+        twist = [line for line in md.splitlines() if line.startswith("| Twist |")
+                 and "/" in line.split("|")[3]]
+        self.assertEqual(len(twist), 1, md)
+        tw = [r for r in earlier["rows"] if r["case"] == "Twist"][0]["value"]
+        # three runs: the earlier two (3x the first run's value each) and 0.5 now
+        self.assertIn(f"| {tw:.2f} / {tw:.2f} / 0.50 | {tw:.2f} |", twist[0])
+        self.assertEqual(("met" if tw <= 1.0 else "**not met**"),
+                         twist[0].rsplit(": ", 1)[1].strip(" |"))
+        rows_combined = bench.across_runs(combined["earlier_runs"]
+                                          + [bench.run_summary(combined)])
+        self.assertTrue(all(len(c[3]) == 3 for c in rows_combined))
+        self.assertEqual(bench.across_runs([earlier]), [], "one run: nothing to combine")
         # a row missing its target is explained from its split
         twist = dict(rows["Twist"], met=False, size_k=262)
         notes = bench.limits_notes([twist], {262: 1.0})

@@ -304,10 +304,15 @@ def planar(co, ctx, matrix, deform_xy, uid=None):
         xy = q[:, :2]
         if uid is not None:
             ctx.cache.bound[("plane points", uid)] = (co, to_plane, q, xy)
-    xy = deform_xy(xy)
-    out = np.concatenate([xy, q[:, 2:3]], axis=1)
-    # back in float64 (plane coordinates far from the plane's origin keep their digits)
-    return affine(out, np.linalg.inv(to_plane), np.float64).astype(co.dtype, copy=False)
+    moved = deform_xy(xy)
+    # Only the in-plane displacement goes back (the normal coordinate is carried), through
+    # the linear part of the inverse map, in float64, added to the object's own points: an
+    # unmoved point comes back exactly, and no whole point makes the round trip (nor a
+    # concatenation of the plane coordinates).
+    delta = np.subtract(moved, xy, dtype=np.float64)
+    out = delta @ np.ascontiguousarray(np.linalg.inv(to_plane)[:3, :2].T)
+    out += co
+    return out.astype(co.dtype, copy=False)
 
 
 def affine(points, matrix, dtype):

@@ -1080,8 +1080,8 @@ def render(data, out):
         starts = [run.get("started_utc") or "?" for run in earlier] + [
             data.get("started_utc") or "?"]
         lines += ["", f"Across runs: this run and {len(earlier)} earlier one"
-                  f"{'s' if len(earlier) != 1 else ''} of the same code (started "
-                  f"{', '.join(starts)} UTC; `--also`). Each value is a run's median over its "
+                  f"{'s' if len(earlier) != 1 else ''} given with `--also` (started "
+                  f"{', '.join(starts)} UTC). Each value is a run's median over its "
                   f"rounds (the ratio; for the multiply-add rows the fraction of GEMM's rate, "
                   f"for the 2D rows the time against the baseline, for the idle row the "
                   f"add-on's cost in ms); the target is checked on the median of the runs. "
@@ -1097,7 +1097,7 @@ def render(data, out):
                 sign = ">=" if kind == "macs" else "<="
                 goal = f"{sign} {target:g}: {_mark(met)}"
             lines.append(f"| {case} | {vertices:,} | {' / '.join(fmt.format(v) for v in values)}"
-                         f" | {fmt.format(med)} | {goal} |")
+                         f" | {med:.3f} | {goal} |")
         lines.append("")
         for size in sizes:
             mine = [c for c in combined if c[7] == size and c[5] is not None]

@@ -105,13 +105,13 @@ class TestBenchmark(MorphTestCase):
         bench.render(combined, again)
         with open(os.path.join(again, "benchmarks.md"), encoding="utf-8") as f:
             md = f.read()
-        self.assertIn("Across runs: this run and 2 earlier ones", md)
+        self.assertIn("Across runs: this run and 2 earlier ones given with `--also`", md)
         twist = [line for line in md.splitlines() if line.startswith("| Twist |")
                  and "/" in line.split("|")[3]]
         self.assertEqual(len(twist), 1, md)
         tw = [r for r in earlier["rows"] if r["case"] == "Twist"][0]["value"]
         # three runs: the earlier two (3x the first run's value each) and 0.5 now
-        self.assertIn(f"| {tw:.2f} / {tw:.2f} / 0.50 | {tw:.2f} |", twist[0])
+        self.assertIn(f"| {tw:.2f} / {tw:.2f} / 0.50 | {tw:.3f} |", twist[0])
         self.assertEqual(("met" if tw <= 1.0 else "**not met**"),
                          twist[0].rsplit(": ", 1)[1].strip(" |"))
         rows_combined = bench.across_runs(combined["earlier_runs"]

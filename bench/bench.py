@@ -454,20 +454,25 @@ class Split:
 
 
 class Floor:
-    """The output floor measured beside a row: a plain copy of the native object's mesh
-    (no modifiers, no Morph stack) whose live shape key a frame handler writes every frame,
-    as Morph's handler does, with no maths; only while ``on``."""
+    """The output floor: a plain mesh object ``obj`` (no modifiers, no Morph stack; e.g. a
+    copy of a row's native mesh, :meth:`copy_of`) given a live shape key that a frame
+    handler writes every frame, as Morph's handler does, with no maths; only while ``on``."""
 
-    def __init__(self, native):
-        mesh = native.data.copy()
-        self.obj = bpy.data.objects.new("Floor", mesh)
-        bpy.context.scene.collection.objects.link(self.obj)
-        self.obj.shape_key_add(name="Basis")
-        self.key = self.obj.shape_key_add(name="Live")
+    def __init__(self, obj, on=False):
+        self.obj = obj
+        obj.shape_key_add(name="Basis")
+        self.key = obj.shape_key_add(name="Live")
         self.key.value = 1.0
-        self.co = np.empty(len(mesh.vertices) * 3, dtype=np.float32)
-        mesh.vertices.foreach_get("co", self.co)
-        self.on = False
+        self.co = np.empty(len(obj.data.vertices) * 3, dtype=np.float32)
+        obj.data.vertices.foreach_get("co", self.co)
+        self.on = on
+
+    @classmethod
+    def copy_of(cls, source):
+        """A Floor on a new object holding a copy of ``source``'s mesh."""
+        obj = bpy.data.objects.new("Floor", source.data.copy())
+        bpy.context.scene.collection.objects.link(obj)
+        return cls(obj)
 
     def write(self, scene, depsgraph=None):
         if self.on:
@@ -491,7 +496,7 @@ def measure(build, side, rounds, frames_per_round, warmup=2):
     results = {"morph": [], "native": [], "floor": []}
     frames = list(range(2, 2 + frames_per_round))
     record = []
-    with Split() as split, Floor(native) as floor:
+    with Split() as split, Floor.copy_of(native) as floor:
         shown = (morph, native, floor.obj)
         for _ in range(rounds):
             for key, obj in (("morph", morph), ("native", native), ("floor", floor.obj)):
@@ -618,22 +623,8 @@ def output_path_ms(side, frames=20):
     """The floor of Morph's output: writing a live shape key in frame_change_post and Blender
     re-evaluating the mesh with it, with no deformation maths at all (median per frame)."""
     bpy.ops.wm.read_homefile(use_empty=True)
-    obj = grid(side, "Output")
-    obj.shape_key_add(name="Basis")
-    key = obj.shape_key_add(name="Live")
-    key.value = 1.0
-    co = np.empty(len(obj.data.vertices) * 3, dtype=np.float32)
-    obj.data.vertices.foreach_get("co", co)
-
-    def write(scene, depsgraph=None):
-        key.points.foreach_set("co", co)
-        obj.data.shape_keys.update_tag()
-
-    bpy.app.handlers.frame_change_post.append(write)
-    try:
-        return time_frames(bpy.context.scene, obj, list(range(2, 2 + frames))) * 1000.0
-    finally:
-        bpy.app.handlers.frame_change_post.remove(write)
+    with Floor(grid(side, "Output"), on=True) as floor:
+        return time_frames(bpy.context.scene, floor.obj, list(range(2, 2 + frames))) * 1000.0
 
 
 def hop_rebind_ms(side):
@@ -970,7 +961,7 @@ def limits_notes(rows, floor):
 
 def run_summary(data):
     """What :func:`across_runs` needs of one run's benchmarks.json data: its start, its
-    machine marker and, per row, the case, vertices, kind, value and ratio."""
+    length and, per row, the case, vertices, size, kind, value, ratio and target."""
     keep = ("case", "vertices", "size_k", "kind", "value", "ratio", "target")
     return {"started_utc": data.get("started_utc"),
             "minutes": data.get("load", {}).get("minutes"),

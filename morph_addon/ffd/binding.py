@@ -426,11 +426,9 @@ class SlidingFFD:
         degrees = tuple(d - 1 for d in cp.shape[:3])
         out_dtype = _float_dtype(out_dtype, func)
         o = _validate.vector(origin, func, "origin")
-        shift = np.empty(3)
-        with np.errstate(over="ignore", invalid="ignore"):       # checked below
-            for a, (nrm, e) in enumerate(self._normals):
-                # in the order of _local_rows' products: a point at the origin gets 0
-                shift[a] = (o[0] * nrm[0] + o[1] * nrm[1] + o[2] * nrm[2]) / np.dot(nrm, e)
+        # the origin's part by the same formulas as the points' (a point at the origin gets
+        # exactly 0; refused if it overflows)
+        shift = _local_rows(o[None, :], np.zeros(3), self._normals, func)[:, 0]
         s, t, u = self._edges
         # a difference of finite values overflows only near the type's limit
         check = not self._reach + float(np.abs(shift).max()) < np.finfo(np.float64).max / 4
@@ -501,6 +499,9 @@ def _stream(p, o, s, t, u, cp, degrees, outside, falloff, dtype, out_dtype, func
     disp = _kernel.Displacement(cp - _rest(o, s, t, u, degrees), dtype)
     edges = np.stack((s, t, u))
     normals = _face_normals(s, t, u)
+    if local is None:
+        def local(lo, hi):
+            return _local_rows(p[lo:hi], o, normals, func)
     use_falloff = outside == "FALLOFF" and falloff > 0.0
     tiny = _TINY[dtype.itemsize]
     moves = disp.scale != 0.0
@@ -509,11 +510,7 @@ def _stream(p, o, s, t, u, cp, degrees, outside, falloff, dtype, out_dtype, func
         inside = 0
         for b in range(blocks.start, blocks.stop):
             lo, hi = b * _BIND_BLOCK, min(n, (b + 1) * _BIND_BLOCK)
-            if local is None:
-                ins, stu, idx, w = _block(p, lo, hi, o, normals, edges, use_falloff, falloff,
-                                          func)
-            else:
-                ins, stu, idx, w = _classify(local(lo, hi), edges, use_falloff, falloff)
+            ins, stu, idx, w = _classify(local(lo, hi), edges, use_falloff, falloff)
             inside += int(np.count_nonzero(ins))
             m = stu.shape[1]
             if not moves or m == 0:

@@ -298,12 +298,11 @@ def planar(co, ctx, matrix, deform_xy, uid=None):
     to_plane = np.linalg.inv(matrix) @ world
     kept = None if uid is None else ctx.cache.bound.get(("plane points", uid))
     if kept is not None and kept[0] is co and np.array_equal(kept[1], to_plane):
-        q, xy = kept[2], kept[3]
+        xy = kept[2]
     else:
-        q = affine(co, to_plane, np.float64)
-        xy = q[:, :2]
+        xy = affine(co, to_plane, np.float64)[:, :2]
         if uid is not None:
-            ctx.cache.bound[("plane points", uid)] = (co, to_plane, q, xy)
+            ctx.cache.bound[("plane points", uid)] = (co, to_plane, xy)
     moved = deform_xy(xy)
     # Only the in-plane displacement goes back (the normal coordinate is carried), through
     # the linear part of the inverse map, in float64, added to the object's own points: an

@@ -228,7 +228,8 @@ class FreeForm(Kind):
         if entry is None or entry[0] != key or entry[1] is not co:
             ctx.cache.bound[slot] = (key, co, None)       # seen once: stream this frame
             return None
-        if entry[2] is None:
+        sliding = entry[2]
+        if sliding is None:
             sliding = False                               # False: not made, not to retry
             dtype = co.dtype if keep else np.dtype(np.float64)
             if ffd.sliding_bytes(len(co), dtype) <= budget.MEMORY_BUDGET:
@@ -239,7 +240,7 @@ class FreeForm(Kind):
                 except MemoryError:
                     pass
             ctx.cache.bound[slot] = (key, co, sliding)
-        return ctx.cache.bound[slot][2] or None
+        return sliding or None
 
     @staticmethod
     def binding_control(binding, control_world, world):

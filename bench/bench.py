@@ -561,15 +561,20 @@ def ffd_kernel_profile(count, points=4, runs=7):
     rows = 3 * points
     block, sub = kernel.sizes(degrees, 4)
     dmat = rng.random((rows, k), dtype=np.float32)
-    w = rng.random((k, block), dtype=np.float32)
+    paired = isinstance(binding._tables, kernel.Paired)
+    # the binding's own outer products (read from memory, as a frame reads them), or one
+    # block's (made in the processor's cache, as a frame makes them)
+    w = (binding._tables.pair.reshape(k, count) if paired
+         else rng.random((k, block), dtype=np.float32))
     y = np.empty((rows, block), dtype=np.float32)
 
     def products():
         for lo in range(0, count, block):
             c = min(block, count - lo)
+            start = lo if paired else 0
             for q in range(0, c, sub):
                 r = min(c, q + sub)
-                np.matmul(dmat, w[:, q:r], out=y[:, q:r])
+                np.matmul(dmat, w[:, start + q:start + r], out=y[:, q:r])
 
     times = {"deform": [], "deform_1": [], "products_1": []}
     for _ in range(runs):
@@ -582,8 +587,8 @@ def ffd_kernel_profile(count, points=4, runs=7):
             times[key].append((time.perf_counter() - start) * 1000.0)
     out = {key: statistics.median(v) for key, v in times.items()}
     macs = count * rows * k
-    out.update(points=points, products_macs_per_vertex=rows * k,
-               macs_per_vertex=kernel.multiply_adds(1, degrees),
+    out.update(points=points, products_macs_per_vertex=rows * k, paired=paired,
+               macs_per_vertex=kernel.multiply_adds(1, degrees, paired),
                products_gmacs=macs / (out["products_1"] / 1000.0) / 1e9,
                threads=kernel.THREADS or addon("morph_addon.parallel").thread_count())
     return out
@@ -953,8 +958,11 @@ def limits_notes(rows, floor):
                      f"{prof['macs_per_vertex']} multiply-adds per vertex) take "
                      f"{prof['products_1']:.2f} ms at {prof['products_gmacs']:.1f} G "
                      f"mult-adds/s, numpy's rate for products of that shape on one thread; "
-                     f"the outer products, the third axis and the sum into the points the "
-                     f"other {prof['deform_1'] - prof['products_1']:.2f} ms.")
+                     + ("the third axis and the sum into the points (the binding keeps "
+                        "the outer products of two axes' tables) "
+                        if prof.get("paired") else
+                        "the outer products, the third axis and the sum into the points ")
+                     + f"the other {prof['deform_1'] - prof['products_1']:.2f} ms.")
         notes.append(line)
     return notes
 

@@ -9,6 +9,8 @@ memory half way. The budget is a module constant (scripts may change it).
 
 import math
 
+import numpy as np
+
 #: bytes one operation may allocate (README, "Budgets")
 MEMORY_BUDGET = 4 * 1024 ** 3
 
@@ -37,11 +39,15 @@ def check(nbytes, what, advice):
 
 def ffd_binding_bytes(n_vertices, degrees):
     """Bytes of an FFD binding of ``n_vertices`` points to a lattice of ``degrees``
-    (l, m, n), as the core allocates it (``ffd.binding_bytes`` when the core has it)."""
+    (l, m, n), as the core allocates it (``ffd.binding_bytes`` when the core has it): the
+    larger of its estimates for float32 points (the stack's, bound in the object's space) and
+    float64 points (world space, for a falloff), the two ways the FFD kind binds."""
     from ..morph_addon import ffd
     estimate = getattr(ffd, "binding_bytes", None)
     if estimate is not None:
-        return int(estimate(int(n_vertices), tuple(int(d) for d in degrees)))
+        n, degrees = int(n_vertices), tuple(int(d) for d in degrees)
+        return max(int(estimate(n, degrees, points_dtype=dtype))
+                   for dtype in (np.float32, np.float64))
     terms = 1
     for d in degrees:
         terms *= int(d) + 1

@@ -14,10 +14,13 @@ falloff weight outside). The three contractions are factored, one axis at a time
 2. the third axis ``f`` per point: ``sum_f C_f Y_f``.
 
 Multiply-adds per point: ``|a||b|`` (outer product) ``+ 3 |a||b||f|`` (matrix product)
-``+ 3 |f|`` (last axis), with ``|x|`` the degree plus one. Blocks of points keep the
+``+ 3 |f|`` (last axis), with ``|x|`` the degree plus one. A binding that keeps the outer
+products ``W`` of its points (:class:`Paired`, made once when it binds: they do not change
+from frame to frame) skips the first of those steps. Blocks of points keep the
 temporaries in the core's cache; large inputs are split between threads
 (:func:`morph_addon.parallel.run_chunks`). The displacement is scaled to at most 1 and the
-result scaled back in float64.
+result scaled back (a float32 frame with no falloff weights sums the displacement itself
+where no sum can overflow: :attr:`Displacement.unscaled`).
 
 When few control points are displaced (a lattice of which a handful of points were moved,
 the usual sculpting tool; or an undeformed lattice moving relative to the object with one
@@ -75,11 +78,12 @@ def plan(degrees):
     return a, b, f
 
 
-def multiply_adds(n_points, degrees):
-    """Multiply-adds of :func:`displace` for ``n_points`` evaluated points."""
+def multiply_adds(n_points, degrees, paired=False):
+    """Multiply-adds of :func:`displace` for ``n_points`` evaluated points (``paired``: of
+    :class:`Paired` tables, whose outer products are made once)."""
     a, b, f = plan(degrees)
     sa, sb, sf = (degrees[ax] + 1 for ax in (a, b, f))
-    return int(n_points) * (sa * sb + 3 * sa * sb * sf + 3 * sf)
+    return int(n_points) * ((0 if paired else sa * sb) + 3 * sa * sb * sf + 3 * sf)
 
 
 def sizes(degrees, itemsize):
@@ -99,13 +103,18 @@ class Displacement:
     ``sparse``: summed over the displaced points only (:func:`sparse_pays`); then ``points``
     ``(K, 3)`` holds their ``(i, j, k)``, ``vectors`` ``(3, K)`` their scaled displacements
     and ``rows`` the Bernstein indices each axis uses (sorted); otherwise ``matrix`` is the
-    factored sum's ``D'^T`` and ``rows`` every index. ``scale == 0``: nothing moves."""
+    factored sum's ``D'^T`` and ``rows`` every index. ``scale == 0``: nothing moves.
+    ``unscaled``: ``vectors`` (sparse) or ``matrix`` times ``scale`` in ``dtype`` (the
+    displacement itself, the tiny entries dropped), when ``scale`` is far enough below the
+    type's largest number that no sum can overflow (the Bernstein weights sum to 1), else
+    None: a float32 frame then needs no pass scaling the sum back."""
 
     def __init__(self, delta, dtype):
         dtype = np.dtype(dtype)
         self.degrees = tuple(d - 1 for d in delta.shape[:3])
         self.scale = float(np.abs(delta).max()) if delta.size else 0.0
         self.sparse = False
+        self.unscaled = None
         self.rows = tuple(np.arange(d + 1) for d in self.degrees)
         if self.scale == 0.0:
             return
@@ -121,12 +130,50 @@ class Displacement:
             self.points = np.argwhere(moved)                          # C order of (i, j, k)
             self.vectors = np.ascontiguousarray(scaled[moved].T, dtype=dtype)    # (3, K)
             self.rows = tuple(np.unique(self.points[:, ax]) for ax in range(3))
+            self.unscaled = self._unscaled(scaled[moved].T, dtype)
             return
         a, b, f = plan(self.degrees)
         sa, sb, sf = (self.degrees[ax] + 1 for ax in (a, b, f))
         # D'^T: rows (i_f, xyz), columns (i_a, i_b)
-        self.matrix = np.ascontiguousarray(
-            np.transpose(scaled, (f, 3, a, b)).reshape(sf * 3, sa * sb), dtype=dtype)
+        matrix = np.transpose(scaled, (f, 3, a, b)).reshape(sf * 3, sa * sb)
+        self.matrix = np.ascontiguousarray(matrix, dtype=dtype)
+        self.unscaled = self._unscaled(matrix, dtype)
+
+    def _unscaled(self, scaled, dtype):
+        if not self.scale <= float(np.finfo(dtype).max) / 16:
+            return None
+        return np.ascontiguousarray(scaled * self.scale, dtype=dtype)
+
+
+class Paired:
+    """Tables with the outer products of the matrix product's two axes made once (a binding
+    whose points stay: what :func:`displace` would make every frame, step 1 of the module).
+    ``pair``: ``(|a|, |b|, M)`` C-contiguous, ``pair[i, j] = A_a[i] B_b[j]`` in the tables'
+    dtype (the very values the per-frame product gives); ``last``: ``(|f|, M)``, the third
+    axis' table; ``degrees``: ``(l, m, n)``; ``(a, b, f)`` as :func:`plan` gives them."""
+
+    def __init__(self, pair, last, degrees):
+        self.pair, self.last, self.degrees = pair, last, tuple(degrees)
+        self.axes = plan(self.degrees)
+
+    @property
+    def dtype(self):
+        return self.last.dtype
+
+    @property
+    def columns(self):
+        """Points the tables hold (``M``)."""
+        return self.last.shape[1]
+
+    @property
+    def arrays(self):
+        return (self.pair, self.last)
+
+
+def paired_bytes(degrees, itemsize):
+    """Bytes per point of :class:`Paired` tables (the outer products and the third axis)."""
+    a, b, f = plan(degrees)
+    return ((degrees[a] + 1) * (degrees[b] + 1) + degrees[f] + 1) * itemsize
 
 
 def sparse_pays(moved, degrees):
@@ -144,7 +191,8 @@ def displace(tables, delta, out, rows=None, weight=None, threads=None, base=None
 
     ``tables``: three ``(deg+1, M)`` C-contiguous arrays of one float dtype (row ``i`` holds
     ``B_i`` of every point; the products run in that dtype), or, for a sparse
-    :class:`Displacement`, only the rows of its ``rows`` (in that order); ``delta``:
+    :class:`Displacement`, only the rows of its ``rows`` (in that order); or a
+    :class:`Paired` of every row (the outer products made once: the same sums); ``delta``:
     ``(l+1, m+1, n+1, 3)`` float64, or a :class:`Displacement` of the tables' dtype;
     ``out``: ``(N, 3)`` float64 or float32; ``rows``: None (``M == N``, column ``r`` of the
     tables is point ``r``) or ``(M,)`` distinct indices into ``out``; ``weight``: None or
@@ -158,8 +206,9 @@ def displace(tables, delta, out, rows=None, weight=None, threads=None, base=None
         # rounded to out's type first, as a copy would be: the same values either way
         np.copyto(out, base, casting="unsafe")
         base = None
-    n_eval = tables[0].shape[1]
-    dtype = tables[0].dtype
+    paired = tables if isinstance(tables, Paired) else None
+    n_eval = paired.columns if paired is not None else tables[0].shape[1]
+    dtype = paired.dtype if paired is not None else tables[0].dtype
     disp = (delta if isinstance(delta, Displacement) or n_eval == 0
             else Displacement(delta, dtype))
     if n_eval == 0 or disp.scale == 0.0:
@@ -169,31 +218,54 @@ def displace(tables, delta, out, rows=None, weight=None, threads=None, base=None
     scale = disp.scale
     degrees = disp.degrees
     narrow = out.dtype == np.float32 and dtype == np.float32
+    # float32 all the way with no weight: the sums made with the displacement itself
+    # (no pass scaling them back)
+    unscaled = narrow and weight is None and disp.unscaled is not None
+    if disp.sparse:
+        vectors = disp.unscaled if unscaled else disp.vectors
+    else:
+        matrix = disp.unscaled if unscaled else disp.matrix
     if disp.sparse:
         count = disp.points.shape[0]
         block = min(_SPARSE_BLOCK, max(_MIN_BLOCK, _BLOCK_BYTES // (count * dtype.itemsize)))
         sub = block
-        # the table row of each displaced point's index, per axis (tables of every index,
-        # or of disp.rows only)
-        where = [disp.points[:, ax] if tables[ax].shape[0] == degrees[ax] + 1
-                 else np.searchsorted(disp.rows[ax], disp.points[:, ax]) for ax in range(3)]
+        if paired is not None:
+            # each displaced point's row of the outer products and of the third axis' table
+            a, b, f = paired.axes
+            pair_rows = paired.pair.reshape(-1, n_eval)
+            where_pair = disp.points[:, a] * (degrees[b] + 1) + disp.points[:, b]
+            where_last = disp.points[:, f]
+        else:
+            # the table row of each displaced point's index, per axis (tables of every
+            # index, or of disp.rows only)
+            where = [disp.points[:, ax] if tables[ax].shape[0] == degrees[ax] + 1
+                     else np.searchsorted(disp.rows[ax], disp.points[:, ax])
+                     for ax in range(3)]
     else:
         a, b, f = plan(degrees)
-        ta, tb, tf = tables[a], tables[b], tables[f]
-        sa, sb, sf = ta.shape[0], tb.shape[0], tf.shape[0]
+        sa, sb, sf = (degrees[ax] + 1 for ax in (a, b, f))
+        if paired is not None:
+            pair_rows, tf = paired.pair.reshape(sa * sb, n_eval), paired.last
+        else:
+            ta, tb, tf = tables[a], tables[b], tables[f]
         block, sub = sizes(degrees, dtype.itemsize)
 
     def factored(lo, hi, bufs):
         wbuf, ybuf, dbuf, tbuf = bufs
         c = hi - lo
-        w = wbuf[:, :, :c]
-        np.multiply(ta[:, None, lo:hi], tb[None, :, lo:hi], out=w)
-        w2 = w.reshape(sa * sb, -1) if c == wbuf.shape[2] else None
         y = ybuf[:, :c]
-        for q in range(0, c, sub):
-            r = min(c, q + sub)
-            src = w2[:, q:r] if w2 is not None else w[:, :, q:r].reshape(sa * sb, r - q)
-            np.matmul(disp.matrix, src, out=y[:, q:r])
+        if paired is not None:      # the outer products made once, when binding
+            for q in range(lo, hi, sub):
+                r = min(hi, q + sub)
+                np.matmul(matrix, pair_rows[:, q:r], out=y[:, q - lo:r - lo])
+        else:
+            w = wbuf[:, :, :c]
+            np.multiply(ta[:, None, lo:hi], tb[None, :, lo:hi], out=w)
+            w2 = w.reshape(sa * sb, -1) if c == wbuf.shape[2] else None
+            for q in range(0, c, sub):
+                r = min(c, q + sub)
+                src = w2[:, q:r] if w2 is not None else w[:, :, q:r].reshape(sa * sb, r - q)
+                np.matmul(matrix, src, out=y[:, q:r])
         d = dbuf[:, :c]
         tmp = tbuf[:, :c]
         cf = tf[:, lo:hi]
@@ -208,19 +280,24 @@ def displace(tables, delta, out, rows=None, weight=None, threads=None, base=None
         c = hi - lo
         w = wbuf[:, :c]
         for q in range(count):
+            if paired is not None:
+                np.multiply(pair_rows[where_pair[q], lo:hi], paired.last[where_last[q], lo:hi],
+                            out=w[q])
+                continue
             np.multiply(tables[0][where[0][q], lo:hi], tables[1][where[1][q], lo:hi], out=w[q])
             w[q] *= tables[2][where[2][q], lo:hi]
         d = dbuf[:, :c]
         if count == 1:      # an outer product (numpy's matrix product is slow for it)
-            np.multiply(disp.vectors, w[0], out=d)
+            np.multiply(vectors, w[0], out=d)
         else:
-            np.matmul(disp.vectors, w, out=d)
+            np.matmul(vectors, w, out=d)
         return d
 
     def buffers(size):
         if disp.sparse:
             return (np.empty((count, size), dtype=dtype), np.empty((3, size), dtype=dtype))
-        return (np.empty((sa, sb, size), dtype=dtype), np.empty((sf * 3, size), dtype=dtype),
+        outer = (0, 0, 0) if paired is not None else (sa, sb, size)
+        return (np.empty(outer, dtype=dtype), np.empty((sf * 3, size), dtype=dtype),
                 np.empty((3, size), dtype=dtype), np.empty((3, size), dtype=dtype))
 
     run = summed if disp.sparse else factored
@@ -232,7 +309,9 @@ def displace(tables, delta, out, rows=None, weight=None, threads=None, base=None
             d = run(lo, hi, bufs)
             # added column by column (adding a transposed (c, 3) view at once, or indexing
             # whole rows, is slower)
-            if weight is None and narrow:
+            if unscaled:
+                factor = None
+            elif weight is None and narrow:
                 d *= scale                                       # float32 all the way
                 factor = None
             else:

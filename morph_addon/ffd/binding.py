@@ -31,6 +31,11 @@ STREAM_THREADS = None
 # the tables' rounding, and products of such values would be subnormal numbers, which
 # processors multiply on a slow path (degree-16 tables near the box faces are full of them).
 _TINY = {4: 1e-10, 8: 1e-60}
+# Bytes per point a binding may hold to keep the outer products of the matrix product's two
+# axes (``_kernel.Paired``: every frame's first step done once) instead of their two tables;
+# the performance issue's bound for a 4x4x4 binding (float32 tables and points: 93 bytes a
+# point, where the per-axis tables take 61). Above it the binding keeps the per-axis tables.
+PAIRED_BYTES_LIMIT = 100
 
 
 def _smooth_weight(d, falloff):
@@ -44,8 +49,17 @@ def _bind_scratch_bytes(degrees):
     their local coordinates and the expression temporaries (9 triples), masks, and the
     Bernstein rows of one axis with their two temporaries."""
     per_point = 8 * (3 * 9 + 3 * (max(degrees) + 1)) + 16
+    per_point += 8 * sum(sorted(d + 1 for d in degrees)[1:])      # a Paired block's two tables
     threads = max(parallel.MAX_THREADS, parallel.thread_count())
     return _BIND_BLOCK * per_point * threads                   # a block per thread
+
+
+def _paired_fits(degrees, item, p_item, rows):
+    """Whether a binding keeps :class:`_kernel.Paired` tables: its bytes per point with them
+    (points, inside mask, outer products and third table; with ``rows`` the row indices and
+    falloff weights, at most 16 more) stay within :data:`PAIRED_BYTES_LIMIT`."""
+    per_point = 3 * p_item + 1 + _kernel.paired_bytes(degrees, item) + (16 if rows else 0)
+    return per_point <= PAIRED_BYTES_LIMIT
 
 
 def binding_bytes(n_vertices, degrees, dtype=np.float32, points_dtype=np.float64):
@@ -56,7 +70,8 @@ def binding_bytes(n_vertices, degrees, dtype=np.float32, points_dtype=np.float64
     keeps (its :attr:`FFD.nbytes`, at most ``n_vertices * (3 p + 1 + (l+m+n+3) d + 16)`` bytes
     with ``p``, ``d`` the two item sizes: the points, the inside mask, the per-axis Bernstein
     tables and, when only some points are evaluated or a falloff applies, their row indices
-    and weights) plus the bounded temporaries of binding (blocks of points: about 11 MB per
+    and weights; or, where it fits in :data:`PAIRED_BYTES_LIMIT` bytes a point, the outer
+    products of two axes' tables in place of those two, e.g. a 4x4x4 lattice) plus the bounded temporaries of binding (blocks of points: about 11 MB per
     thread, at most four threads, whatever ``n_vertices``).
     Computed without allocating anything, so a caller can refuse a binding above a memory
     budget before making it. The per-frame :meth:`FFD.deform` allocates its ``(N, 3)``
@@ -70,6 +85,8 @@ def binding_bytes(n_vertices, degrees, dtype=np.float32, points_dtype=np.float64
     item = _float_dtype(dtype, func).itemsize
     p_item = _float_dtype(points_dtype, func).itemsize
     per_point = 3 * p_item + 1 + sum(d + 1 for d in degrees) * item + 16
+    if _paired_fits(degrees, item, p_item, rows=False):
+        per_point = max(per_point, PAIRED_BYTES_LIMIT)
     rest = 8 * 3 * np.prod([d + 1 for d in degrees]) + 4 * 8 * 3
     scratch = _bind_scratch_bytes(degrees) if n else 0
     return int(n * per_point + rest + scratch)
@@ -119,7 +136,10 @@ class FFD:
     ``B_j^m(t)``, ``B_k^n(u)`` (``(N, l+1)``, ``(N, m+1)``, ``(N, n+1)`` in ``dtype``), not
     the full ``N x (l+1)(m+1)(n+1)`` weight matrix (see :meth:`weights_matrix`): the binding
     grows with the degree sum, ``(l+m+n+3)`` table entries per point (see
-    :func:`binding_bytes`). Then every frame :meth:`deform` maps the points through
+    :func:`binding_bytes`). Where the outer products of the two largest axes' tables and the
+    third axis' table fit in :data:`PAIRED_BYTES_LIMIT` bytes a point with the rest (a 4x4x4
+    lattice of float32 points: 93 bytes), it keeps those instead (``_kernel.Paired``), the
+    first step of every frame's sum done once. Then every frame :meth:`deform` maps the points through
     ``X(s,t,u) = sum_i B_i^l(s) sum_j B_j^m(t) sum_k B_k^n(u) P_ijk`` for new control points,
     evaluated as ``X = p + sum_ijk B_i^l(s) B_j^m(t) B_k^n(u) (P_ijk - P_rest_ijk)`` (the
     bound point plus the volume of the control points' displacement from the undeformed
@@ -229,8 +249,9 @@ class FFD:
     @property
     def nbytes(self):
         """Bytes held by the cache (points, tables, masks; techniques §5), per point about
-        ``3 p + 1 + (l+m+n+3) d`` for point and table item sizes ``p``, ``d``."""
-        arrays = [self._p, self._inside, self._rows, self._weight, *self._tables]
+        ``3 p + 1 + (l+m+n+3) d`` for point and table item sizes ``p``, ``d`` (or, with the
+        outer products of two axes kept, ``3 p + 1 + (|a||b| + |f|) d``)."""
+        arrays = [self._p, self._inside, self._rows, self._weight, *_table_arrays(self._tables)]
         if self._n == 0:
             return 0
         return int(sum(a.nbytes for a in arrays if a is not None))
@@ -266,7 +287,7 @@ class FFD:
         on their magnitude, ``max |p| + 2 max |P - P_rest|`` (each point moves by
         ``w sum B D``, ``0 <= w <= 1``, Bernstein weights of sum 1: at most ``max |D|``, the
         factor 2 covering the rounding; the bound is infinite if ``D`` overflowed)."""
-        n_eval = self._tables[0].shape[1]
+        n_eval = _columns(self._tables)
         delta = cp - self._rest
         disp = _kernel.Displacement(delta, self._dtype) if n_eval else None
         moves = disp is not None and disp.scale != 0.0
@@ -304,9 +325,17 @@ class FFD:
         rows = self._table_rows(idx)
         ok = rows >= 0
         r = rows[ok]
-        # The very weights deform() uses: the products of the cached per-axis tables.
-        ta, tb, tc = (t[:, r].T.astype(np.float64) for t in self._tables)
-        w_ok = (ta[:, :, None, None] * tb[:, None, :, None] * tc[:, None, None, :])
+        # The very weights deform() uses: the products of the cached tables.
+        tables = self._tables
+        if isinstance(tables, _kernel.Paired):
+            a, b, f = tables.axes
+            pair = tables.pair[:, :, r].astype(np.float64)              # (|a|, |b|, r)
+            last = tables.last[:, r].astype(np.float64)                 # (|f|, r)
+            w_abf = pair[:, :, None, :] * last[None, None, :, :]        # (a, b, f, r)
+            w_ok = np.moveaxis(w_abf, (0, 1, 2, 3), (a + 1, b + 1, f + 1, 0))
+        else:
+            ta, tb, tc = (t[:, r].T.astype(np.float64) for t in tables)
+            w_ok = (ta[:, :, None, None] * tb[:, None, :, None] * tc[:, None, None, :])
         w_ok = w_ok.reshape(r.size, l1 * m1 * n1)
         if self._weight is not None:
             w_ok *= self._weight[r][:, None]
@@ -533,6 +562,41 @@ def _stream(p, o, s, t, u, cp, degrees, outside, falloff, dtype, out_dtype, func
     return out, inside
 
 
+def _new_tables(degrees, n, dtype, paired):
+    """Empty tables of ``n`` points: per axis (a tuple of three), or :class:`_kernel.Paired`."""
+    if not paired:
+        return tuple(np.empty((d + 1, n), dtype=dtype) for d in degrees)
+    a, b, f = _kernel.plan(degrees)
+    return _kernel.Paired(np.empty((degrees[a] + 1, degrees[b] + 1, n), dtype=dtype),
+                          np.empty((degrees[f] + 1, n), dtype=dtype), degrees)
+
+
+def _write_tables(degrees, stu, tables, lo, hi, tiny):
+    """The Bernstein tables of the parameters ``stu`` ``(3, hi - lo)`` into columns ``lo:hi``
+    of ``tables``; for :class:`_kernel.Paired`, the two axes' tables of the block and their
+    outer products (the values :func:`_kernel.displace` would make from them)."""
+    if not isinstance(tables, _kernel.Paired):
+        for ax in range(3):
+            _bernstein_rows(degrees[ax], stu[ax], tables[ax][:, lo:hi], tiny)
+        return
+    a, b, f = tables.axes
+    dtype = tables.dtype
+    ta = np.empty((degrees[a] + 1, hi - lo), dtype=dtype)
+    tb = np.empty((degrees[b] + 1, hi - lo), dtype=dtype)
+    _bernstein_rows(degrees[a], stu[a], ta, tiny)
+    _bernstein_rows(degrees[b], stu[b], tb, tiny)
+    np.multiply(ta[:, None, :], tb[None, :, :], out=tables.pair[:, :, lo:hi])
+    _bernstein_rows(degrees[f], stu[f], tables.last[:, lo:hi], tiny)
+
+
+def _table_arrays(tables):
+    return tables.arrays if isinstance(tables, _kernel.Paired) else tables
+
+
+def _columns(tables):
+    return tables.columns if isinstance(tables, _kernel.Paired) else tables[0].shape[1]
+
+
 def _bind(p, o, s, t, u, degrees, outside, falloff, dtype, func):
     """The arrays of a binding (a dict of attributes), computed over blocks of points split
     between threads (:func:`morph_addon.parallel.run_chunks`): local coordinates, the
@@ -546,7 +610,8 @@ def _bind(p, o, s, t, u, degrees, outside, falloff, dtype, func):
     edges = np.stack((s, t, u))
     inside = np.empty(n, dtype=bool)
     use_falloff = outside == "FALLOFF" and falloff > 0.0
-    full = [np.empty((d + 1, n), dtype=dtype) for d in degrees]
+    paired = _paired_fits(degrees, dtype.itemsize, pts.dtype.itemsize, rows=False)
+    full = _new_tables(degrees, n, dtype, paired)
     tiny = _TINY[dtype.itemsize]
     normals = _face_normals(s, t, u)
     some_left_out = [False]         # set by any thread: tables wait for the second pass
@@ -568,21 +633,21 @@ def _bind(p, o, s, t, u, degrees, outside, falloff, dtype, func):
                 weights.append(np.ones(stu.shape[1], dtype=np.float64) if w is None else w)
             count += stu.shape[1]
             if not some_left_out[0]:
-                for ax in range(3):
-                    _bernstein_rows(degrees[ax], stu[ax], full[ax][:, lo:hi], tiny)
+                _write_tables(degrees, stu, full, lo, hi, tiny)
         return count, rows, weights
 
     parts = parallel.run_chunks(chunk, n, _PARALLEL_BIND)
     n_eval = sum(part[0] for part in parts)
     weight = row_index = None
     if n_eval == n and not some_left_out[0]:
-        tables = tuple(full)
+        tables = full
     else:
-        full.clear()                        # its memory first
+        full = None                         # its memory first
         row_index = np.concatenate(
             [np.arange(*r, dtype=np.int64) if isinstance(r, tuple) else r
              for part in parts for r in part[1]] or [np.empty(0, dtype=np.int64)])
-        tables = tuple(np.empty((d + 1, n_eval), dtype=dtype) for d in degrees)
+        paired = _paired_fits(degrees, dtype.itemsize, pts.dtype.itemsize, rows=True)
+        tables = _new_tables(degrees, n_eval, dtype, paired)
 
         def second(sl):
             for lo in range(sl.start, sl.stop, _BIND_BLOCK):
@@ -592,8 +657,7 @@ def _bind(p, o, s, t, u, degrees, outside, falloff, dtype, func):
                 beyond = ~inside[r]         # falloff points: the clamped parameter
                 if beyond.any():
                     stu[:, beyond] = np.clip(stu[:, beyond], 0.0, 1.0)
-                for ax in range(3):
-                    _bernstein_rows(degrees[ax], stu[ax], tables[ax][:, lo:hi], tiny)
+                _write_tables(degrees, stu, tables, lo, hi, tiny)
 
         if n_eval:
             parallel.run_chunks(second, n_eval, _PARALLEL_BIND)
@@ -603,7 +667,7 @@ def _bind(p, o, s, t, u, degrees, outside, falloff, dtype, func):
                 weight = None
         if n_eval == n:
             row_index = None                # every point evaluated (some by the falloff)
-    for table in tables:
+    for table in _table_arrays(tables):
         _frozen(table)
     return {
         "_n": n,

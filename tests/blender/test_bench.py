@@ -139,11 +139,14 @@ class TestBenchmark(MorphTestCase):
         ffd = dict(rows["FFD 4x4x4, all 64 points keyframed, grid"], met=False, size_k=262)
         ffd["kernel_profile"] = profile = bench.ffd_kernel_profile(3000, runs=2)
         self.assertEqual(profile["products_macs_per_vertex"], 192)
-        self.assertEqual(profile["macs_per_vertex"], 220)
+        # (the binding keeps the outer products of two axes: 16 fewer per frame)
+        self.assertTrue(profile["paired"])
+        self.assertEqual(profile["macs_per_vertex"], 204)
         for key in ("deform", "deform_1", "products_1", "products_gmacs"):
             self.assertGreater(profile[key], 0.0)
         notes = bench.limits_notes([ffd], {262: 1.0})
-        self.assertIn("matrix products (192 of its 220 multiply-adds", notes[0])
+        self.assertIn("matrix products (192 of its 204 multiply-adds", notes[0])
+        self.assertIn("the binding keeps the outer products", notes[0])
 
     def test_closed_sphere_is_closed(self):
         bench = load_bench()

@@ -11,6 +11,7 @@ import unittest
 import numpy as np
 
 from morph_addon import ffd
+from morph_addon.ffd import _kernel
 from morph_addon.ffd import binding as binding_module
 
 BOX = ((0.5, -1.0, 2.0), (2.0, 0.0, 0.3), (0.2, 1.5, 0.0), (0.0, -0.1, 1.0))
@@ -128,14 +129,28 @@ class TestBindThreads(unittest.TestCase):
         for degrees in ((1, 1, 1), (3, 5, 2), (16, 12, 7)):
             b = ffd.FFD(pts, *BOX, degrees, dtype=np.float64)
             stu = b.stu[b._rows] if b._rows is not None else b.stu
-            for ax, table in enumerate(b._tables):
+            wants = []
+            for ax in range(3):
                 n = degrees[ax]
                 x = stu[:, ax]
                 want = np.stack([math.comb(n, i) * x ** i * (1 - x) ** (n - i)
                                  for i in range(n + 1)])
                 want[want < 1e-60] = 0.0
+                wants.append(want)
+            if isinstance(b._tables, _kernel.Paired):
+                # the outer products of two axes' tables, and the third axis' table
+                a, bb, f = b._tables.axes
+                self.assertEqual(degrees, (1, 1, 1))
+                with self.subTest(degrees=degrees, axis="pair"):
+                    np.testing.assert_allclose(b._tables.pair,
+                                               wants[a][:, None] * wants[bb][None],
+                                               rtol=1e-13, atol=1e-300)
+                    np.testing.assert_allclose(b._tables.last, wants[f], rtol=1e-13,
+                                               atol=1e-300)
+                continue
+            for ax, table in enumerate(b._tables):
                 with self.subTest(degrees=degrees, axis=ax):
-                    np.testing.assert_allclose(table, want, rtol=1e-13, atol=1e-300)
+                    np.testing.assert_allclose(table, wants[ax], rtol=1e-13, atol=1e-300)
 
     def test_tiny_entries_zero(self):
         # points on the box faces: every entry below the float32 cut is stored as 0

@@ -11,6 +11,7 @@ import numpy as np
 
 from morph_addon import ffd, parallel
 from morph_addon.ffd import _kernel, volume
+from morph_addon.ffd import binding as binding_module
 
 BOX = ((0.5, -1.0, 2.0), (2.0, 0.0, 0.3), (0.2, 1.5, 0.0), (0.0, -0.1, 1.0))
 
@@ -174,6 +175,108 @@ class TestBase(unittest.TestCase):
         with self.assertRaises(ValueError):
             _kernel.displace(tables, np.ones((2, 2, 2, 3)), np.empty((5, 3)),
                              rows=np.array([0, 2, 4]), base=np.zeros((5, 3)))
+
+
+class TestPaired(unittest.TestCase):
+    """A binding that keeps the outer products of two axes' tables (``_kernel.Paired``, where
+    they fit in ``PAIRED_BYTES_LIMIT`` bytes a point) deforms as one keeping the per-axis
+    tables: the same factored sums bit for bit, the sparse sum to the rounding, the same
+    weights matrix."""
+
+    def setUp(self):
+        patches = [mock.patch.object(_kernel, "MIN_PARALLEL", 600),
+                   mock.patch.object(_kernel, "_MIN_BLOCK", 64),
+                   mock.patch.object(_kernel, "_MAX_BLOCK", 700),
+                   mock.patch.object(_kernel, "_SPARSE_BLOCK", 500)]
+        for patch in patches:
+            patch.start()
+            self.addCleanup(patch.stop)
+
+    def pair(self, pts, degrees, **kw):
+        paired = ffd.FFD(pts, *BOX, degrees, **kw)
+        with mock.patch.object(binding_module, "PAIRED_BYTES_LIMIT", 0):
+            axes = ffd.FFD(pts, *BOX, degrees, **kw)
+        return paired, axes
+
+    def test_same_deformation(self):
+        r = np.random.default_rng(11)
+        for degrees, dtype, pdtype, kw in (
+                ((3, 3, 3), np.float32, np.float32, {}),
+                ((1, 3, 2), np.float32, np.float32, {}),
+                ((2, 1, 3), np.float32, np.float32, {}),
+                ((1, 1, 1), np.float64, np.float64, {}),
+                ((3, 3, 3), np.float32, np.float32, {"outside": "FALLOFF", "falloff": 0.3})):
+            pts = _points(2500, 3).astype(pdtype)
+            paired, axes = self.pair(pts, degrees, dtype=dtype, **kw)
+            self.assertIsInstance(paired._tables, _kernel.Paired)
+            self.assertNotIsInstance(axes._tables, _kernel.Paired)
+            self.assertLess(paired.nbytes / len(pts), binding_module.PAIRED_BYTES_LIMIT + 1)
+            rest = paired.rest_control_points
+            full = rest + r.normal(0, 0.2, rest.shape)
+            few = rest.copy()
+            few[1, 0, 1] += (0.3, -0.2, 0.1)            # one displaced point: the sparse sum
+            for out_dtype in (np.float32, np.float64):
+                for threads in (1, 2):
+                    with self.subTest(degrees=degrees, dtype=dtype, out=out_dtype,
+                                      threads=threads):
+                        np.testing.assert_array_equal(
+                            paired._deform(full, threads=threads, out_dtype=out_dtype),
+                            axes._deform(full, threads=threads, out_dtype=out_dtype))
+                        tol = (2e-6 if dtype == np.float32 else 1e-14) * 0.3
+                        np.testing.assert_allclose(
+                            paired._deform(few, threads=threads, out_dtype=out_dtype),
+                            axes._deform(few, threads=threads, out_dtype=out_dtype),
+                            rtol=0, atol=tol)
+            np.testing.assert_array_equal(paired.deform(rest), axes.deform(rest))
+            idx = np.arange(0, len(pts), 7)
+            tol = 1e-6 if dtype == np.float32 else 1e-14
+            np.testing.assert_allclose(paired.weights_matrix(idx), axes.weights_matrix(idx),
+                                       rtol=0, atol=tol)
+            inside = idx[paired.inside[idx]]
+            np.testing.assert_allclose(paired.weights_matrix(inside) @ full.reshape(-1, 3),
+                                       paired.deform(full)[inside], rtol=0, atol=1e-5)
+            # and the brute-force Bernstein sum
+            b64 = ffd.FFD(pts, *BOX, degrees, dtype=np.float64, **kw)
+            np.testing.assert_allclose(paired.deform(full)[paired.inside],
+                                       _brute(b64.stu, full)[paired.inside], rtol=0,
+                                       atol=2e-6 if dtype == np.float32 else 1e-12)
+
+
+class TestUnscaled(unittest.TestCase):
+    """A float32 frame with no weights sums the displacement itself (``Displacement.unscaled``)
+    instead of the scaled one and a pass scaling back: the same result to float32 rounding,
+    and the scaled sum where the displacement is near float32's largest number."""
+
+    def test_same_as_scaled(self):
+        r = np.random.default_rng(12)
+        pts = _points(3000, 4).astype(np.float32)
+        for degrees in ((3, 3, 3), (4, 2, 5)):
+            b = ffd.FFD(pts, *BOX, degrees)
+            rest = b.rest_control_points
+            for cp in (rest + r.normal(0, 0.3, rest.shape),
+                       np.where(np.arange(rest.size).reshape(rest.shape) == 7, rest + 0.4, rest)):
+                disp = _kernel.Displacement(cp - rest, np.float32)
+                self.assertIsNotNone(disp.unscaled)
+                got = b._deform(cp, out_dtype=np.float32)
+                with mock.patch.object(_kernel.Displacement, "_unscaled",
+                                       lambda self, scaled, dtype: None):
+                    want = b._deform(cp, out_dtype=np.float32)
+                with self.subTest(degrees=degrees, sparse=disp.sparse):
+                    np.testing.assert_allclose(got, want, rtol=0,
+                                               atol=4e-7 * (np.abs(pts).max() + 1))
+
+    def test_near_the_largest_float32(self):
+        pts = _points(500, 5).astype(np.float32)
+        b = ffd.FFD(pts, *BOX, (3, 3, 3))
+        rest = b.rest_control_points
+        cp = rest.copy()
+        cp[1, 2, 1, 0] += 5e37
+        disp = _kernel.Displacement(cp - rest, np.float32)
+        self.assertIsNone(disp.unscaled)
+        got = b.deform(cp, out_dtype=np.float32)
+        self.assertTrue(np.isfinite(got).all())
+        want = _brute(ffd.FFD(pts, *BOX, (3, 3, 3), dtype=np.float64).stu, cp)
+        np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e32)
 
 
 class TestFiniteness(unittest.TestCase):

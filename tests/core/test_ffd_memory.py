@@ -9,6 +9,7 @@ from unittest import mock
 import numpy as np
 
 from morph_addon import ffd
+from morph_addon.ffd import _kernel
 from morph_addon.ffd import binding as binding_module
 
 BOX = ((0.0, 0.0, 0.0), (2.0, 0.0, 0.0), (0.0, 2.0, 0.0), (0.0, 0.0, 2.0))
@@ -26,8 +27,21 @@ class TestBindingMemory(unittest.TestCase):
                 pts = _pts(20000, pdtype)
                 b = ffd.FFD(pts, *BOX, (3, 3, 3))
                 self.assertLessEqual(b.nbytes / len(pts), 100)
-                # points (3 coordinates), inside flag, 12 float32 table entries
-                self.assertEqual(b.nbytes, len(pts) * (3 * pts.itemsize + 1 + 12 * 4))
+                if pdtype is np.float32:
+                    # points (3 coordinates), inside flag, the 16 outer products of two
+                    # axes' tables and the third axis' 4 entries (float32): 93 bytes
+                    self.assertIsInstance(b._tables, _kernel.Paired)
+                    self.assertEqual(b.nbytes, len(pts) * (3 * 4 + 1 + (16 + 4) * 4))
+                else:
+                    # with float64 points those would take 105 bytes: 12 table entries
+                    self.assertNotIsInstance(b._tables, _kernel.Paired)
+                    self.assertEqual(b.nbytes, len(pts) * (3 * 8 + 1 + 12 * 4))
+        # partly inside: the row indices too; the outer products would pass 100 bytes
+        pts = _pts(20000, np.float32, (-0.2, 1.2))
+        b = ffd.FFD(pts, *BOX, (3, 3, 3), outside="FALLOFF", falloff=0.3)
+        self.assertIsNotNone(b._rows)
+        self.assertNotIsInstance(b._tables, _kernel.Paired)
+        self.assertLessEqual(b.nbytes / len(pts), 100)
 
     def test_17x17x17_grows_with_degree_sum(self):
         n = 20000
@@ -62,7 +76,13 @@ class TestBindingMemory(unittest.TestCase):
                     est = ffd.binding_bytes(len(pts), case["degrees"], dtype, pdtype)
                     self.assertLessEqual(b.nbytes, est)
                     scratch = binding_module._bind_scratch_bytes(case["degrees"])
-                    self.assertLessEqual(est, b.nbytes + len(pts) * 40 + scratch + 200_000)
+                    # (where the outer products fit, the estimate covers them for every
+                    # point, which a partly inside binding does not keep)
+                    paired = binding_module._paired_fits(
+                        case["degrees"], np.dtype(dtype).itemsize, np.dtype(pdtype).itemsize,
+                        rows=False)
+                    slack = binding_module.PAIRED_BYTES_LIMIT if paired else 40
+                    self.assertLessEqual(est, b.nbytes + len(pts) * slack + scratch + 200_000)
 
     def test_estimate_bounds_the_peak_allocation(self):
         # Measured with tracemalloc (numpy reports its allocations there): the whole bind,
@@ -90,7 +110,11 @@ class TestBindingMemory(unittest.TestCase):
         self.assertGreater(big, 10**9 * 51 * 4)
         a = ffd.binding_bytes(1000, (3, 3, 3), points_dtype=np.float32)
         b = ffd.binding_bytes(2000, (3, 3, 3), points_dtype=np.float32)
-        self.assertEqual(b - a, 1000 * (3 * 4 + 1 + 12 * 4 + 16))
+        # the outer products fit within the limit: the limit bounds every case
+        self.assertEqual(b - a, 1000 * binding_module.PAIRED_BYTES_LIMIT)
+        a = ffd.binding_bytes(1000, (3, 3, 3), points_dtype=np.float64)
+        b = ffd.binding_bytes(2000, (3, 3, 3), points_dtype=np.float64)
+        self.assertEqual(b - a, 1000 * (3 * 8 + 1 + 12 * 4 + 16))
         self.assertLess(ffd.binding_bytes(0, (3, 3, 3)), 10_000)
 
     def test_estimate_bad_input(self):

@@ -245,22 +245,31 @@ def _taper(pts, dtype, start_scale, end_scale, limits):
         return s
 
     # |s| <= max(|start|, |end|) (a convex combination of the two): with both at most 1
-    # in size nothing can overflow and the result needs no finiteness check.
+    # in size nothing can overflow and the result needs no finiteness check (the scales
+    # made are checked against 1: once for all the runs' values when there are runs).
     bounded = max(abs(s0), abs(s1)) <= 1.0
+    values = pts.per_value(lambda z: (scale(z),))
+    runs = pts.runs()
+    if bounded and runs:
+        once = scale(column[runs[0][:-1]])
+        bounded_all = float(once.max()) <= 1.0 and float(once.min()) >= -1.0
+    else:
+        bounded_all = False
 
     def block(rows):
-        o = out[rows]
-        np.copyto(o, p[rows])
-        s = scale(column[rows])
-        xo, yo = o[:, a], o[:, b]
-        np.multiply(xo, s, out=xo, casting="unsafe")
-        np.multiply(yo, s, out=yo, casting="unsafe")
-        if bounded and float(s.max()) <= 1.0 and float(s.min()) >= -1.0:
+        # the scale of each row (repeated from its run's with few runs), the two scaled
+        # coordinates written from the input, the axis coordinate copied
+        (s,) = values(rows)
+        xo, yo = out[rows, a], out[rows, b]
+        np.multiply(p[rows, a], s, out=xo, casting="unsafe")
+        np.multiply(p[rows, b], s, out=yo, casting="unsafe")
+        out[rows, ax] = column[rows]
+        if bounded_all or (bounded and float(s.max()) <= 1.0 and float(s.min()) >= -1.0):
             return True
         return _all_finite(xo, yo)
 
     out = np.empty(p.shape, dtype=p.dtype)
-    return _finish(out, _run(p, out, block), func, dtype)
+    return _finish(out, _run(p, out, block, _workers(pts)), func, dtype)
 
 
 def twist(co, k, axis=2, limits=None):

@@ -632,6 +632,22 @@ class TestFastPaths(unittest.TestCase):
         with self.assertRaisesRegex(ValueError, "not finite"):
             gd.twist(co, 0.7)
 
+    def test_taper_overflow_is_reported_with_runs_and_without(self):
+        # a scale above 1 on coordinates near float32's largest overflows: reported, whether
+        # the scales are made once per run (rows of equal z) or per row (shuffled)
+        co = self.rows_grid().copy()
+        co[5, 0] = 3e38
+        order = np.random.default_rng(3).permutation(len(co))
+        for points in (co, co[order]):
+            for scales in ((3.0, 1.0), (-2.0, 0.5)):
+                with self.assertRaisesRegex(ValueError, "not finite"):
+                    gd.taper(points, 2, *scales)
+                with self.assertRaisesRegex(ValueError, "not finite"):
+                    gd.Binding(points, 2).taper(*scales)
+            # scales of at most 1 cannot overflow: finite, no check needed
+            out = gd.Binding(points, 2).taper(1.0, -1.0)
+            self.assertTrue(np.isfinite(out).all())
+
     def test_input_not_modified(self):
         # large (blocks, threads) and tiny inputs: one row is a contiguous column slice
         for co in (self.rows_grid(), np.array([[0.7, -0.3, 1.25]]),

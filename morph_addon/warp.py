@@ -30,6 +30,7 @@ __all__ = [
     "mean_edge_length",
     "distance",
     "displace",
+    "Pull",
     "pull",
 ]
 
@@ -399,12 +400,19 @@ def displace(co, weights, displacement, moving=None):
     the moving rows are summed in float64 and rounded once).
     """
     func = "displace"
+    arr, w, idx = _pull_inputs(co, weights, moving, func)
+    d = _validate.vector(displacement, func, "displacement", rows=arr.shape[0])
+    return _displace(arr, w, d, idx, func)
+
+
+def _pull_inputs(co, weights, moving, func):
+    """The validated ``(points, weights, moving indices)`` of :func:`displace` and
+    :class:`Pull`."""
     arr = _validate.points(co, func)
     n = arr.shape[0]
     w = _validate.finite_array(weights, func, "weights", ndim=1)
     if w.shape[0] != n:
         _validate.fail(func, f"weights must have one value per vertex ({n}), got {w.shape[0]}")
-    d = _validate.vector(displacement, func, "displacement", rows=n)
     if moving is None:
         idx = np.flatnonzero(w)
     else:
@@ -415,4 +423,50 @@ def displace(co, weights, displacement, moving=None):
             _validate.fail(func, f"moving has vertex indices outside 0..{n - 1}")
         if np.count_nonzero(w) > idx.size:
             _validate.fail(func, "moving leaves out vertices whose weight is not 0")
-    return _displace(arr, w, d, idx.astype(np.intp, copy=False), func)
+    return arr, w, idx.astype(np.intp, copy=False)
+
+
+class Pull:
+    """Vertices and their pull weights bound once, for pulls of many displacements
+    (techniques §1): ``Pull(co, weights, moving=None)`` validates its arguments as
+    :func:`displace` does (the same ValueError for bad input) and keeps read-only copies of
+    the points, of the moving vertices' indices and weights and of their rows in float64;
+    then ``deform(displacement)`` is ``displace(co, weights, displacement, moving)``, the
+    same new array bit for bit, with only the displacement validated (for a deformer
+    animated through its displacement, with fixed seeds, reach and shape).
+    Attributes: ``n_points``, ``moving`` (the indices, read-only), ``dtype`` (of the
+    results: the points') and ``nbytes`` (bytes held)."""
+
+    def __init__(self, co, weights, moving=None):
+        arr, w, idx = _pull_inputs(co, weights, moving, "Pull")
+        self._co = _read_only(np.array(arr, copy=True))
+        self._moving = _read_only(np.array(idx, copy=True))
+        self._weights = _read_only(np.ascontiguousarray(w[idx], dtype=np.float64))
+        self._rows = _read_only(arr[idx].astype(np.float64))
+
+    n_points = property(lambda self: self._co.shape[0], doc="Number of bound vertices.")
+    moving = property(lambda self: self._moving, doc="Indices of the vertices that move.")
+    dtype = property(lambda self: self._co.dtype, doc="dtype of the results.")
+
+    @property
+    def nbytes(self):
+        return int(self._co.nbytes + self._moving.nbytes + self._weights.nbytes
+                   + self._rows.nbytes)
+
+    def deform(self, displacement):
+        """``co + weights[:, None] * displacement`` (techniques §1), a new array of the
+        points' dtype: the moving rows summed in float64 and rounded once, the others
+        copied. ``displacement``: a 3-vector or ``(N, 3)`` per-vertex vectors."""
+        func = "Pull.deform"
+        d = _validate.vector(displacement, func, "displacement", rows=self._co.shape[0])
+        out = self._co.copy()
+        if self._moving.size:
+            step = d if d.ndim == 1 else d[self._moving]
+            rows = self._rows + self._weights[:, None] * step
+            out[self._moving] = _validate.finite_result(rows, func, self._co.dtype)
+        return out
+
+
+def _read_only(arr):
+    arr.flags.writeable = False
+    return arr

@@ -1,8 +1,11 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """Warp (techniques §1): seed vertices move by D, a vertex i edges away by S(i) D with
 S(i) = 1 - (i/(n+1))^(k+1) (k >= 0), (1 - i/(n+1))^(1-k) (k < 0). The distances i are
-computed once per seeds/metric/rest shape and kept in the object's cache; only the
+computed once per seeds/metric/rest shape and kept in the object's cache, with the
+weights and a ``warp.Pull`` of the input and weights (kept while they stay); only the
 pull is redone when D changes."""
+
+import itertools
 
 import numpy as np
 from bpy.props import EnumProperty, FloatVectorProperty, IntProperty, StringProperty
@@ -11,6 +14,9 @@ from ...morph_addon import warp
 from ..common import read_positions
 from .base import (DeformerError, Kind, core, rebind_and_reevaluate, reevaluate,
                    selected_meshes)
+
+# Serial numbers of the weights made (a kept warp.Pull is of the weights with its serial).
+_WEIGHTS_SERIAL = itertools.count()
 
 
 def falloff_colours(s):
@@ -68,9 +74,9 @@ class Warp(Kind):
 
     @staticmethod
     def factor(ctx, d):
-        """``(S per vertex, indices of the vertices it moves)`` for the deformer's seeds,
-        n and k, cached: hop counts depend on topology only, the other metrics on the
-        rest positions too."""
+        """``(S per vertex, indices of the vertices it moves, serial)`` for the deformer's
+        seeds, n and k, cached: hop counts depend on topology only, the other metrics on the
+        rest positions too. ``serial`` is new whenever the weights are made again."""
         cache = ctx.cache
         dkey = (d.seed_group, d.metric, None if d.metric == 'HOPS' else cache.rest_version)
         entry = cache.derived.get(("warp distance", d.uid))
@@ -86,20 +92,27 @@ class Warp(Kind):
         cached = cache.derived.get(("warp weights", d.uid))
         if cached is None or cached[0] != wkey:
             factor = core(warp.pull_weights, entry[1], d.reach, d.shape)
-            cached = (wkey, factor, np.flatnonzero(factor))
+            cached = (wkey, factor, np.flatnonzero(factor), next(_WEIGHTS_SERIAL))
             cache.derived[("warp weights", d.uid)] = cached
-        return cached[1], cached[2]
+        return cached[1], cached[2], cached[3]
 
     def deform(self, d, co, ctx):
         if not d.seed_group:
             raise DeformerError("no seed vertices (select vertices in Edit Mode "
                                 "and press Assign Seeds)")
-        factor, moving = self.factor(ctx, d)
+        factor, moving, serial = self.factor(ctx, d)
         disp = np.asarray(d.displacement, dtype=np.float64)
         if not np.all(np.isfinite(disp)):
             raise DeformerError("displacement is not finite")
         # Only the vertices within reach move (S(i) = 0 beyond n): update just those.
-        return core(warp.displace, co, factor, disp, moving)
+        # With fixed input and weights (the displacement animated), through a warp.Pull of
+        # them kept between frames (validated once); an input that changes every frame (an
+        # animated deformer before this one) is pulled directly, nothing kept.
+        key = ("pull", serial)          # these weights (made again: a new serial)
+        if ctx.cache.streams(d.uid, co, key):
+            return core(warp.displace, co, factor, disp, moving)
+        pull = ctx.cache.binding(d.uid, co, key, lambda: core(warp.Pull, co, factor, moving))
+        return core(pull.deform, disp)
 
     @staticmethod
     def falloff(cache, d):

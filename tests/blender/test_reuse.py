@@ -9,7 +9,8 @@ import bpy
 import numpy as np
 
 from tests.blender.support import (
-    MorphTestCase, add_cylinder, add_deformer, addon_module, evaluated_positions, live,
+    MorphTestCase, add_cylinder, add_deformer, add_grid, addon_module, evaluated_positions,
+    live, path, rest_positions, select_only,
 )
 
 
@@ -288,6 +289,75 @@ class TestGlobalBinding(MorphTestCase):
         self.animate(obj, bend, "bend_rate", (0.0, 0.6))
         taper = add_deformer('TAPER', axis='Z', end_scale=0.4)
         streamed_then_bound(self, obj, taper.uid, np.testing.assert_array_equal)
+
+
+
+class TestWarpPull(MorphTestCase):
+    """A warp animated through its displacement keeps the core's ``warp.Pull`` of its input
+    and weights (validated once) while they stay; new seeds make a new one; an input that
+    changes every frame is pulled directly (nothing kept). The result is the core's pull."""
+
+    def warp_on_grid(self, seed, twist_first=False):
+        obj = add_grid(x=11, y=11, size=2.0)
+        if twist_first:         # an animated deformer before the warp (about X: the grid
+            twist = add_deformer('TWIST', axis='X', twist_factor=0.0)      # lies in XY)
+            for frame, value in ((1, 0.0), (10, 1.5)):
+                twist.twist_factor = value
+                obj.keyframe_insert(path(twist, "twist_factor"), frame=frame)
+        select_only(obj, [seed])
+        bpy.ops.object.mode_set(mode='EDIT')
+        d = add_deformer('WARP')
+        self.assertEqual(bpy.ops.morph.warp_assign_seeds(), {'FINISHED'})
+        bpy.ops.object.mode_set(mode='OBJECT')
+        d.reach, d.shape = 3, 1
+        for frame, value in ((1, (0.0, 0.0, 0.0)), (10, (0.2, 0.0, 1.0))):
+            d.displacement = value
+            obj.keyframe_insert(path(d, "displacement"), frame=frame)
+        return obj, d
+
+    def test_kept_while_the_weights_stay(self):
+        warp = addon_module("morph_addon.warp")
+        obj, d = self.warp_on_grid(60)
+        rest = rest_positions(obj)
+        edges = np.array([e.vertices[:] for e in obj.data.edges])
+        cache = live().cache_of(obj)
+        kept = None
+        for frame in (2, 3, 4, 5):
+            self.scene.frame_set(frame)
+            shown = evaluated_positions(obj)
+            pull = cache.bindings[d.uid][2]
+            self.assertIsInstance(pull, warp.Pull)
+            if kept is not None:
+                self.assertIs(pull, kept, f"frame {frame}: kept, not made again")
+            kept = pull
+            want = warp.pull(rest, edges, [60], np.array(d.displacement), 3, 1)
+            self.assertClose(shown, want, atol=1e-6, msg=f"frame {frame}")
+        # other seeds: other weights, a new Pull (the kept one is not used for them)
+        select_only(obj, [12])
+        bpy.ops.object.mode_set(mode='EDIT')
+        self.assertEqual(bpy.ops.morph.warp_assign_seeds(), {'FINISHED'})
+        bpy.ops.object.mode_set(mode='OBJECT')
+        self.scene.frame_set(6)
+        shown = evaluated_positions(obj)
+        self.assertIsNot(cache.bindings[d.uid][2], kept)
+        seeds = np.flatnonzero(live().cache_of(obj).group(obj, d.seed_group) > 0.0)
+        self.assertEqual(seeds.tolist(), [12])
+        want = warp.pull(rest, edges, seeds, np.array(d.displacement), 3, 1)
+        self.assertClose(shown, want, atol=1e-6)
+        # a reach keyframed too: new weights every frame, each frame right
+        d.reach = 2
+        obj.keyframe_insert(path(d, "reach"), frame=6)
+        d.reach = 5
+        obj.keyframe_insert(path(d, "reach"), frame=9)
+        for frame in (7, 8, 9):
+            self.scene.frame_set(frame)
+            want = warp.pull(rest, edges, seeds, np.array(d.displacement), d.reach, 1)
+            self.assertClose(evaluated_positions(obj), want, atol=1e-6, msg=f"frame {frame}")
+
+    def test_after_an_animated_deformer(self):
+        obj, d = self.warp_on_grid(60, twist_first=True)
+        self.assertEqual([x.kind for x in obj.morph.deformers], ['TWIST', 'WARP'])
+        streamed_then_bound(self, obj, d.uid, np.testing.assert_array_equal)
 
 
 if __name__ == "__main__":

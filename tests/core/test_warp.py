@@ -351,3 +351,66 @@ class TestPull(unittest.TestCase):
 
 if __name__ == "__main__":
     unittest.main()
+
+
+class TestBoundPull(unittest.TestCase):
+    """``warp.Pull``: the points and weights bound once, then ``deform(D)`` gives
+    ``displace(co, weights, D, moving)`` bit for bit, with the same errors for bad input."""
+
+    def inputs(self, dtype, n=2000, seed=0):
+        r = np.random.default_rng(seed)
+        co = r.uniform(-2.0, 2.0, (n, 3)).astype(dtype)
+        w = np.where(r.random(n) < 0.1, r.random(n), 0.0)
+        return co, w
+
+    def test_same_as_displace(self):
+        for dtype in (np.float32, np.float64):
+            co, w = self.inputs(dtype)
+            moving = np.flatnonzero(w)
+            per_vertex = np.random.default_rng(4).normal(size=co.shape)
+            for mv in (None, moving):
+                pull = warp.Pull(co, w, mv)
+                self.assertEqual(pull.dtype, np.dtype(dtype))
+                self.assertEqual(pull.n_points, len(co))
+                np.testing.assert_array_equal(pull.moving, moving)
+                for d in ((0.0, 0.0, 0.0), (0.3, -1.2, 2.5), per_vertex):
+                    with self.subTest(dtype=dtype, moving=mv is not None, d=np.shape(d)):
+                        got = pull.deform(d)
+                        self.assertEqual(got.dtype, np.dtype(dtype))
+                        np.testing.assert_array_equal(got, warp.displace(co, w, d, moving))
+        # nothing moves: a copy
+        co, _ = self.inputs(np.float32)
+        got = warp.Pull(co, np.zeros(len(co))).deform((1.0, 2.0, 3.0))
+        np.testing.assert_array_equal(got, co)
+        self.assertFalse(np.shares_memory(got, co))
+
+    def test_bound_once_inputs_kept(self):
+        co, w = self.inputs(np.float32)
+        before_co, before_w = co.copy(), w.copy()
+        pull = warp.Pull(co, w)
+        co[:] = 0.0                 # the caller's arrays change later: the binding holds
+        w[:] = 1.0
+        want = warp.displace(before_co, before_w, (0.0, 0.0, 1.0))
+        np.testing.assert_array_equal(pull.deform((0.0, 0.0, 1.0)), want)
+        self.assertGreater(pull.nbytes, before_co.nbytes)
+        out = pull.deform((1.0, 0.0, 0.0))
+        out[:] = 7.0                # results are new arrays
+        np.testing.assert_array_equal(pull.deform((0.0, 0.0, 1.0)), want)
+
+    def test_bad_input(self):
+        co, w = self.inputs(np.float64, n=10)
+        for args, pattern in (((co[:, :2], w), "shape"), ((co, w[:5]), "one value per vertex"),
+                              ((co, np.full(10, np.nan)), "finite"),
+                              ((co, w, [0, 20]), "outside"),
+                              ((co, np.ones(10), [0, 1]), "leaves out")):
+            with self.subTest(pattern=pattern):
+                with self.assertRaisesRegex(ValueError, r"^Pull: .*" + pattern):
+                    warp.Pull(*args)
+        pull = warp.Pull(co, w)
+        for d, pattern in (((1.0, math.nan, 0.0), "finite"), ((1.0, 2.0), "shape")):
+            with self.assertRaisesRegex(ValueError, r"^Pull.deform: .*" + pattern):
+                pull.deform(d)
+        # an overflowing result is refused, not returned
+        big = warp.Pull(np.full((3, 3), 3e38, np.float32), np.ones(3))
+        with self.assertRaisesRegex(ValueError, r"^Pull.deform: "):
+            big.deform((3e38, 0.0, 0.0))

@@ -559,9 +559,9 @@ def ffd_kernel_profile(count, points=4, runs=7):
     a, b, f = kernel.plan(degrees)
     k = points * points
     rows = 3 * points
-    block, sub = kernel.sizes(degrees, 4)
-    dmat = rng.random((rows, k), dtype=np.float32)
     paired = isinstance(binding._tables, kernel.Paired)
+    block, sub = kernel.sizes(degrees, 4, paired)
+    dmat = rng.random((rows, k), dtype=np.float32)
     # the binding's own outer products (read from memory, as a frame reads them), or one
     # block's (made in the processor's cache, as a frame makes them)
     w = (binding._tables.pair.reshape(k, count) if paired

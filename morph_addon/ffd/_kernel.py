@@ -54,6 +54,11 @@ _SPARSE_SLOWDOWN = 3
 # Bytes of the per-block outer-product buffer (the block size follows from it).
 _BLOCK_BYTES = 2 << 20
 _MIN_BLOCK, _MAX_BLOCK = 256, 16384
+# Points per block at most with Paired tables: longer blocks, fewer numpy calls, and on two
+# threads less waiting for the interpreter (4x4x4, float32, caches flushed between calls:
+# blocks of 32640 points 5.2 ms at 262k and 14.6 ms at 1M where 16320 took 6.0 and 17.1;
+# on one thread the same; 65280 no better).
+_MAX_PAIRED_BLOCK = 32768
 # Points per block of the sparse sum at most (its K weight rows take at most _BLOCK_BYTES:
 # fewer points per block when many control points are displaced).
 _SPARSE_BLOCK = 16384
@@ -86,13 +91,18 @@ def multiply_adds(n_points, degrees, paired=False):
     return int(n_points) * ((0 if paired else sa * sb) + 3 * sa * sb * sf + 3 * sf)
 
 
-def sizes(degrees, itemsize):
-    """``(block, sub)``: points per block of the element-wise steps and per matrix product."""
+def sizes(degrees, itemsize, paired=False):
+    """``(block, sub)``: points per block of the element-wise steps and per matrix product
+    (``paired``: for :class:`Paired` tables, whose blocks hold no outer products)."""
     a, b, f = plan(degrees)
     k = (degrees[a] + 1) * (degrees[b] + 1)
     # a multiple of 16 columns (the float32 kernels' register blocking; measured faster)
     sub = max(16, _GEMM_MACS // (k * 3 * (degrees[f] + 1)) // 16 * 16)
-    block = min(_MAX_BLOCK, max(_MIN_BLOCK, _BLOCK_BYTES // (k * itemsize)))
+    if paired:      # the block's largest buffer is then the products' (3 |f|, block)
+        block = min(_MAX_PAIRED_BLOCK,
+                    max(_MIN_BLOCK, _BLOCK_BYTES // (3 * (degrees[f] + 1) * itemsize)))
+    else:
+        block = min(_MAX_BLOCK, max(_MIN_BLOCK, _BLOCK_BYTES // (k * itemsize)))
     sub = min(sub, block)
     return max(sub, (block // sub) * sub), sub
 
@@ -248,7 +258,7 @@ def displace(tables, delta, out, rows=None, weight=None, threads=None, base=None
             pair_rows, tf = paired.pair.reshape(sa * sb, n_eval), paired.last
         else:
             ta, tb, tf = tables[a], tables[b], tables[f]
-        block, sub = sizes(degrees, dtype.itemsize)
+        block, sub = sizes(degrees, dtype.itemsize, paired is not None)
 
     def factored(lo, hi, bufs):
         wbuf, ybuf, dbuf, tbuf = bufs

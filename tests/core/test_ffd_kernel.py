@@ -184,13 +184,27 @@ class TestPaired(unittest.TestCase):
     weights matrix."""
 
     def setUp(self):
+        # many blocks, of the same size for both kinds of tables
         patches = [mock.patch.object(_kernel, "MIN_PARALLEL", 600),
                    mock.patch.object(_kernel, "_MIN_BLOCK", 64),
                    mock.patch.object(_kernel, "_MAX_BLOCK", 700),
+                   mock.patch.object(_kernel, "_MAX_PAIRED_BLOCK", 700),
                    mock.patch.object(_kernel, "_SPARSE_BLOCK", 500)]
         for patch in patches:
             patch.start()
             self.addCleanup(patch.stop)
+
+    def test_block_sizes(self):
+        for degrees in ((3, 3, 3), (1, 3, 2)):
+            for paired in (False, True):
+                block, sub = _kernel.sizes(degrees, 4, paired)
+                self.assertEqual(block % sub, 0)
+                self.assertLessEqual(block, 700)
+        with mock.patch.object(_kernel, "_MAX_PAIRED_BLOCK", 32768), \
+                mock.patch.object(_kernel, "_MAX_BLOCK", 16384):
+            # without outer products in the blocks, longer blocks
+            self.assertGreater(_kernel.sizes((3, 3, 3), 4, True)[0],
+                               _kernel.sizes((3, 3, 3), 4)[0])
 
     def pair(self, pts, degrees, **kw):
         paired = ffd.FFD(pts, *BOX, degrees, **kw)

@@ -64,8 +64,23 @@ def object_key(obj):
     return obj.session_uid
 
 
+# Rows compared first by _same_points.
+_SAMPLE_ROWS = 32
+
+
 def _same_points(a, b):
-    return a is b or (a.shape == b.shape and np.array_equal(a, b))
+    """Equal arrays (``np.array_equal``); arrays that differ are mostly told apart by a
+    sample of their rows first (an input that changes every frame: no whole comparison)."""
+    if a is b:
+        return True
+    if a.shape != b.shape:
+        return False
+    n = a.shape[0] if a.ndim else 0
+    if n >= 2 * _SAMPLE_ROWS and not np.array_equal(a[::n // _SAMPLE_ROWS],
+                                                   b[::n // _SAMPLE_ROWS]):
+        return False
+    return bool(np.array_equal(a, b))
+
 
 
 class ObjectCache:
@@ -160,6 +175,9 @@ class ObjectCache:
         a kept binding again at the next evaluation."""
         entry = self.bindings.get(uid)
         if entry is not None and entry[0] == key and _same_points(entry[1], co):
+            if entry[1] is not co:
+                # equal points in a new array: binding() then compares by identity
+                self.bindings[uid] = (key, co, entry[2])
             return False
         if self.rebinds.get(uid, 0) < 1:
             return False

@@ -360,5 +360,40 @@ class TestWarpPull(MorphTestCase):
         streamed_then_bound(self, obj, d.uid, np.testing.assert_array_equal)
 
 
+
+class TestSamePoints(MorphTestCase):
+    """``live._same_points`` (is a kept binding's input still the input?) is
+    ``np.array_equal``: a sample of rows tells most changed arrays apart first, a change
+    outside the sample is still seen; ``streams`` keeps an equal new array, so the binding
+    that follows compares by identity."""
+
+    def test_equality(self):
+        same = live()._same_points
+        rng = np.random.default_rng(3)
+        a = rng.random((5000, 3)).astype(np.float32)
+        self.assertTrue(same(a, a))
+        self.assertTrue(same(a, a.copy()))
+        for row in (0, 1, 4999, 2500, 77):          # sampled rows and rows between them
+            b = a.copy()
+            b[row, 1] += 1.0
+            self.assertFalse(same(a, b), f"row {row}")
+        self.assertFalse(same(a, a[:4999]))
+        z = np.zeros((100, 3))
+        self.assertTrue(same(z, -z))                 # values, as np.array_equal
+        self.assertTrue(same(a[:3], a[:3].copy()))   # small arrays: compared whole
+        self.assertFalse(same(a[:3], a[1:4]))
+
+    def test_streams_keeps_an_equal_new_array(self):
+        cache = live().ObjectCache()
+        co = np.random.default_rng(4).random((300, 3)).astype(np.float32)
+        made = cache.binding("u", co, "key", lambda: "binding")
+        self.assertEqual(made, "binding")
+        again = co.copy()
+        self.assertFalse(cache.streams("u", again, "key"))
+        self.assertIs(cache.bindings["u"][1], again)
+        self.assertEqual(cache.binding("u", again, "key", lambda: self.fail("rebound")),
+                         "binding")
+
+
 if __name__ == "__main__":
     unittest.main()

@@ -55,9 +55,9 @@ _SPARSE_SLOWDOWN = 3
 _BLOCK_BYTES = 2 << 20
 _MIN_BLOCK, _MAX_BLOCK = 256, 16384
 # Points per block at most with Paired tables: longer blocks, fewer numpy calls, and on two
-# threads less waiting for the interpreter (4x4x4, float32, caches flushed between calls:
-# blocks of 32640 points 5.2 ms at 262k and 14.6 ms at 1M where 16320 took 6.0 and 17.1;
-# on one thread the same; 65280 no better).
+# threads less waiting for the interpreter (measured with bench/ffd_core.py-style runs:
+# faster on two threads than half as long blocks, the same on one, and twice as long no
+# better).
 _MAX_PAIRED_BLOCK = 32768
 # Points per block of the sparse sum at most (its K weight rows take at most _BLOCK_BYTES:
 # fewer points per block when many control points are displaced).

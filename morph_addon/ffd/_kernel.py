@@ -11,7 +11,7 @@ falloff weight outside). The three contractions are factored, one axis at a time
    column per point) and ``Y = D'^T @ W`` with ``D'^T`` the displacement as a
    ``(3 |f|, |a| |b|)`` matrix (``f`` the third axis), in column blocks small enough that
    the BLAS runs each product in the calling thread;
-2. the third axis ``f`` per point: ``sum_f C_f Y_f``.
+2. the third axis ``f`` per point: ``sum_f C_f Y_f`` (one ``np.einsum`` per block).
 
 Multiply-adds per point: ``|a||b|`` (outer product) ``+ 3 |a||b||f|`` (matrix product)
 ``+ 3 |f|`` (last axis), with ``|x|`` the degree plus one. A binding that keeps the outer
@@ -261,7 +261,7 @@ def displace(tables, delta, out, rows=None, weight=None, threads=None, base=None
         block, sub = sizes(degrees, dtype.itemsize, paired is not None)
 
     def factored(lo, hi, bufs):
-        wbuf, ybuf, dbuf, tbuf = bufs
+        wbuf, ybuf, dbuf = bufs
         c = hi - lo
         y = ybuf[:, :c]
         if paired is not None:      # the outer products made once, when binding
@@ -277,12 +277,9 @@ def displace(tables, delta, out, rows=None, weight=None, threads=None, base=None
                 src = w2[:, q:r] if w2 is not None else w[:, :, q:r].reshape(sa * sb, r - q)
                 np.matmul(matrix, src, out=y[:, q:r])
         d = dbuf[:, :c]
-        tmp = tbuf[:, :c]
-        cf = tf[:, lo:hi]
-        np.multiply(cf[0], y[0:3], out=d)
-        for k in range(1, sf):
-            np.multiply(cf[k], y[3 * k:3 * k + 3], out=tmp)
-            d += tmp
+        # the third axis, sum_f C_f Y_f, in one call: faster than a multiply and an add per
+        # index, and the interpreter is free for the other threads while it runs
+        np.einsum("fxc,fc->xc", y.reshape(sf, 3, c), tf[:, lo:hi], out=d)
         return d
 
     def summed(lo, hi, bufs):
@@ -308,7 +305,7 @@ def displace(tables, delta, out, rows=None, weight=None, threads=None, base=None
             return (np.empty((count, size), dtype=dtype), np.empty((3, size), dtype=dtype))
         outer = (0, 0, 0) if paired is not None else (sa, sb, size)
         return (np.empty(outer, dtype=dtype), np.empty((sf * 3, size), dtype=dtype),
-                np.empty((3, size), dtype=dtype), np.empty((3, size), dtype=dtype))
+                np.empty((3, size), dtype=dtype))
 
     run = summed if disp.sparse else factored
 

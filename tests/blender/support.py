@@ -128,6 +128,17 @@ def add_deformer(kind, **settings):
     return d
 
 
+def add_seeded_warp(obj, seeds):
+    """A Warp deformer on ``obj`` (active) whose seeds are the vertices ``seeds``, assigned
+    as a user does: select them, Edit Mode, Add Warp, Assign Seeds, back to Object Mode."""
+    select_only(obj, seeds)
+    bpy.ops.object.mode_set(mode='EDIT')
+    d = add_deformer('WARP')
+    assert bpy.ops.morph.warp_assign_seeds() == {'FINISHED'}
+    bpy.ops.object.mode_set(mode='OBJECT')
+    return d
+
+
 def run_undoable(op_name, **props):
     """Run ``bpy.ops.morph.<op_name>`` as the UI does: an operator flagged UNDO gets an
     undo step pushed after it (Python calls in background mode push none themselves)."""

@@ -11,8 +11,8 @@ import bpy
 import numpy as np
 
 from tests.blender.support import (
-    MorphTestCase, activate, add_cylinder, add_deformer, add_grid, core, evaluated_positions,
-    path, reset_scene, rest_positions, select_only,
+    MorphTestCase, activate, add_cylinder, add_deformer, add_grid, add_seeded_warp, core,
+    evaluated_positions, path, reset_scene, rest_positions, select_only,
 )
 from tests.blender.support import live as live_module
 
@@ -191,11 +191,7 @@ class TestWarp(MorphTestCase):
         obj = add_grid(x=9, y=9, size=2.0)
         rest = rest_positions(obj)
         centre = int(np.argmin(np.linalg.norm(rest, axis=1)))
-        select_only(obj, [centre])
-        bpy.ops.object.mode_set(mode='EDIT')
-        d = add_deformer('WARP')
-        self.assertEqual(bpy.ops.morph.warp_assign_seeds(), {'FINISHED'})
-        bpy.ops.object.mode_set(mode='OBJECT')
+        d = add_seeded_warp(obj, [centre])
         return obj, d, rest, centre
 
     def test_warp_keyframed_displacement_matches_core(self):

@@ -9,7 +9,8 @@ import bpy
 import numpy as np
 
 from tests.blender.support import (
-    MorphTestCase, activate, add_deformer, add_grid, addon_module, core, select_only,
+    MorphTestCase, activate, add_deformer, add_grid, add_seeded_warp, addon_module, core,
+    select_only,
 )
 from tests.blender.test_ui import FakeContext, draw_panel
 
@@ -36,11 +37,7 @@ class TestOverlays(MorphTestCase):
         obj = add_grid(x=9, y=9, size=2.0)
         rest = np.array([v.co[:] for v in obj.data.vertices])
         centre = int(np.argmin(np.linalg.norm(rest, axis=1)))
-        select_only(obj, [centre])
-        bpy.ops.object.mode_set(mode='EDIT')
-        d = add_deformer('WARP')
-        self.assertEqual(bpy.ops.morph.warp_assign_seeds(), {'FINISHED'})
-        bpy.ops.object.mode_set(mode='OBJECT')
+        d = add_seeded_warp(obj, [centre])
         d.reach, d.shape = 2, 0
         d.displacement = (0.0, 0.0, 0.5)
         obj.location = (3.0, 0.0, 0.0)

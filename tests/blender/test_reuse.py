@@ -9,8 +9,8 @@ import bpy
 import numpy as np
 
 from tests.blender.support import (
-    MorphTestCase, add_cylinder, add_deformer, add_grid, addon_module, evaluated_positions,
-    live, path, rest_positions, select_only,
+    MorphTestCase, add_cylinder, add_deformer, add_grid, add_seeded_warp, addon_module,
+    evaluated_positions, live, path, rest_positions, select_only,
 )
 
 
@@ -99,6 +99,24 @@ class TestPerDeformerReuse(MorphTestCase):
         live().evaluate_object(obj)
         self.assertEqual(self.calls, {'TWIST': 1, 'TAPER': 1})
         np.testing.assert_array_equal(evaluated_positions(obj), self.full(obj))
+
+
+def kept_across_frames(case, obj, uid, kind, want, frames=(2, 3, 4, 5)):
+    """Play ``frames``: deformer ``uid``'s binding is a ``kind``, the same one in every frame
+    (kept, not made again), and the shown points are ``want()`` (its result, to 1e-6).
+    Returns the binding."""
+    cache = live().cache_of(obj)
+    kept = None
+    for frame in frames:
+        case.scene.frame_set(frame)
+        shown = evaluated_positions(obj)
+        binding = cache.bindings[uid][2]
+        case.assertIsInstance(binding, kind)
+        if kept is not None:
+            case.assertIs(binding, kept, f"frame {frame}: kept, not made again")
+        kept = binding
+        case.assertClose(shown, want(), atol=1e-6, msg=f"frame {frame}")
+    return kept
 
 
 def streamed_then_bound(case, obj, uid, compare, frames=(2, 3, 4, 5, 6)):
@@ -271,17 +289,8 @@ class TestGlobalBinding(MorphTestCase):
         d = add_deformer('TWIST', twist_factor=0.0)
         self.animate(obj, d, "twist_factor", (0.0, 2.0))
         cache = live().cache_of(obj)
-        kept = None
-        for frame in (2, 3, 4, 5):
-            self.scene.frame_set(frame)
-            shown = evaluated_positions(obj)
-            binding = cache.bindings[d.uid][2]
-            self.assertIsInstance(binding, gd.Binding)
-            if kept is not None:
-                self.assertIs(binding, kept, f"frame {frame}: kept, not made again")
-            kept = binding
-            want = gd.twist(cache.rest32, d.twist_factor, axis=2)
-            self.assertClose(shown, want, atol=1e-6, msg=f"frame {frame}")
+        kept_across_frames(self, obj, d.uid, gd.Binding,
+                           lambda: gd.twist(cache.rest32, d.twist_factor, axis=2))
 
     def test_after_an_animated_deformer(self):
         obj = add_cylinder(vertices=16, depth=2.0)
@@ -304,11 +313,7 @@ class TestWarpPull(MorphTestCase):
             for frame, value in ((1, 0.0), (10, 1.5)):
                 twist.twist_factor = value
                 obj.keyframe_insert(path(twist, "twist_factor"), frame=frame)
-        select_only(obj, [seed])
-        bpy.ops.object.mode_set(mode='EDIT')
-        d = add_deformer('WARP')
-        self.assertEqual(bpy.ops.morph.warp_assign_seeds(), {'FINISHED'})
-        bpy.ops.object.mode_set(mode='OBJECT')
+        d = add_seeded_warp(obj, [seed])
         d.reach, d.shape = 3, 1
         for frame, value in ((1, (0.0, 0.0, 0.0)), (10, (0.2, 0.0, 1.0))):
             d.displacement = value
@@ -321,17 +326,8 @@ class TestWarpPull(MorphTestCase):
         rest = rest_positions(obj)
         edges = np.array([e.vertices[:] for e in obj.data.edges])
         cache = live().cache_of(obj)
-        kept = None
-        for frame in (2, 3, 4, 5):
-            self.scene.frame_set(frame)
-            shown = evaluated_positions(obj)
-            pull = cache.bindings[d.uid][2]
-            self.assertIsInstance(pull, warp.Pull)
-            if kept is not None:
-                self.assertIs(pull, kept, f"frame {frame}: kept, not made again")
-            kept = pull
-            want = warp.pull(rest, edges, [60], np.array(d.displacement), 3, 1)
-            self.assertClose(shown, want, atol=1e-6, msg=f"frame {frame}")
+        kept = kept_across_frames(self, obj, d.uid, warp.Pull, lambda: warp.pull(
+            rest, edges, [60], np.array(d.displacement), 3, 1))
         # other seeds: other weights, a new Pull (the kept one is not used for them)
         select_only(obj, [12])
         bpy.ops.object.mode_set(mode='EDIT')

@@ -37,6 +37,16 @@ def _points(n, seed, spread=(0.0, 1.0)):
     return np.asarray(BOX[0]) + stu @ np.stack(BOX[1:])
 
 
+def _small_blocks(case):
+    """Blocks and thread slices small enough that small inputs take many blocks and two
+    threads (the paired tables' blocks the size of the others'), for ``case``'s test."""
+    for name, value in (("MIN_PARALLEL", 600), ("_MIN_BLOCK", 64), ("_MAX_BLOCK", 700),
+                        ("_MAX_PAIRED_BLOCK", 700), ("_SPARSE_BLOCK", 500)):
+        patch = mock.patch.object(_kernel, name, value)
+        patch.start()
+        case.addCleanup(patch.stop)
+
+
 class TestKernel(unittest.TestCase):
     def test_matches_brute_force_every_plan(self):
         # mixed degrees put each axis last in turn; counts not multiples of the blocks
@@ -128,14 +138,7 @@ class TestBase(unittest.TestCase):
         return added, fused
 
     def setUp(self):
-        # many blocks and two threads for these small inputs
-        patches = [mock.patch.object(_kernel, "MIN_PARALLEL", 600),
-                   mock.patch.object(_kernel, "_MIN_BLOCK", 64),
-                   mock.patch.object(_kernel, "_MAX_BLOCK", 700),
-                   mock.patch.object(_kernel, "_SPARSE_BLOCK", 500)]
-        for patch in patches:
-            patch.start()
-            self.addCleanup(patch.stop)
+        _small_blocks(self)         # many blocks and two threads for these small inputs
 
     def test_same_values_as_copy_then_add(self):
         r = np.random.default_rng(21)
@@ -184,15 +187,7 @@ class TestPaired(unittest.TestCase):
     weights matrix."""
 
     def setUp(self):
-        # many blocks, of the same size for both kinds of tables
-        patches = [mock.patch.object(_kernel, "MIN_PARALLEL", 600),
-                   mock.patch.object(_kernel, "_MIN_BLOCK", 64),
-                   mock.patch.object(_kernel, "_MAX_BLOCK", 700),
-                   mock.patch.object(_kernel, "_MAX_PAIRED_BLOCK", 700),
-                   mock.patch.object(_kernel, "_SPARSE_BLOCK", 500)]
-        for patch in patches:
-            patch.start()
-            self.addCleanup(patch.stop)
+        _small_blocks(self)         # many blocks, of the same size for both kinds of tables
 
     def test_block_sizes(self):
         for degrees in ((3, 3, 3), (1, 3, 2)):

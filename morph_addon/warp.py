@@ -31,6 +31,7 @@ __all__ = [
     "distance",
     "displace",
     "Pull",
+    "pull_bytes",
     "pull",
 ]
 
@@ -426,6 +427,19 @@ def _pull_inputs(co, weights, moving, func):
     return arr, w, idx.astype(np.intp, copy=False)
 
 
+def pull_bytes(n_vertices, n_moving, dtype=np.float32):
+    """Bytes a :class:`Pull` of ``n_vertices`` points of ``dtype`` with ``n_moving`` moving
+    vertices keeps (techniques §1): its copy of the points, and per moving vertex its index,
+    its weight and its row in float64. Raises ValueError for a negative count or a moving
+    count above the vertex count."""
+    func = "pull_bytes"
+    n = _validate.count(n_vertices, func, "n_vertices")
+    m = _validate.count(n_moving, func, "n_moving")
+    if m > n:
+        _validate.fail(func, f"n_moving ({m}) is more than n_vertices ({n})")
+    return int(n * 3 * np.dtype(dtype).itemsize + m * (np.dtype(np.intp).itemsize + 8 + 24))
+
+
 class Pull:
     """Vertices and their pull weights bound once, for pulls of many displacements
     (techniques §1): ``Pull(co, weights, moving=None)`` validates its arguments as
@@ -435,7 +449,7 @@ class Pull:
     same new array bit for bit, with only the displacement validated (for a deformer
     animated through its displacement, with fixed seeds, reach and shape).
     Attributes: ``n_points``, ``moving`` (the indices, read-only), ``dtype`` (of the
-    results: the points') and ``nbytes`` (bytes held)."""
+    results: the points') and ``nbytes`` (bytes held, :func:`pull_bytes`)."""
 
     def __init__(self, co, weights, moving=None):
         arr, w, idx = _pull_inputs(co, weights, moving, "Pull")

@@ -49,7 +49,8 @@ def _bind_scratch_bytes(degrees):
     their local coordinates and the expression temporaries (9 triples), masks, and the
     Bernstein rows of one axis with their two temporaries."""
     per_point = 8 * (3 * 9 + 3 * (max(degrees) + 1)) + 16
-    per_point += 8 * sum(sorted(d + 1 for d in degrees)[1:])      # a Paired block's two tables
+    if _paired_fits(degrees, 4, 4, rows=False):     # (at the smallest item sizes)
+        per_point += 8 * sum(sorted(d + 1 for d in degrees)[1:])  # a Paired block's two tables
     threads = max(parallel.MAX_THREADS, parallel.thread_count())
     return _BIND_BLOCK * per_point * threads                   # a block per thread
 
@@ -66,13 +67,17 @@ def binding_bytes(n_vertices, degrees, dtype=np.float32, points_dtype=np.float64
     """Upper bound of the bytes an :class:`FFD` binding allocates (techniques §5).
 
     For ``n_vertices`` points of dtype ``points_dtype`` bound to a lattice of ``degrees``
-    ``(l, m, n)`` with tables of ``dtype`` (the :class:`FFD` argument): the arrays the binding
-    keeps (its :attr:`FFD.nbytes`, at most ``n_vertices * (3 p + 1 + (l+m+n+3) d + 16)`` bytes
-    with ``p``, ``d`` the two item sizes: the points, the inside mask, the per-axis Bernstein
-    tables and, when only some points are evaluated or a falloff applies, their row indices
-    and weights; or, where it fits in :data:`PAIRED_BYTES_LIMIT` bytes a point, the outer
-    products of two axes' tables in place of those two, e.g. a 4x4x4 lattice) plus the bounded temporaries of binding (blocks of points: about 11 MB per
-    thread, at most four threads, whatever ``n_vertices``).
+    ``(l, m, n)`` with tables of ``dtype`` (the :class:`FFD` argument): the most the binding
+    holds at once while it is made, ``n_vertices * (3 p + 1 + max((l+m+n+3) d + 32, P + 16))``
+    bytes with ``p``, ``d`` the two item sizes: its copy of the points, the inside mask, and
+    either the per-axis Bernstein tables with, when only some points are evaluated or a
+    falloff applies, their row indices and weights (the pieces of each and the joined arrays,
+    8 bytes a point each), or, where they fit in :data:`PAIRED_BYTES_LIMIT` bytes a point,
+    the ``P`` bytes of the outer products of two axes' tables and the third (e.g. a 4x4x4
+    lattice; made before the first pass knows whether every point is inside) with the row
+    and weight pieces; plus the bounded temporaries of binding (blocks of points: about 11
+    MB per thread, at most four threads, whatever ``n_vertices``). What the binding keeps
+    (its :attr:`FFD.nbytes`) is at most that.
     Computed without allocating anything, so a caller can refuse a binding above a memory
     budget before making it. The per-frame :meth:`FFD.deform` allocates its ``(N, 3)``
     float64 result (24 bytes per point) and about 1 MB of blocks per thread besides.
@@ -84,9 +89,10 @@ def binding_bytes(n_vertices, degrees, dtype=np.float32, points_dtype=np.float64
     degrees = _degrees(degrees, func)
     item = _float_dtype(dtype, func).itemsize
     p_item = _float_dtype(points_dtype, func).itemsize
-    per_point = 3 * p_item + 1 + sum(d + 1 for d in degrees) * item + 16
+    tables = sum(d + 1 for d in degrees) * item + 32
     if _paired_fits(degrees, item, p_item, rows=False):
-        per_point = max(per_point, PAIRED_BYTES_LIMIT)
+        tables = max(tables, _kernel.paired_bytes(degrees, item) + 16)
+    per_point = 3 * p_item + 1 + tables
     rest = 8 * 3 * np.prod([d + 1 for d in degrees]) + 4 * 8 * 3
     scratch = _bind_scratch_bytes(degrees) if n else 0
     return int(n * per_point + rest + scratch)
@@ -331,8 +337,10 @@ class FFD:
             a, b, f = tables.axes
             pair = tables.pair[:, :, r].astype(np.float64)              # (|a|, |b|, r)
             last = tables.last[:, r].astype(np.float64)                 # (|f|, r)
-            w_abf = pair[:, :, None, :] * last[None, None, :, :]        # (a, b, f, r)
-            w_ok = np.moveaxis(w_abf, (0, 1, 2, 3), (a + 1, b + 1, f + 1, 0))
+            # the products straight into (r, i, j, k) order (no copy of a transposed view)
+            w_ok = np.empty((r.size, l1, m1, n1), dtype=np.float64)
+            np.multiply(pair[:, :, None, :], last[None, None, :, :],
+                        out=np.moveaxis(w_ok, (a + 1, b + 1, f + 1, 0), (0, 1, 2, 3)))
         else:
             ta, tb, tc = (t[:, r].T.astype(np.float64) for t in tables)
             w_ok = (ta[:, :, None, None] * tb[:, None, :, None] * tc[:, None, None, :])

@@ -11,6 +11,7 @@ import numpy as np
 from bpy.props import EnumProperty, FloatVectorProperty, IntProperty, StringProperty
 
 from ...morph_addon import warp
+from .. import budget
 from ..common import read_positions
 from .base import (DeformerError, Kind, core, rebind_and_reevaluate, reevaluate,
                    selected_meshes)
@@ -108,8 +109,10 @@ class Warp(Kind):
         # With fixed input and weights (the displacement animated), through a warp.Pull of
         # them kept between frames (validated once); an input that changes every frame (an
         # animated deformer before this one) is pulled directly, nothing kept.
+        # (over the memory budget nothing is kept either)
         key = ("pull", serial)          # these weights (made again: a new serial)
-        if ctx.cache.streams(d.uid, co, key):
+        if ((not ctx.force and ctx.cache.streams(d.uid, co, key))
+                or warp.pull_bytes(len(co), moving.size, co.dtype) > budget.MEMORY_BUDGET):
             return core(warp.displace, co, factor, disp, moving)
         pull = ctx.cache.binding(d.uid, co, key, lambda: core(warp.Pull, co, factor, moving))
         return core(pull.deform, disp)

@@ -350,6 +350,23 @@ class TestWarpPull(MorphTestCase):
             want = warp.pull(rest, edges, seeds, np.array(d.displacement), d.reach, 1)
             self.assertClose(evaluated_positions(obj), want, atol=1e-6, msg=f"frame {frame}")
 
+    def test_over_the_memory_budget_nothing_is_kept(self):
+        warp = addon_module("morph_addon.warp")
+        budget = addon_module("operators.budget")
+        obj, d = self.warp_on_grid(60)
+        rest = rest_positions(obj)
+        edges = np.array([e.vertices[:] for e in obj.data.edges])
+        cache = live().cache_of(obj)
+        cache.drop_bindings()
+        saved = budget.MEMORY_BUDGET
+        budget.MEMORY_BUDGET = 1000         # below this small mesh's Pull
+        self.addCleanup(setattr, budget, "MEMORY_BUDGET", saved)
+        for frame in (2, 3, 4):
+            self.scene.frame_set(frame)
+            self.assertNotIn(d.uid, cache.bindings, f"frame {frame}")
+            want = warp.pull(rest, edges, [60], np.array(d.displacement), 3, 1)
+            self.assertClose(evaluated_positions(obj), want, atol=1e-6, msg=f"frame {frame}")
+
     def test_after_an_animated_deformer(self):
         obj, d = self.warp_on_grid(60, twist_first=True)
         self.assertEqual([x.kind for x in obj.morph.deformers], ['TWIST', 'WARP'])

@@ -88,11 +88,22 @@ class TestBindingMemory(unittest.TestCase):
         # Measured with tracemalloc (numpy reports its allocations there): the whole bind,
         # temporaries included, stays within the estimate.
         n = 150_000
-        for degrees, outside, spread in (((3, 3, 3), "KEEP", (0.0, 1.0)),
-                                         ((16, 16, 16), "KEEP", (0.0, 1.0)),
-                                         ((6, 6, 6), "FALLOFF", (-0.3, 1.3))):
-            pts = _pts(n, np.float32, spread)
-            with self.subTest(degrees=degrees, outside=outside):
+        for degrees, outside, spread, block in (((3, 3, 3), "KEEP", (0.0, 1.0), None),
+                                                ((16, 16, 16), "KEEP", (0.0, 1.0), None),
+                                                ((6, 6, 6), "FALLOFF", (-0.3, 1.3), None),
+                                                # partly inside, small bind blocks (their
+                                                # scratch allowance no longer hides the row
+                                                # and weight pieces held while joining them)
+                                                ((3, 3, 3), "FALLOFF", (0.0, 1.0), 1024),
+                                                ((3, 3, 3), "KEEP", (0.0, 1.0), 1024),
+                                                ((1, 1, 1), "FALLOFF", (0.0, 1.0), 1024)):
+            count = 600_000 if block else n         # (their scratch: a few bytes a point)
+            pts = _pts(count, np.float32, spread)
+            if block:       # and a point far outside in every block
+                pts[::block] += 100.0
+            with self.subTest(degrees=degrees, outside=outside, block=block), \
+                    mock.patch.object(binding_module, "_BIND_BLOCK",
+                                      block or binding_module._BIND_BLOCK):
                 tracemalloc.start()
                 try:
                     base = tracemalloc.get_traced_memory()[0]
@@ -100,7 +111,7 @@ class TestBindingMemory(unittest.TestCase):
                     peak = tracemalloc.get_traced_memory()[1] - base
                 finally:
                     tracemalloc.stop()
-                est = ffd.binding_bytes(n, degrees, np.float32, np.float32)
+                est = ffd.binding_bytes(count, degrees, np.float32, np.float32)
                 self.assertLessEqual(peak, est)
                 self.assertGreaterEqual(peak, b.nbytes)
 
@@ -110,11 +121,13 @@ class TestBindingMemory(unittest.TestCase):
         self.assertGreater(big, 10**9 * 51 * 4)
         a = ffd.binding_bytes(1000, (3, 3, 3), points_dtype=np.float32)
         b = ffd.binding_bytes(2000, (3, 3, 3), points_dtype=np.float32)
-        # the outer products fit within the limit: the limit bounds every case
-        self.assertEqual(b - a, 1000 * binding_module.PAIRED_BYTES_LIMIT)
+        # the outer products fit: made before the first pass knows whether every point is
+        # inside, with the row and weight pieces of the points seen (16 bytes a point)
+        self.assertEqual(b - a, 1000 * (3 * 4 + 1 + (16 + 4) * 4 + 16))
         a = ffd.binding_bytes(1000, (3, 3, 3), points_dtype=np.float64)
         b = ffd.binding_bytes(2000, (3, 3, 3), points_dtype=np.float64)
-        self.assertEqual(b - a, 1000 * (3 * 8 + 1 + 12 * 4 + 16))
+        # per-axis tables with the row and weight pieces and their joined arrays
+        self.assertEqual(b - a, 1000 * (3 * 8 + 1 + 12 * 4 + 32))
         self.assertLess(ffd.binding_bytes(0, (3, 3, 3)), 10_000)
 
     def test_estimate_bad_input(self):

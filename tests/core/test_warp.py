@@ -349,9 +349,6 @@ class TestPull(unittest.TestCase):
                     warp.pull(**args)
 
 
-if __name__ == "__main__":
-    unittest.main()
-
 
 class TestBoundPull(unittest.TestCase):
     """``warp.Pull``: the points and weights bound once, then ``deform(D)`` gives
@@ -397,6 +394,16 @@ class TestBoundPull(unittest.TestCase):
         out[:] = 7.0                # results are new arrays
         np.testing.assert_array_equal(pull.deform((0.0, 0.0, 1.0)), want)
 
+    def test_bytes(self):
+        for dtype in (np.float32, np.float64):
+            co, w = self.inputs(dtype)
+            pull = warp.Pull(co, w)
+            self.assertEqual(pull.nbytes, warp.pull_bytes(len(co), pull.moving.size, dtype))
+        with self.assertRaisesRegex(ValueError, r"^pull_bytes: "):
+            warp.pull_bytes(10, 11)
+        with self.assertRaisesRegex(ValueError, r"^pull_bytes: "):
+            warp.pull_bytes(-1, 0)
+
     def test_bad_input(self):
         co, w = self.inputs(np.float64, n=10)
         for args, pattern in (((co[:, :2], w), "shape"), ((co, w[:5]), "one value per vertex"),
@@ -414,3 +421,7 @@ class TestBoundPull(unittest.TestCase):
         big = warp.Pull(np.full((3, 3), 3e38, np.float32), np.ones(3))
         with self.assertRaisesRegex(ValueError, r"^Pull.deform: "):
             big.deform((3e38, 0.0, 0.0))
+
+
+if __name__ == "__main__":
+    unittest.main()

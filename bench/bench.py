@@ -828,6 +828,12 @@ def read_baseline(path):
     return {(r["case"], r["vertices"]): r for r in data.get("rows", []) if "case" in r}
 
 
+def meets(kind, value, limit):
+    """Whether ``value`` meets a target of ``kind`` (see TARGETS): at least ``limit`` for a
+    multiply-add rate, at most ``limit`` for the others."""
+    return value >= limit if kind == "macs" else value <= limit
+
+
 def row_for(label, native_label, build, size, count, res, extra, baseline):
     """One table row from the rounds' medians ``res``, checked against its target."""
     kind, limit = TARGETS.get(label, ("ratio", 1.5))
@@ -850,7 +856,7 @@ def row_for(label, native_label, build, size, count, res, extra, baseline):
         costs = [m - n for m, n in zip(morph, native)]
         row["addon_cost_ms"] = statistics.median(costs)
         row["cost_min"], row["cost_max"] = min(costs), max(costs)
-        value, ok = row["addon_cost_ms"], row["addon_cost_ms"] <= limit
+        value = row["addon_cost_ms"]
     elif kind == "macs":
         points = build.points ** 3
         rate, block = gemm_macs_per_s(count, points)
@@ -859,17 +865,16 @@ def row_for(label, native_label, build, size, count, res, extra, baseline):
                    gemm_macs_per_s=rate, gemm_block_rows=block,
                    macs_fraction=statistics.median(macs) / rate,
                    macs_fraction_min=min(macs) / rate, macs_fraction_max=max(macs) / rate)
-        value, ok = row["macs_fraction"], row["macs_fraction"] >= limit
+        value = row["macs_fraction"]
     elif kind == "held":
         row["ns_per_vertex"] = row["morph_ms"] * 1e6 / count
         base = baseline.get((label, count))
         row["baseline_ms"] = None if base is None else base["morph_ms"]
         value = None if base is None else row["morph_ms"] / base["morph_ms"]
-        ok = None if base is None else value <= limit
     else:
-        value, ok = row["ratio"], row["ratio"] <= limit
+        value = row["ratio"]
     row["value"] = value
-    row["met"] = (bool(ok) if ok is not None else None) if targeted else None
+    row["met"] = bool(meets(kind, value, limit)) if targeted and value is not None else None
     row.update(extra)
     return row
 
@@ -993,9 +998,7 @@ def across_runs(runs):
         values = [r["value"] for r in rows]
         med = statistics.median(values)
         target = last.get("target")
-        met = None
-        if target is not None:
-            met = med >= target if last["kind"] == "macs" else med <= target
+        met = None if target is None else meets(last["kind"], med, target)
         out.append((key[0], key[1], last["kind"], values, med, target, met,
                     last.get("size_k")))
     return out

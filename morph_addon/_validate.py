@@ -63,6 +63,12 @@ def _numeric(arr, func, name):
         fail(func, f"{name} must be numeric, got dtype {arr.dtype}")
 
 
+def frozen(arr):
+    """``arr`` made read-only (for arrays a binding keeps and hands out), returned."""
+    arr.flags.writeable = False
+    return arr
+
+
 def all_finite(arr):
     """True when every value of the float array ``arr`` is finite: their sum first (one
     pass, no temporary; finite unless a value is not, or the sum overflows), the full test

@@ -105,13 +105,14 @@ class _Points:
         return self._bound
 
     def per_value(self, fn):
-        """``values(rows)``: ``fn(axis coordinates of rows)`` (a tuple of arrays shaped like
-        them). With few runs ``fn`` is evaluated once per run, here and now for every run,
-        and ``values`` repeats each run's values over its rows in the block."""
+        """``(values, per_run)``: ``values(rows)`` is ``fn(axis coordinates of rows)`` (a
+        tuple of arrays shaped like them). With few runs ``fn`` is evaluated once per run,
+        here and now for every run (``per_run``: that tuple, one value per run; None without
+        runs), and ``values`` repeats each run's values over its rows in the block."""
         runs = self.runs()
         column = self.column()
         if not runs:
-            return lambda rows: fn(column[rows])
+            return (lambda rows: fn(column[rows])), None
         starts, lengths = runs
         once = fn(column[starts[:-1]])
         pieces = self._pieces
@@ -129,7 +130,7 @@ class _Points:
             first, last, counts = piece
             return tuple(a[first:last].repeat(counts) for a in once)
 
-        return values
+        return values, once
 
 
 def _run(p, out, block_fn, workers=None):
@@ -248,13 +249,9 @@ def _taper(pts, dtype, start_scale, end_scale, limits):
     # in size nothing can overflow and the result needs no finiteness check (the scales
     # made are checked against 1: once for all the runs' values when there are runs).
     bounded = max(abs(s0), abs(s1)) <= 1.0
-    values = pts.per_value(lambda z: (scale(z),))
-    runs = pts.runs()
-    if bounded and runs:
-        once = scale(column[runs[0][:-1]])
-        bounded_all = float(once.max()) <= 1.0 and float(once.min()) >= -1.0
-    else:
-        bounded_all = False
+    values, per_run = pts.per_value(lambda z: (scale(z),))
+    bounded_all = (bounded and per_run is not None
+                   and float(per_run[0].max()) <= 1.0 and float(per_run[0].min()) >= -1.0)
 
     def block(rows):
         # the scale of each row (repeated from its run's with few runs), the two scaled
@@ -359,9 +356,9 @@ def _twist(pts, dtype, k, limits):
         return safe or _all_finite(w.real, w.imag)
 
     if pair is None:
-        block, values = by_columns, pts.per_value(cos_sin)
+        block, (values, _) = by_columns, pts.per_value(cos_sin)
     else:
-        block, values = by_pairs, pts.per_value(rotation)
+        block, (values, _) = by_pairs, pts.per_value(rotation)
     return _finish(out, _run(p, out, block, _workers(pts)), func, dtype)
 
 
@@ -499,7 +496,7 @@ def _bend(pts, dtype, k, center, limits, direction):
         cos = np.subtract(1.0, omc, out=omc)
         return a, s, cos, omc_k
 
-    values = pts.per_value(terms)
+    values, _ = pts.per_value(terms)
 
     def block(rows):
         a, s, cos, c = values(rows)

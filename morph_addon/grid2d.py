@@ -128,11 +128,6 @@ def _grid(value, counts, func, name="grid"):
     return arr
 
 
-def _frozen(arr):
-    arr.flags.writeable = False
-    return arr
-
-
 # ---------------------------------------------------------------------------------- binding
 
 class GridBinding:
@@ -174,8 +169,8 @@ class GridBinding:
         return obj
 
     def _set(self, cell, uv, counts):
-        self._cell = _frozen(cell)
-        self._uv = _frozen(uv)
+        self._cell = _validate.frozen(cell)
+        self._uv = _validate.frozen(uv)
         self._counts = counts
         self._per_frame = None
 

@@ -129,11 +129,6 @@ class _Frames:
         self.extent = extent
 
 
-def _frozen(arr):
-    arr.flags.writeable = False
-    return arr
-
-
 def _flat(value, func, name, kind):
     arr = _validate.as_array(value, func, name)
     if arr.ndim != 1:
@@ -187,9 +182,9 @@ class PolylineBinding:
         return obj
 
     def _set(self, segment, d, r, n_vertices):
-        self._segment = _frozen(segment)
-        self._d = _frozen(d)
-        self._r = _frozen(r)
+        self._segment = _validate.frozen(segment)
+        self._d = _validate.frozen(d)
+        self._r = _validate.frozen(r)
         self._m = n_vertices
 
     segment = property(lambda self: self._segment,

@@ -453,10 +453,10 @@ class Pull:
 
     def __init__(self, co, weights, moving=None):
         arr, w, idx = _pull_inputs(co, weights, moving, "Pull")
-        self._co = _read_only(np.array(arr, copy=True))
-        self._moving = _read_only(np.array(idx, copy=True))
-        self._weights = _read_only(np.ascontiguousarray(w[idx], dtype=np.float64))
-        self._rows = _read_only(arr[idx].astype(np.float64))
+        self._co = _validate.frozen(np.array(arr, copy=True))
+        self._moving = _validate.frozen(np.array(idx, copy=True))
+        self._weights = _validate.frozen(np.ascontiguousarray(w[idx], dtype=np.float64))
+        self._rows = _validate.frozen(arr[idx].astype(np.float64))
 
     n_points = property(lambda self: self._co.shape[0], doc="Number of bound vertices.")
     moving = property(lambda self: self._moving, doc="Indices of the vertices that move.")
@@ -479,8 +479,3 @@ class Pull:
             rows = self._rows + self._weights[:, None] * step
             out[self._moving] = _validate.finite_result(rows, func, self._co.dtype)
         return out
-
-
-def _read_only(arr):
-    arr.flags.writeable = False
-    return arr

@@ -82,7 +82,6 @@ def _same_points(a, b):
     return bool(np.array_equal(a, b))
 
 
-
 class ObjectCache:
     """What one object's stack derived from its rest mesh, reused between frames."""
 
@@ -137,15 +136,24 @@ class ObjectCache:
         self.signature = None
         self.outputs.clear()
 
+    def _current(self, uid, co, key):
+        """Deformer ``uid``'s kept ``(key, points, binding)`` when it was made for ``key``
+        and points equal to ``co``, else None; equal points in a new array (the rest shape
+        read again, an input made again) are kept in its place, so the next look compares
+        by identity."""
+        entry = self.bindings.get(uid)
+        if entry is None or entry[0] != key or not _same_points(entry[1], co):
+            return None
+        if entry[1] is not co:
+            self.bindings[uid] = entry = (key, co, entry[2])
+        return entry
+
     def binding(self, uid, co, key, bind):
         """The binding of deformer ``uid`` (FFD, grid, polyline) for input points ``co``;
         rebuilt by ``bind()`` only when ``key`` (control object placement relative to the
         object, rest box...) or the input points change."""
-        entry = self.bindings.get(uid)
-        if entry is not None and entry[0] == key and _same_points(entry[1], co):
-            if entry[1] is not co:
-                # equal points in a new array (the rest shape read again): compared once
-                self.bindings[uid] = entry = (key, co, entry[2])
+        entry = self._current(uid, co, key)
+        if entry is not None:
             self.rebinds[uid] = 0
             if isinstance(entry[2], _FailedBinding):
                 raise kinds.DeformerError(entry[2].message)     # not retried until inputs change
@@ -173,11 +181,7 @@ class ObjectCache:
         object), so the caller evaluates without making a binding to keep (one frame's
         binding costs the same, and nothing would reuse it). Inputs that stop changing get
         a kept binding again at the next evaluation."""
-        entry = self.bindings.get(uid)
-        if entry is not None and entry[0] == key and _same_points(entry[1], co):
-            if entry[1] is not co:
-                # equal points in a new array: binding() then compares by identity
-                self.bindings[uid] = (key, co, entry[2])
+        if self._current(uid, co, key) is not None:
             return False
         if self.rebinds.get(uid, 0) < 1:
             return False

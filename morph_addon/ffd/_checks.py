@@ -169,6 +169,4 @@ def _finite_result(arr, func, what):
     return arr
 
 
-def _frozen(arr):
-    arr.flags.writeable = False
-    return arr
+_frozen = _validate.frozen        # (the package's modules import it from here)

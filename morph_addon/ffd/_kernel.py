@@ -233,9 +233,6 @@ def displace(tables, delta, out, rows=None, weight=None, threads=None, base=None
     unscaled = narrow and weight is None and disp.unscaled is not None
     if disp.sparse:
         vectors = disp.unscaled if unscaled else disp.vectors
-    else:
-        matrix = disp.unscaled if unscaled else disp.matrix
-    if disp.sparse:
         count = disp.points.shape[0]
         block = min(_SPARSE_BLOCK, max(_MIN_BLOCK, _BLOCK_BYTES // (count * dtype.itemsize)))
         sub = block
@@ -252,6 +249,7 @@ def displace(tables, delta, out, rows=None, weight=None, threads=None, base=None
                      else np.searchsorted(disp.rows[ax], disp.points[:, ax])
                      for ax in range(3)]
     else:
+        matrix = disp.unscaled if unscaled else disp.matrix
         a, b, f = plan(degrees)
         sa, sb, sf = (degrees[ax] + 1 for ax in (a, b, f))
         if paired is not None:

@@ -910,6 +910,21 @@ def describe(row):
     return result, f"{goal}: {_mark(row['met'])}"
 
 
+def least_cost(out_floor, copy_ms, native, limit, frame_ms):
+    """The sentence on the least a frame of a deformation can cost on Morph's route: the
+    output floor and one copy of the ``(N, 3)`` points (any deformation reads every point
+    and writes every result at least once; numpy's copy is that traffic at its fastest),
+    against the target ``limit`` x ``native``."""
+    least = out_floor + copy_ms
+    head = (f"The least a frame can cost on this route, the output floor and one copy of "
+            f"the (N, 3) points ({copy_ms:.2f} ms, the least memory traffic of any "
+            f"deformation), is {least:.2f} ms = {least / native:.2f} x native")
+    if least > limit * native:
+        return head + ": the target is out of reach on this route, whatever the maths."
+    return (head + f": the target ({limit * native:.2f} ms) is not out of reach by this "
+            f"measure; Morph's frame is {frame_ms - limit * native:.2f} ms above it.")
+
+
 def limits_notes(rows, floor):
     """What limits each row that misses its target, from the row's own measured split of
     Morph's frame (deformers / rest of the handler / Blender) next to the native time."""
@@ -942,12 +957,16 @@ def limits_notes(rows, floor):
                              "whatever the maths cost.")
                 else:
                     line += "."
+                    passes = r.get("pass_ms")
+                    if passes:
+                        line += " " + least_cost(out_floor, passes["copy"], native, limit,
+                                                 sp["frame_ms"])
         if "core_ms" in sp:
             line += (f" Of the deformers' time the numpy core's calls (validation and maths) "
                      f"take {sp['core_ms']:.2f} ms, the add-on's Python around them "
                      f"{sp['deformers_ms'] - sp['core_ms']:.2f}.")
         passes = r.get("pass_ms")
-        if passes:
+        if passes and r["case"] in ("Taper", "Twist", "Bend"):
             line += (f" numpy's rate for one pass over the rows at this size: a strided "
                      f"column of the (N, 3) array {passes['column']:.2f} ms, a contiguous "
                      f"float array of N {passes['contiguous']:.2f} ms, the whole (N, 3) array "
@@ -1231,7 +1250,7 @@ def main():
             row = row_for(label, native_label, build, size, count, res, extra, baseline)
             if row.get("met") is False and label.startswith("FFD 4x4x4"):
                 row["kernel_profile"] = ffd_kernel_profile(count)
-            if row.get("met") is False and label in ("Taper", "Twist", "Bend"):
+            if row.get("met") is False and TARGETS.get(label, ("",))[0] == "ratio":
                 row["pass_ms"] = pass_ms(count)
             rows.append(row)
             result, goal = describe(row)

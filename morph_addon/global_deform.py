@@ -43,6 +43,9 @@ def _dtype_limits(lim, dtype):
 _BLOCK = 32768          # rows per block inside a slice (its buffers stay in the L2 cache)
 _MIN_CHUNK = 65536      # rows per thread at least (smaller calls run in one thread)
 _RUNS_FRACTION = 16     # per-run evaluation when the runs are at most 1/16 of the rows
+# Blocks of whole runs of one length (see _Points.run_blocks) are used when there are at
+# most one per this many rows (more, shorter blocks would cost more calls than they save).
+_ROWS_PER_RUN_BLOCK = 4096
 
 
 class _Points:
@@ -54,7 +57,7 @@ class _Points:
     def __init__(self, p, ax):
         self.p = p
         self.ax = ax
-        self._column = self._runs = self._extent = self._bound = None
+        self._column = self._runs = self._extent = self._bound = self._run_blocks = None
         self._pieces = {}           # (start, stop) of a block -> its runs (per_value)
 
     def column(self):
@@ -81,6 +84,32 @@ class _Points:
                     self._runs = (starts, starts[1:] - starts[:-1])
         return self._runs
 
+    def run_blocks(self):
+        """Blocks of whole runs of one length, ``[_Block]`` covering the rows in order, or
+        ``()`` (no runs, or they would make too many blocks). A grid's rows or a UV
+        sphere's rings are runs of one length: a block of ``r`` runs of ``L`` rows is then an
+        ``(r, L)`` view, each run's value broadcast over its row of the view (no per-row
+        copy of the values)."""
+        if self._run_blocks is None:
+            self._run_blocks = ()
+            runs = self.runs()
+            if runs:
+                starts, lengths = runs
+                # groups of consecutive runs of equal length: [g[i], g[i + 1])
+                change = np.flatnonzero(lengths[1:] != lengths[:-1]) + 1
+                groups = np.concatenate(([0], change, [lengths.shape[0]])).tolist()
+                blocks = []
+                for g0, g1 in zip(groups[:-1], groups[1:]):
+                    length = int(lengths[g0])
+                    step = max(1, _BLOCK // length)
+                    for first in range(g0, g1, step):
+                        last = min(g1, first + step)
+                        blocks.append(_Block(slice(int(starts[first]), int(starts[last])),
+                                             (last - first, length), first, last))
+                if len(blocks) * _ROWS_PER_RUN_BLOCK <= self.p.shape[0]:
+                    self._run_blocks = tuple(blocks)
+        return self._run_blocks
+
     def extent(self):
         """``(min, max)`` of the axis coordinate (floats)."""
         if self._extent is None:
@@ -105,19 +134,25 @@ class _Points:
         return self._bound
 
     def per_value(self, fn):
-        """``(values, per_run)``: ``values(rows)`` is ``fn(axis coordinates of rows)`` (a
-        tuple of arrays shaped like them). With few runs ``fn`` is evaluated once per run,
-        here and now for every run (``per_run``: that tuple, one value per run; None without
-        runs), and ``values`` repeats each run's values over its rows in the block."""
+        """``(values, per_run)``: ``values(block)`` is ``fn(axis coordinates of the block's
+        rows)`` (a tuple of arrays shaped like the block's ``view`` of a column). With few
+        runs ``fn`` is evaluated once per run, here and now for every run (``per_run``: that
+        tuple, one value per run; None without runs), and ``values`` repeats each run's
+        values over its rows in the block, or for a block of whole runs of one length
+        (:meth:`run_blocks`) gives them as a column ``(r, 1)`` that broadcasts over its
+        ``(r, L)`` view."""
         runs = self.runs()
         column = self.column()
         if not runs:
-            return (lambda rows: fn(column[rows])), None
+            return (lambda block: fn(column[block.rows])), None
         starts, lengths = runs
         once = fn(column[starts[:-1]])
         pieces = self._pieces
 
-        def values(rows):
+        def values(block):
+            if block.shape is not None:
+                return tuple(a[block.first:block.last, None] for a in once)
+            rows = block.rows
             key = (rows.start, rows.stop)
             piece = pieces.get(key)
             if piece is None:        # the runs in these rows (the same rows every frame)
@@ -133,19 +168,37 @@ class _Points:
         return values, once
 
 
-def _run(p, out, block_fn, workers=None):
-    """Run ``block_fn(rows)`` over blocks of rows of ``p`` (on threads for large arrays,
-    at most ``workers``); ``block_fn`` writes ``out[rows]`` and returns whether that part
-    is finite."""
+class _Block:
+    """Rows ``rows`` (a slice) of the points evaluated together; for a block of whole runs
+    of one length (:meth:`_Points.run_blocks`) ``shape`` is ``(r, L)`` and the runs are
+    ``first:last``, else ``shape`` is None. ``view(x)``: a column ``x`` of the block's rows
+    (1-D) as the block's shape (a view: writing it writes ``x``)."""
+
+    __slots__ = ("rows", "shape", "first", "last")
+
+    def __init__(self, rows, shape=None, first=0, last=0):
+        self.rows, self.shape, self.first, self.last = rows, shape, first, last
+
+    def view(self, x):
+        return x if self.shape is None else x.reshape(self.shape)
+
+
+def _run(p, out, block_fn, workers=None, blocks=()):
+    """Run ``block_fn(block)`` over blocks of rows of ``p`` (on threads for large arrays,
+    at most ``workers``), or over ``blocks`` (:meth:`_Points.run_blocks`, in one thread)
+    when given; ``block_fn`` writes ``out[block.rows]`` and returns whether that part is
+    finite."""
     n = p.shape[0]
 
     def chunk(sl):
         ok = True
         for lo in range(sl.start, sl.stop, _BLOCK):
-            ok &= bool(block_fn(slice(lo, min(lo + _BLOCK, sl.stop))))
+            ok &= bool(block_fn(_Block(slice(lo, min(lo + _BLOCK, sl.stop)))))
         return ok
 
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        if blocks:
+            return all([bool(block_fn(block)) for block in blocks])
         return all(parallel.run_chunks(chunk, n, _MIN_CHUNK, workers=workers))
 
 
@@ -253,20 +306,40 @@ def _taper(pts, dtype, start_scale, end_scale, limits):
     bounded_all = (bounded and per_run is not None
                    and float(per_run[0].max()) <= 1.0 and float(per_run[0].min()) >= -1.0)
 
-    def block(rows):
+    blocks = pts.run_blocks()
+
+    def block(blk):
         # the scale of each row (repeated from its run's with few runs), the two scaled
         # coordinates written from the input, the axis coordinate copied
-        (s,) = values(rows)
-        xo, yo = out[rows, a], out[rows, b]
-        np.multiply(p[rows, a], s, out=xo, casting="unsafe")
-        np.multiply(p[rows, b], s, out=yo, casting="unsafe")
+        (s,) = values(blk)
+        rows = blk.rows
+        xo, yo = blk.view(out[rows, a]), blk.view(out[rows, b])
+        np.multiply(blk.view(p[rows, a]), s, out=xo, casting="unsafe")
+        np.multiply(blk.view(p[rows, b]), s, out=yo, casting="unsafe")
         out[rows, ax] = column[rows]
         if bounded_all or (bounded and float(s.max()) <= 1.0 and float(s.min()) >= -1.0):
             return True
         return _all_finite(xo, yo)
 
+    if blocks and p.flags.c_contiguous and per_run[0].dtype == p.dtype:
+        # Blocks of whole runs of one length: each run's rows, all three coordinates, times
+        # its scale in one product over contiguous memory (the same products), then the
+        # axis coordinate copied over its scaled one (float64 scales of clamped
+        # coordinates stay on the columns: converting the third column costs more).
+        scales = per_run[0]
+
+        def whole_rows(blk):
+            rows = blk.rows
+            shape = (blk.shape[0], 3 * blk.shape[1])
+            o = out[rows].reshape(shape)
+            np.multiply(p[rows].reshape(shape), scales[blk.first:blk.last, None], out=o,
+                        casting="unsafe")
+            out[rows, ax] = column[rows]
+            return bounded_all or _all_finite(out[rows])
+
+        block = whole_rows
     out = np.empty(p.shape, dtype=p.dtype)
-    return _finish(out, _run(p, out, block, _workers(pts)), func, dtype)
+    return _finish(out, _run(p, out, block, _workers(pts), blocks), func, dtype)
 
 
 def twist(co, k, axis=2, limits=None):
@@ -328,12 +401,13 @@ def _twist(pts, dtype, k, limits):
         np.sin(theta, out=rot.imag)
         return (rot,)
 
-    def by_columns(rows):
+    def by_columns(blk):
+        rows = blk.rows
         z = column[rows]
-        c, s = values(rows)
+        c, s = values(blk)
         # read the input columns and write the output's in place (no column copies)
-        x, y = p[rows, a], p[rows, b]
-        xo, yo = out[rows, a], out[rows, b]
+        x, y = blk.view(p[rows, a]), blk.view(p[rows, b])
+        xo, yo = blk.view(out[rows, a]), blk.view(out[rows, b])
         np.multiply(x, c, out=xo)
         t = y * s
         xo -= t                     # x' = x cos - y sin
@@ -343,15 +417,16 @@ def _twist(pts, dtype, k, limits):
         out[rows, ax] = z
         return _all_finite(xo, yo)
 
-    def by_pairs(rows):
-        (rot,) = values(rows)
-        w = pair[rows]
+    def by_pairs(blk):
+        (rot,) = values(blk)
+        rows = blk.rows
+        w = blk.view(pair[rows])
         if source is None:
             np.copyto(out[rows], p[rows])
             w *= rot
         else:
             # the rotated pair straight from the input, the axis coordinate copied
-            np.multiply(source[rows], rot, out=w)
+            np.multiply(blk.view(source[rows]), rot, out=w)
             out[rows, ax] = column[rows]
         return safe or _all_finite(w.real, w.imag)
 
@@ -498,22 +573,23 @@ def _bend(pts, dtype, k, center, limits, direction):
 
     values, _ = pts.per_value(terms)
 
-    def block(rows):
-        a, s, cos, c = values(rows)
+    def block(blk):
+        a, s, cos, c = values(blk)
+        rows = blk.rows
         # computed in contiguous rows (a copy of the direction column), each written once
         # into the output's column (strided arithmetic is slower); the third copied as is
-        zv = _column(p, rows, dr)
+        zv = blk.view(_column(p, rows, dr))
         yo = np.multiply(zv, s)
         np.subtract(a, yo, out=yo)                  # Y = A - sin z
         zo = np.multiply(zv, cos, out=zv)
         zo += c                                     # Z = cos z + C
-        out[rows, ax] = yo
-        out[rows, dr] = zo
+        blk.view(out[rows, ax])[...] = yo
+        blk.view(out[rows, dr])[...] = zo
         out[rows, other] = p[rows, other]
         return finite or _all_finite(yo, zo)
 
     out = np.empty(p.shape, dtype=p.dtype)
-    return _finish(out, _run(p, out, block, _workers(pts)), func, dtype)
+    return _finish(out, _run(p, out, block, _workers(pts), pts.run_blocks()), func, dtype)
 
 
 class Binding:

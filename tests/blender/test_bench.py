@@ -134,7 +134,18 @@ class TestBenchmark(MorphTestCase):
         twist["pass_ms"] = passes = bench.pass_ms(3000, runs=2)
         self.assertEqual(set(passes), {"column", "contiguous", "copy"})
         self.assertTrue(all(v > 0.0 for v in passes.values()))
-        self.assertIn("strided column passes", bench.limits_notes([twist], {262: 1.0})[0])
+        notes = bench.limits_notes([twist], {262: 1.0})
+        self.assertIn("strided column passes", notes[0])
+        # the least a frame can cost (the floor and one copy of the points) against the target
+        least = twist["floor_ms"] + passes["copy"]
+        self.assertIn(f"is {least:.2f} ms", notes[0])
+        reach = least > 1.2 * twist["native_ms"]
+        self.assertEqual("out of reach on this route" in notes[0], reach, notes[0])
+        self.assertEqual("not out of reach by this measure" in notes[0], not reach, notes[0])
+        # out of reach when the floor and the copy pass the target, not when they are below
+        for native, out in ((0.9 * least, True), (10.0 * least, False)):
+            sentence = bench.least_cost(twist["floor_ms"], passes["copy"], native, 1.0, 5.0)
+            self.assertEqual("out of reach on this route" in sentence, out, sentence)
         # an FFD 4x4x4 row missing its target carries a profile of the core's sum
         ffd = dict(rows["FFD 4x4x4, all 64 points keyframed, grid"], met=False, size_k=262)
         ffd["kernel_profile"] = profile = bench.ffd_kernel_profile(3000, runs=2)

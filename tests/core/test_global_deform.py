@@ -598,6 +598,41 @@ class TestFastPaths(unittest.TestCase):
                      lambda c: gd.taper(c, start_scale=0.5)):
             np.testing.assert_array_equal(call(co)[order], call(co[order]))
 
+    def test_blocks_of_whole_runs(self):
+        # A grid's rows and a UV sphere's rings (a pole, rings of one length, a pole) are
+        # evaluated in blocks of whole runs of one length: the blocks cover the rows in
+        # order, and the results equal the per-row path's (shuffled: no runs) bit for bit.
+        rings, lon = 60, 400
+        z = np.repeat(np.linspace(-0.9, 0.9, rings), lon)
+        theta = np.tile(np.linspace(0.0, 2 * np.pi, lon, endpoint=False), rings)
+        ring = np.stack((np.cos(theta), np.sin(theta), z), 1)
+        sphere = np.concatenate(([[0.0, 0.0, -1.0]], ring, [[0.0, 0.0, 1.0]])).astype(np.float32)
+        for name, co in (("grid", self.rows_grid()), ("sphere", sphere),
+                         ("sphere64", sphere.astype(np.float64))):
+            with self.subTest(mesh=name):
+                blocks = gd._Points(co, 2).run_blocks()
+                self.assertTrue(blocks)
+                self.assertEqual([b.rows.start for b in blocks],
+                                 [0] + [b.rows.stop for b in blocks[:-1]])
+                self.assertEqual(blocks[-1].rows.stop, len(co))
+                for b in blocks:
+                    self.assertEqual(b.shape[0] * b.shape[1], b.rows.stop - b.rows.start)
+                    self.assertEqual(b.shape[0], b.last - b.first)
+                order = np.random.default_rng(5).permutation(len(co))
+                self.assertFalse(gd._Points(co[order], 2).run_blocks())
+                for call in (lambda c: gd.taper(c, start_scale=0.4, end_scale=0.9),
+                             lambda c: gd.taper(c, 2, 0.5, 1.0, limits=(-0.5, 0.5)),
+                             lambda c: gd.twist(c, 1.7), lambda c: gd.bend(c, 0.8),
+                             lambda c: gd.bend(c, 0.8, limits=(-0.3, 0.7), direction=1),
+                             lambda c: gd.Binding(c, 2).taper(0.3, 0.6)):
+                    np.testing.assert_array_equal(call(co)[order], call(co[order]))
+        # many short runs of different lengths: no blocks (they would be too many)
+        lengths = np.tile([20, 30], 2000)
+        co = np.zeros((lengths.sum(), 3), np.float32)
+        co[:, 2] = np.repeat(np.arange(len(lengths)), lengths)
+        self.assertTrue(gd._Points(co, 2).runs())
+        self.assertFalse(gd._Points(co, 2).run_blocks())
+
     def test_threads_do_not_change_the_result(self):
         co = self.inputs()["random"]
         results = {}

@@ -46,6 +46,11 @@ _RUNS_FRACTION = 16     # per-run evaluation when the runs are at most 1/16 of t
 # Blocks of whole runs of one length (see _Points.run_blocks) are used when there are at
 # most one per this many rows (more, shorter blocks would cost more calls than they save).
 _ROWS_PER_RUN_BLOCK = 4096
+# Rows per thread at least for blocks of whole runs: their rows are a few products each,
+# and a second thread pays only on large inputs (measured with bench/global_core.py-style
+# runs, stood-up grid, two threads against one: at 1M rows taper 0.70x, twist 0.77x, bend
+# 0.9x the time; at 262k bend 1.1x, the others within 10%).
+_MIN_CHUNK_RUN_BLOCKS = 262144
 
 
 class _Points:
@@ -185,9 +190,9 @@ class _Block:
 
 def _run(p, out, block_fn, workers=None, blocks=()):
     """Run ``block_fn(block)`` over blocks of rows of ``p`` (on threads for large arrays,
-    at most ``workers``), or over ``blocks`` (:meth:`_Points.run_blocks`, in one thread)
-    when given; ``block_fn`` writes ``out[block.rows]`` and returns whether that part is
-    finite."""
+    at most ``workers``), or over ``blocks`` (:meth:`_Points.run_blocks`; on threads from
+    ``_MIN_CHUNK_RUN_BLOCKS`` rows a thread) when given; ``block_fn`` writes
+    ``out[block.rows]`` and returns whether that part is finite."""
     n = p.shape[0]
 
     def chunk(sl):
@@ -196,9 +201,14 @@ def _run(p, out, block_fn, workers=None, blocks=()):
             ok &= bool(block_fn(_Block(slice(lo, min(lo + _BLOCK, sl.stop)))))
         return ok
 
+    def some(sl):
+        return all([bool(block_fn(block)) for block in blocks[sl]])
+
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         if blocks:
-            return all([bool(block_fn(block)) for block in blocks])
+            rows = max(1, n // len(blocks))         # per block, about
+            per = max(1, _MIN_CHUNK_RUN_BLOCKS // rows)
+            return all(parallel.run_chunks(some, len(blocks), per))
         return all(parallel.run_chunks(chunk, n, _MIN_CHUNK, workers=workers))
 
 
@@ -434,7 +444,7 @@ def _twist(pts, dtype, k, limits):
         block, (values, _) = by_columns, pts.per_value(cos_sin)
     else:
         block, (values, _) = by_pairs, pts.per_value(rotation)
-    return _finish(out, _run(p, out, block, _workers(pts)), func, dtype)
+    return _finish(out, _run(p, out, block, _workers(pts), pts.run_blocks()), func, dtype)
 
 
 def _pair_view(out, first):

@@ -9,6 +9,7 @@ import os
 import pathlib
 import sys
 import unittest
+from unittest import mock
 
 import numpy as np
 
@@ -620,12 +621,19 @@ class TestFastPaths(unittest.TestCase):
                     self.assertEqual(b.shape[0], b.last - b.first)
                 order = np.random.default_rng(5).permutation(len(co))
                 self.assertFalse(gd._Points(co[order], 2).run_blocks())
-                for call in (lambda c: gd.taper(c, start_scale=0.4, end_scale=0.9),
-                             lambda c: gd.taper(c, 2, 0.5, 1.0, limits=(-0.5, 0.5)),
-                             lambda c: gd.twist(c, 1.7), lambda c: gd.bend(c, 0.8),
-                             lambda c: gd.bend(c, 0.8, limits=(-0.3, 0.7), direction=1),
-                             lambda c: gd.Binding(c, 2).taper(0.3, 0.6)):
-                    np.testing.assert_array_equal(call(co)[order], call(co[order]))
+                calls = (lambda c: gd.taper(c, start_scale=0.4, end_scale=0.9),
+                         lambda c: gd.taper(c, 2, 0.5, 1.0, limits=(-0.5, 0.5)),
+                         lambda c: gd.twist(c, 1.7), lambda c: gd.bend(c, 0.8),
+                         lambda c: gd.bend(c, 0.8, limits=(-0.3, 0.7), direction=1),
+                         lambda c: gd.Binding(c, 2).taper(0.3, 0.6))
+                per_row = [call(co[order]) for call in calls]
+                # in one thread, and with the blocks split between threads (few rows each)
+                for threads, rows in (("1", gd._MIN_CHUNK_RUN_BLOCKS), ("2", 5000),
+                                      ("3", 3000)):
+                    os.environ["MORPH_THREADS"] = threads
+                    with mock.patch.object(gd, "_MIN_CHUNK_RUN_BLOCKS", rows):
+                        for call, want in zip(calls, per_row):
+                            np.testing.assert_array_equal(call(co)[order], want)
         # many short runs of different lengths: no blocks (they would be too many)
         lengths = np.tile([20, 30], 2000)
         co = np.zeros((lengths.sum(), 3), np.float32)

@@ -910,11 +910,13 @@ def describe(row):
     return result, f"{goal}: {_mark(row['met'])}"
 
 
-def least_cost(out_floor, copy_ms, native, limit, frame_ms):
+def least_cost(out_floor, copy_ms, native, limit, morph_ms):
     """The sentence on the least a frame of a deformation can cost on Morph's route: the
     output floor and one copy of the ``(N, 3)`` points (any deformation reads every point
     and writes every result at least once; numpy's copy is that traffic at its fastest),
-    against the target ``limit`` x ``native``."""
+    against the target ``limit`` x ``native``, and how far Morph's frame (``morph_ms``, the
+    row's median) is above the target (none when a row decided on its rounds' median ratio
+    is not above it in these medians)."""
     least = out_floor + copy_ms
     head = (f"The least a frame can cost on this route, the output floor and one copy of "
             f"the (N, 3) points ({copy_ms:.2f} ms, the least memory traffic of any "
@@ -922,7 +924,7 @@ def least_cost(out_floor, copy_ms, native, limit, frame_ms):
     if least > limit * native:
         return head + ": the target is out of reach on this route, whatever the maths."
     return (head + f": the target ({limit * native:.2f} ms) is not out of reach by this "
-            f"measure; Morph's frame is {frame_ms - limit * native:.2f} ms above it.")
+            f"measure; Morph's frame is {max(0.0, morph_ms - limit * native):.2f} ms above it.")
 
 
 def limits_notes(rows, floor):
@@ -960,7 +962,7 @@ def limits_notes(rows, floor):
                     passes = r.get("pass_ms")
                     if passes:
                         line += " " + least_cost(out_floor, passes["copy"], native, limit,
-                                                 sp["frame_ms"])
+                                                 r["morph_ms"])
         if "core_ms" in sp:
             line += (f" Of the deformers' time the numpy core's calls (validation and maths) "
                      f"take {sp['core_ms']:.2f} ms, the add-on's Python around them "

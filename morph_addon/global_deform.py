@@ -39,8 +39,11 @@ def _dtype_limits(lim, dtype):
 # strided), the maths runs in place on them and the results are copied into the output's
 # columns. The per-value functions (trigonometry) are evaluated once per run of equal
 # axis coordinates when the mesh has few such runs (grids and ring-ordered meshes such as
-# UV spheres and cylinders hold each row or ring's coordinate in consecutive vertices).
-_BLOCK = 32768          # rows per block inside a slice (its buffers stay in the L2 cache)
+# UV spheres and cylinders hold each row or ring's coordinate in consecutive vertices);
+# runs of one length then make blocks of whole runs (_Points.run_blocks), worked on as
+# (runs, length) views with each run's values broadcast, split over threads only for
+# large inputs (_MIN_CHUNK_RUN_BLOCKS); the other per-run evaluations stay on one thread.
+_BLOCK = 32768          # rows per block (about: a block of whole runs holds one run at least)
 _MIN_CHUNK = 65536      # rows per thread at least (smaller calls run in one thread)
 _RUNS_FRACTION = 16     # per-run evaluation when the runs are at most 1/16 of the rows
 # Blocks of whole runs of one length (see _Points.run_blocks) are used when there are at
@@ -100,18 +103,22 @@ class _Points:
             runs = self.runs()
             if runs:
                 starts, lengths = runs
-                # groups of consecutive runs of equal length: [g[i], g[i + 1])
+                # groups of consecutive runs of equal length: [g[i], g[i + 1]), each in
+                # blocks of at most ``steps`` runs (about _BLOCK rows, one run at least)
                 change = np.flatnonzero(lengths[1:] != lengths[:-1]) + 1
-                groups = np.concatenate(([0], change, [lengths.shape[0]])).tolist()
-                blocks = []
-                for g0, g1 in zip(groups[:-1], groups[1:]):
-                    length = int(lengths[g0])
-                    step = max(1, _BLOCK // length)
-                    for first in range(g0, g1, step):
-                        last = min(g1, first + step)
-                        blocks.append(_Block(slice(int(starts[first]), int(starts[last])),
-                                             (last - first, length), first, last))
-                if len(blocks) * _ROWS_PER_RUN_BLOCK <= self.p.shape[0]:
+                groups = np.concatenate(([0], change, [lengths.shape[0]]))
+                steps = np.maximum(1, _BLOCK // lengths[groups[:-1]])
+                count = int((-(-np.diff(groups) // steps)).sum())
+                # (counted before any is made: many short groups give none, and cheaply)
+                if count * _ROWS_PER_RUN_BLOCK <= self.p.shape[0]:
+                    blocks = []
+                    for g0, g1, step in zip(groups[:-1].tolist(), groups[1:].tolist(),
+                                            steps.tolist()):
+                        length = int(lengths[g0])
+                        for first in range(g0, g1, step):
+                            last = min(g1, first + step)
+                            blocks.append(_Block(slice(int(starts[first]), int(starts[last])),
+                                                 (last - first, length), first, last))
                     self._run_blocks = tuple(blocks)
         return self._run_blocks
 
@@ -140,8 +147,8 @@ class _Points:
 
     def per_value(self, fn):
         """``(values, per_run)``: ``values(block)`` is ``fn(axis coordinates of the block's
-        rows)`` (a tuple of arrays shaped like the block's ``view`` of a column). With few
-        runs ``fn`` is evaluated once per run, here and now for every run (``per_run``: that
+        rows)`` (a tuple of arrays, one value per row, or per run for a block of whole runs:
+        see below). With few runs ``fn`` is evaluated once per run, here and now for every run (``per_run``: that
         tuple, one value per run; None without runs), and ``values`` repeats each run's
         values over its rows in the block, or for a block of whole runs of one length
         (:meth:`run_blocks`) gives them as a column ``(r, 1)`` that broadcasts over its
@@ -195,14 +202,18 @@ def _run(p, out, block_fn, workers=None, blocks=()):
     ``out[block.rows]`` and returns whether that part is finite."""
     n = p.shape[0]
 
+    # (numpy's error state is per thread: each slice sets it where it runs; an overflow is
+    # found by the finiteness checks and reported as a ValueError, never as a warning)
     def chunk(sl):
         ok = True
-        for lo in range(sl.start, sl.stop, _BLOCK):
-            ok &= bool(block_fn(_Block(slice(lo, min(lo + _BLOCK, sl.stop)))))
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            for lo in range(sl.start, sl.stop, _BLOCK):
+                ok &= bool(block_fn(_Block(slice(lo, min(lo + _BLOCK, sl.stop)))))
         return ok
 
     def some(sl):
-        return all([bool(block_fn(block)) for block in blocks[sl]])
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            return all([bool(block_fn(block)) for block in blocks[sl]])
 
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         if blocks:
@@ -213,9 +224,10 @@ def _run(p, out, block_fn, workers=None, blocks=()):
 
 
 def _workers(pts):
-    """Threads for a deformation whose per-value maths runs per row or per run: with the
-    values made once per run, each row is a few products, and a second thread only waits
-    for the interpreter (measured: bench/global_core.py)."""
+    """Threads for the row-block path of a deformation whose per-value maths runs per row
+    or per run: with the values made once per run (repeated over the rows), each row is a
+    few products, and a second thread only waits for the interpreter (measured:
+    bench/global_core.py). Blocks of whole runs choose their threads in :func:`_run`."""
     return 1 if pts.runs() else None
 
 
@@ -319,8 +331,8 @@ def _taper(pts, dtype, start_scale, end_scale, limits):
     blocks = pts.run_blocks()
 
     def block(blk):
-        # the scale of each row (repeated from its run's with few runs), the two scaled
-        # coordinates written from the input, the axis coordinate copied
+        # the scale of each row (its run's, repeated or broadcast, with few runs), the two
+        # scaled coordinates written from the input, the axis coordinate copied
         (s,) = values(blk)
         rows = blk.rows
         xo, yo = blk.view(out[rows, a]), blk.view(out[rows, b])

@@ -9,6 +9,7 @@ import os
 import pathlib
 import sys
 import unittest
+import warnings
 from unittest import mock
 
 import numpy as np
@@ -599,47 +600,94 @@ class TestFastPaths(unittest.TestCase):
                      lambda c: gd.taper(c, start_scale=0.5)):
             np.testing.assert_array_equal(call(co)[order], call(co[order]))
 
-    def test_blocks_of_whole_runs(self):
-        # A grid's rows and a UV sphere's rings (a pole, rings of one length, a pole) are
-        # evaluated in blocks of whole runs of one length: the blocks cover the rows in
-        # order, and the results equal the per-row path's (shuffled: no runs) bit for bit.
+    @staticmethod
+    def runs_meshes():
+        """Points whose third coordinate comes in runs of one length: a grid stood up, a
+        UV sphere (a pole, rings of one length, a pole; also in float64) and three runs
+        longer than a block."""
         rings, lon = 60, 400
         z = np.repeat(np.linspace(-0.9, 0.9, rings), lon)
         theta = np.tile(np.linspace(0.0, 2 * np.pi, lon, endpoint=False), rings)
         ring = np.stack((np.cos(theta), np.sin(theta), z), 1)
         sphere = np.concatenate(([[0.0, 0.0, -1.0]], ring, [[0.0, 0.0, 1.0]])).astype(np.float32)
-        for name, co in (("grid", self.rows_grid()), ("sphere", sphere),
-                         ("sphere64", sphere.astype(np.float64))):
-            with self.subTest(mesh=name):
-                blocks = gd._Points(co, 2).run_blocks()
-                self.assertTrue(blocks)
-                self.assertEqual([b.rows.start for b in blocks],
-                                 [0] + [b.rows.stop for b in blocks[:-1]])
-                self.assertEqual(blocks[-1].rows.stop, len(co))
-                for b in blocks:
-                    self.assertEqual(b.shape[0] * b.shape[1], b.rows.stop - b.rows.start)
-                    self.assertEqual(b.shape[0], b.last - b.first)
+        u = np.linspace(-1.0, 1.0, 40000)
+        long_runs = np.stack((np.tile(u, 3), np.tile(u, 3) ** 2,
+                              np.repeat([-0.5, 0.1, 0.7], 40000)), 1).astype(np.float32)
+        return {"grid": TestFastPaths.rows_grid(), "sphere": sphere,
+                "sphere64": sphere.astype(np.float64), "long runs": long_runs}
+
+    def test_blocks_of_whole_runs(self):
+        # Runs of one length are evaluated in blocks of whole runs: the blocks cover the
+        # rows in order, and the results equal the per-row path's (shuffled: no runs) bit
+        # for bit, along every axis, for C- and Fortran-ordered input, in one thread and
+        # with the blocks split between threads.
+        for name, mesh in self.runs_meshes().items():
+            for ax in range(3):
+                # the run coordinate moved to column ``ax``
+                co = np.ascontiguousarray(mesh[:, [(2 - ax + i) % 3 for i in range(3)]])
+                blocks = gd._Points(co, ax).run_blocks()
+                with self.subTest(mesh=name, axis=ax):
+                    self.assertTrue(blocks)
+                    self.assertEqual([b.rows.start for b in blocks],
+                                     [0] + [b.rows.stop for b in blocks[:-1]])
+                    self.assertEqual(blocks[-1].rows.stop, len(co))
+                    for b in blocks:
+                        self.assertEqual(b.shape[0] * b.shape[1], b.rows.stop - b.rows.start)
+                        self.assertEqual(b.shape[0], b.last - b.first)
                 order = np.random.default_rng(5).permutation(len(co))
-                self.assertFalse(gd._Points(co[order], 2).run_blocks())
-                calls = (lambda c: gd.taper(c, start_scale=0.4, end_scale=0.9),
-                         lambda c: gd.taper(c, 2, 0.5, 1.0, limits=(-0.5, 0.5)),
-                         lambda c: gd.twist(c, 1.7), lambda c: gd.bend(c, 0.8),
-                         lambda c: gd.bend(c, 0.8, limits=(-0.3, 0.7), direction=1),
-                         lambda c: gd.Binding(c, 2).taper(0.3, 0.6))
+                self.assertFalse(gd._Points(co[order], ax).run_blocks())
+                d1, d2 = (ax + 1) % 3, (ax + 2) % 3
+                calls = (lambda c: gd.taper(c, ax, 0.4, 0.9),
+                         lambda c: gd.taper(c, ax, 0.5, 1.0, limits=(-0.5, 0.5)),
+                         lambda c: gd.twist(c, 1.7, axis=ax),
+                         lambda c: gd.twist(c, -0.6, axis=ax, limits=(-0.2, 0.4)),
+                         lambda c: gd.bend(c, 0.8, axis=ax, direction=d1),
+                         lambda c: gd.bend(c, 0.8, limits=(-0.3, 0.7), axis=ax, direction=d2),
+                         lambda c: gd.Binding(c, ax).taper(0.3, 0.6))
                 per_row = [call(co[order]) for call in calls]
-                # in one thread, and with the blocks split between threads (few rows each)
                 for threads, rows in (("1", gd._MIN_CHUNK_RUN_BLOCKS), ("2", 5000),
                                       ("3", 3000)):
                     os.environ["MORPH_THREADS"] = threads
                     with mock.patch.object(gd, "_MIN_CHUNK_RUN_BLOCKS", rows):
-                        for call, want in zip(calls, per_row):
-                            np.testing.assert_array_equal(call(co)[order], want)
-        # many short runs of different lengths: no blocks (they would be too many)
+                        for layout in (co, np.asfortranarray(co)):
+                            for index, (call, want) in enumerate(zip(calls, per_row)):
+                                with self.subTest(mesh=name, axis=ax, threads=threads,
+                                                  fortran=layout is not co, call=index):
+                                    np.testing.assert_array_equal(call(layout)[order], want)
+
+    def test_blocks_of_whole_runs_report_overflow(self):
+        # A coordinate near float32's largest in the last block, scaled past it: reported
+        # (not returned) on the block paths too, in one thread and on two; no warning.
+        co = self.rows_grid().copy()
+        co[-3, 0] = 3e38
+        self.assertTrue(gd._Points(co, 2).run_blocks())
+        for threads, rows in (("1", gd._MIN_CHUNK_RUN_BLOCKS), ("2", 5000)):
+            os.environ["MORPH_THREADS"] = threads
+            with mock.patch.object(gd, "_MIN_CHUNK_RUN_BLOCKS", rows), warnings.catch_warnings():
+                warnings.simplefilter("error")
+                for call in (lambda c: gd.taper(c, 2, 3.0, 2.0),
+                             lambda c: gd.Binding(c, 2).taper(3.0, 2.0)):
+                    with self.subTest(threads=threads), self.assertRaisesRegex(ValueError,
+                                                                               "not finite"):
+                        call(co)
+                # the axis coordinate scaled past the largest, then copied back: finite
+                big = self.rows_grid().copy()
+                big[:, 2] = 2.95e38 + big[:, 2] * np.float32(5e36)
+                out = gd.taper(big, 2, 1.5, 1.2)
+                np.testing.assert_array_equal(out[:, 2], big[:, 2])
+                self.assertTrue(np.isfinite(out).all())
+
+    def test_many_short_runs_make_no_blocks(self):
+        # runs of two alternating lengths: no blocks (they would be too many), and none is
+        # made to find that out (a per-call cost of the functions otherwise)
         lengths = np.tile([20, 30], 2000)
         co = np.zeros((lengths.sum(), 3), np.float32)
         co[:, 2] = np.repeat(np.arange(len(lengths)), lengths)
         self.assertTrue(gd._Points(co, 2).runs())
-        self.assertFalse(gd._Points(co, 2).run_blocks())
+        with mock.patch.object(gd, "_Block", side_effect=AssertionError("a block was made")):
+            self.assertFalse(gd._Points(co, 2).run_blocks())
+        np.testing.assert_array_equal(gd.taper(co, 2, 0.5, 1.0),
+                                      gd.taper(co[::-1], 2, 0.5, 1.0)[::-1])
 
     def test_threads_do_not_change_the_result(self):
         co = self.inputs()["random"]

@@ -137,12 +137,20 @@ class TestBenchmark(MorphTestCase):
         notes = bench.limits_notes([twist], {262: 1.0})
         self.assertIn("strided column passes", notes[0])
         # the least a frame can cost (the floor and one copy of the points) against the target
-        least = twist["floor_ms"] + passes["copy"]
-        self.assertIn(f"is {least:.2f} ms", notes[0])
-        reach = least > 1.2 * twist["native_ms"]
-        self.assertEqual("out of reach on this route" in notes[0], reach, notes[0])
-        self.assertEqual("not out of reach by this measure" in notes[0], not reach, notes[0])
+        # (1.2 x native), when the floor alone is below it; above it the floor says it all
+        for floor in (0.5, 1.19, 2.0):
+            row = dict(twist, floor_ms=floor * twist["native_ms"])
+            note = bench.limits_notes([row], {262: 1.0})[0]
+            least = row["floor_ms"] + passes["copy"]
+            below = floor <= 1.2
+            self.assertEqual(f"is {least:.2f} ms" in note, below, note)
+            self.assertEqual("below the floor of the output route" in note, not below, note)
+            if below:
+                reach = least > 1.2 * row["native_ms"]
+                self.assertEqual("out of reach on this route" in note, reach, note)
+                self.assertEqual("not out of reach by this measure" in note, not reach, note)
         # out of reach when the floor and the copy pass the target, not when they are below
+        least = twist["floor_ms"] + passes["copy"]
         for native, out in ((0.9 * least, True), (10.0 * least, False)):
             sentence = bench.least_cost(twist["floor_ms"], passes["copy"], native, 1.0, 5.0)
             self.assertEqual("out of reach on this route" in sentence, out, sentence)

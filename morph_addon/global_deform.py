@@ -148,11 +148,11 @@ class _Points:
     def per_value(self, fn):
         """``(values, per_run)``: ``values(block)`` is ``fn(axis coordinates of the block's
         rows)`` (a tuple of arrays, one value per row, or per run for a block of whole runs:
-        see below). With few runs ``fn`` is evaluated once per run, here and now for every run (``per_run``: that
-        tuple, one value per run; None without runs), and ``values`` repeats each run's
-        values over its rows in the block, or for a block of whole runs of one length
-        (:meth:`run_blocks`) gives them as a column ``(r, 1)`` that broadcasts over its
-        ``(r, L)`` view."""
+        see below). With few runs ``fn`` is evaluated once per run, here and now for every
+        run (``per_run``: that tuple, one value per run; None without runs), and ``values``
+        repeats each run's values over its rows in the block, or for a block of whole runs
+        of one length (:meth:`run_blocks`) gives them as a column ``(r, 1)`` that
+        broadcasts over its ``(r, L)`` view."""
         runs = self.runs()
         column = self.column()
         if not runs:
@@ -195,12 +195,14 @@ class _Block:
         return x if self.shape is None else x.reshape(self.shape)
 
 
-def _run(p, out, block_fn, workers=None, blocks=()):
-    """Run ``block_fn(block)`` over blocks of rows of ``p`` (on threads for large arrays,
-    at most ``workers``), or over ``blocks`` (:meth:`_Points.run_blocks`; on threads from
-    ``_MIN_CHUNK_RUN_BLOCKS`` rows a thread) when given; ``block_fn`` writes
-    ``out[block.rows]`` and returns whether that part is finite."""
-    n = p.shape[0]
+def _run(pts, out, block_fn):
+    """Run ``block_fn(block)`` over the blocks of whole runs of the points ``pts`` (a
+    :class:`_Points`; :meth:`_Points.run_blocks`, on threads from ``_MIN_CHUNK_RUN_BLOCKS``
+    rows a thread) when it has them, else over blocks of rows (on threads for large arrays,
+    at most :func:`_workers`); ``block_fn`` writes ``out[block.rows]`` and returns whether
+    that part is finite."""
+    n = pts.p.shape[0]
+    blocks = pts.run_blocks()
 
     # (numpy's error state is per thread: each slice sets it where it runs; an overflow is
     # found by the finiteness checks and reported as a ValueError, never as a warning)
@@ -220,14 +222,14 @@ def _run(p, out, block_fn, workers=None, blocks=()):
             rows = max(1, n // len(blocks))         # per block, about
             per = max(1, _MIN_CHUNK_RUN_BLOCKS // rows)
             return all(parallel.run_chunks(some, len(blocks), per))
-        return all(parallel.run_chunks(chunk, n, _MIN_CHUNK, workers=workers))
+        return all(parallel.run_chunks(chunk, n, _MIN_CHUNK, workers=_workers(pts)))
 
 
 def _workers(pts):
     """Threads for the row-block path of a deformation whose per-value maths runs per row
     or per run: with the values made once per run (repeated over the rows), each row is a
     few products, and a second thread only waits for the interpreter (measured:
-    bench/global_core.py). Blocks of whole runs choose their threads in :func:`_run`."""
+    bench/global_core.py). Blocks of whole runs have their own rule (:func:`_run`)."""
     return 1 if pts.runs() else None
 
 
@@ -361,7 +363,7 @@ def _taper(pts, dtype, start_scale, end_scale, limits):
 
         block = whole_rows
     out = np.empty(p.shape, dtype=p.dtype)
-    return _finish(out, _run(p, out, block, _workers(pts), blocks), func, dtype)
+    return _finish(out, _run(pts, out, block), func, dtype)
 
 
 def twist(co, k, axis=2, limits=None):
@@ -456,7 +458,7 @@ def _twist(pts, dtype, k, limits):
         block, (values, _) = by_columns, pts.per_value(cos_sin)
     else:
         block, (values, _) = by_pairs, pts.per_value(rotation)
-    return _finish(out, _run(p, out, block, _workers(pts), pts.run_blocks()), func, dtype)
+    return _finish(out, _run(pts, out, block), func, dtype)
 
 
 def _pair_view(out, first):
@@ -611,7 +613,7 @@ def _bend(pts, dtype, k, center, limits, direction):
         return finite or _all_finite(yo, zo)
 
     out = np.empty(p.shape, dtype=p.dtype)
-    return _finish(out, _run(p, out, block, _workers(pts), pts.run_blocks()), func, dtype)
+    return _finish(out, _run(pts, out, block), func, dtype)
 
 
 class Binding:

@@ -382,12 +382,17 @@ def _displace(arr, weights, d, moving, func):
     is the float64 sum rounded once, the same as computing every row in float64."""
     out = arr.copy()
     if moving.size:
-        step = d if d.ndim == 1 else d[moving]
-        rows = arr[moving].astype(np.float64)
-        rows += weights[moving, None] * step
-        rows = _validate.finite_result(rows, func, arr.dtype)
-        out[moving] = rows
+        _pull_rows(out, moving, arr[moving].astype(np.float64), weights[moving], d, func)
     return out
+
+
+def _pull_rows(out, moving, rows, weights, d, func):
+    """``out[moving] = rows + weights[:, None] * d`` (``d`` a 3-vector or per-vertex
+    vectors of every row) with ``rows`` the moving rows in float64: summed in float64,
+    checked finite and rounded once to ``out``'s dtype (what :func:`displace` and
+    :meth:`Pull.deform` write)."""
+    step = d if d.ndim == 1 else d[moving]
+    out[moving] = _validate.finite_result(rows + weights[:, None] * step, func, out.dtype)
 
 
 def displace(co, weights, displacement, moving=None):
@@ -475,7 +480,5 @@ class Pull:
         d = _validate.vector(displacement, func, "displacement", rows=self._co.shape[0])
         out = self._co.copy()
         if self._moving.size:
-            step = d if d.ndim == 1 else d[self._moving]
-            rows = self._rows + self._weights[:, None] * step
-            out[self._moving] = _validate.finite_result(rows, func, self._co.dtype)
+            _pull_rows(out, self._moving, self._rows, self._weights, d, func)
         return out

@@ -4,7 +4,7 @@
 Run with any Python that has numpy, from the repository root::
 
     python bench/ffd_core.py [--vertices 262144,1048576] [--lattices 4,8,17] [--threads 1,2]
-    python bench/ffd_core.py --sparse [--vertices 262144] [--lattices 4,8]
+    python bench/ffd_core.py --sparse [--stream] [--vertices 262144] [--lattices 4,8] [--layers 2]
     python bench/ffd_core.py --stream [--vertices 262144] [--threads 1,2]
 
 For each vertex count and lattice of ``r x r x r`` control points (all points inside and
@@ -21,8 +21,9 @@ a busy machine wall-clock times of long runs include the time other processes ra
 
 With ``--sparse`` it times instead, per lattice, the deform with ``K`` displaced control
 points, summed over those alone and by the factored sum over all, for growing ``K``: where
-the two cross is where ``_kernel.sparse_pays`` should switch (its choice is printed too).
-With ``--stream`` it times ``ffd.apply`` (no binding kept: a lattice moving relative to the
+the two cross is where ``_kernel.sparse_pays`` should switch (its choice is printed too;
+``--layers L`` draws the points from L layers of the third axis, ``--stream`` times
+``ffd.apply`` instead, whose tables are made per frame). With ``--stream`` alone it times ``ffd.apply`` (no binding kept: a lattice moving relative to the
 object) with one displaced point and with every point displaced, per thread count (set through
 ``morph_addon.ffd.binding.STREAM_THREADS``; None by default: one thread for a sparse sum,
 the default count for a full one).
@@ -97,9 +98,13 @@ def ffd_rows(sizes=((262144, 4), (262144, 8), (262144, 17), (1048576, 4), (10485
     return rows
 
 
-def sparse_rows(vertices=262144, lattices=(4, 8), repeat=5, seed=0):
+def sparse_rows(vertices=262144, lattices=(4, 8), repeat=5, seed=0, layers=None,
+                stream=False):
     """Per lattice and displaced-point count ``K``: ``(r, K, sparse ms, factored ms, the
-    kernel's choice)`` (the same binding, ``K`` random control points displaced)."""
+    kernel's choice, the band of the third axis summed)`` (the same binding, ``K`` random
+    control points displaced; ``layers``: drawn from the first ``layers`` layers of the
+    third axis only, as a lattice moved in some of its layers; ``stream``: ``ffd.apply``,
+    tables made per frame, instead of a binding's deform)."""
     rng = np.random.default_rng(seed)
     pts = rng.random((vertices, 3)).astype(np.float32)
     chooser = _kernel.sparse_pays
@@ -108,21 +113,30 @@ def sparse_rows(vertices=262144, lattices=(4, 8), repeat=5, seed=0):
         degrees = (r - 1,) * 3
         binding = ffd.FFD(pts, *BOX, degrees)
         rest = binding.rest_control_points
-        order = rng.permutation(r ** 3)
-        counts = sorted({1, 2, 4, 8, 12, 16, 24, 32, 48, 64} & set(range(1, r ** 3 + 1)))
+        f = _kernel.plan(degrees)[2]
+        index = np.arange(r ** 3).reshape(r, r, r)
+        pool = (index if layers is None else np.take(index, np.arange(layers), axis=f)).ravel()
+        order = rng.permutation(pool)
+        counts = sorted({1, 2, 4, 6, 8, 12, 16, 24, 32, 48, 64} & set(range(1, pool.size + 1)))
         for k in counts:
             cp = rest.copy().reshape(-1, 3)
             cp[order[:k]] += rng.normal(0.0, 0.05, (k, 3))
             cp = cp.reshape(rest.shape)
+            disp = _kernel.Displacement(cp - rest, np.float32, per_frame_tables=stream)
+            if stream:
+                def call():
+                    ffd.apply(pts, *BOX, cp, dtype=np.float32, out_dtype=np.float32)
+            else:
+                def call():
+                    binding._deform(cp, out_dtype=np.float32)
             times = {}
             try:
                 for way in (True, False) * repeat:
-                    _kernel.sparse_pays = lambda moved, deg, way=way: way
-                    times[way] = min(times.get(way, float("inf")),
-                                     _best(lambda: binding._deform(cp, out_dtype=np.float32), 1))
+                    _kernel.sparse_pays = lambda moved, deg, *_, way=way, **_kw: way
+                    times[way] = min(times.get(way, float("inf")), _best(call, 1))
             finally:
                 _kernel.sparse_pays = chooser
-            rows.append((r, k, times[True] * 1e3, times[False] * 1e3, chooser(k, degrees)))
+            rows.append((r, k, times[True] * 1e3, times[False] * 1e3, disp.sparse, disp.band))
     return rows
 
 
@@ -166,19 +180,25 @@ def main(argv=None):
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--sparse", action="store_true",
                         help="time the sparse sum against the factored one (few points moved)")
+    parser.add_argument("--layers", type=int, default=None,
+                        help="with --sparse: displace points of the first LAYERS layers of "
+                             "the third axis only")
     parser.add_argument("--stream", action="store_true",
                         help="time ffd.apply (no binding) per thread count")
     args = parser.parse_args(argv)
-    if args.stream:
+    if args.stream and not args.sparse:
         for th, case, ms in stream_rows(_ints(args.vertices)[0], _ints(args.threads) or (1, 2)):
             print(f"threads {th}  {case:<20} {ms:8.2f} ms", flush=True)
         return
     if args.sparse:
-        print(f"{'lattice':>8} {'moved':>6} {'sparse ms':>10} {'factored ms':>12} {'chosen':>9}")
-        for r, k, sp, fa, choice in sparse_rows(_ints(args.vertices)[0],
-                                                _ints(args.lattices), args.repeat):
+        print(f"{'lattice':>8} {'moved':>6} {'sparse ms':>10} {'factored ms':>12} {'chosen':>9}"
+              f" {'band':>8}")
+        for r, k, sp, fa, choice, band in sparse_rows(_ints(args.vertices)[0],
+                                                      _ints(args.lattices), args.repeat,
+                                                      layers=args.layers,
+                                                      stream=args.stream):
             print(f"{r:>6}^3 {k:>6} {sp:>10.2f} {fa:>12.2f} "
-                  f"{'sparse' if choice else 'factored':>9}", flush=True)
+                  f"{'sparse' if choice else 'factored':>9} {str(band):>8}", flush=True)
         return
     sizes = [(n, r) for n in _ints(args.vertices) for r in _ints(args.lattices)]
     threads = _ints(args.threads) or [None]

@@ -10,8 +10,14 @@ falloff weight outside). The three contractions are factored, one axis at a time
    points the outer products ``W = A_a (x) B_b`` are built as an ``(|a| |b|, c)`` array (one
    column per point) and ``Y = D'^T @ W`` with ``D'^T`` the displacement as a
    ``(3 |f|, |a| |b|)`` matrix (``f`` the third axis), in column blocks small enough that
-   the BLAS runs each product in the calling thread;
+   the BLAS runs each product in the calling thread, all of a block's made by one batched
+   ``np.matmul`` (one numpy call per block: with a call per product, two threads spent
+   their time waiting for each other to hand over the interpreter);
 2. the third axis ``f`` per point: ``sum_f C_f Y_f`` (one ``np.einsum`` per block).
+
+Only the third axis' band of indices from the first to the last holding a displaced control
+point is summed (:attr:`Displacement.band`; a lattice moved in some of its layers), the
+terms of the others being zero.
 
 Multiply-adds per point: ``|a||b|`` (outer product) ``+ 3 |a||b||f|`` (matrix product)
 ``+ 3 |f|`` (last axis), with ``|x|`` the degree plus one. A binding that keeps the outer
@@ -50,7 +56,11 @@ _TINY_DELTA = {4: 1e-9, 8: 1e-150}
 # weight, 3 in the matrix product), and the weight of one element-wise multiply-add against
 # one of the factored sum's matrix products (bench/ffd_core.py --sparse finds the crossover).
 _SPARSE_MACS = 5
-_SPARSE_SLOWDOWN = 3
+_SPARSE_SLOWDOWN = 4
+# The same weight when the caller makes the tables per frame (ffd.apply, a lattice moving
+# relative to the object): the sparse sum then also makes only its indices' table rows, and
+# the local coordinates and tables cost the most (bench/ffd_core.py --sparse --stream).
+_STREAM_SPARSE_SLOWDOWN = 2
 # Bytes of the per-block outer-product buffer (the block size follows from it).
 _BLOCK_BYTES = 2 << 20
 _MIN_BLOCK, _MAX_BLOCK = 256, 16384
@@ -83,11 +93,13 @@ def plan(degrees):
     return a, b, f
 
 
-def multiply_adds(n_points, degrees, paired=False):
+def multiply_adds(n_points, degrees, paired=False, third=None):
     """Multiply-adds of :func:`displace` for ``n_points`` evaluated points (``paired``: of
-    :class:`Paired` tables, whose outer products are made once)."""
+    :class:`Paired` tables, whose outer products are made once; ``third``: the indices of
+    the third axis summed, :attr:`Displacement.band`'s length, None: all of them)."""
     a, b, f = plan(degrees)
-    sa, sb, sf = (degrees[ax] + 1 for ax in (a, b, f))
+    sa, sb = (degrees[ax] + 1 for ax in (a, b))
+    sf = degrees[f] + 1 if third is None else int(third)
     return int(n_points) * ((0 if paired else sa * sb) + 3 * sa * sb * sf + 3 * sf)
 
 
@@ -113,18 +125,22 @@ class Displacement:
     ``sparse``: summed over the displaced points only (:func:`sparse_pays`); then ``points``
     ``(K, 3)`` holds their ``(i, j, k)``, ``vectors`` ``(3, K)`` their scaled displacements
     and ``rows`` the Bernstein indices each axis uses (sorted); otherwise ``matrix`` is the
-    factored sum's ``D'^T`` and ``rows`` every index. ``scale == 0``: nothing moves.
+    factored sum's ``D'^T`` of the band ``(f0, f1)`` of the third axis' indices (``band``:
+    from the first to the last index holding a displaced point) and ``rows`` every index.
+    ``scale == 0``: nothing moves (``band`` None).
     ``unscaled``: ``vectors`` (sparse) or ``matrix`` times ``scale`` in ``dtype`` (the
     displacement itself, the tiny entries dropped), when ``scale`` is far enough below the
     type's largest number that no sum can overflow (the Bernstein weights sum to 1), else
-    None: a float32 frame then needs no pass scaling the sum back."""
+    None: a float32 frame then needs no pass scaling the sum back. ``per_frame_tables``: for
+    a caller making the tables per frame (the choice of :func:`sparse_pays`)."""
 
-    def __init__(self, delta, dtype):
+    def __init__(self, delta, dtype, per_frame_tables=False):
         dtype = np.dtype(dtype)
         self.degrees = tuple(d - 1 for d in delta.shape[:3])
         self.scale = float(np.abs(delta).max()) if delta.size else 0.0
         self.sparse = False
         self.unscaled = None
+        self.band = None
         self.rows = tuple(np.arange(d + 1) for d in self.degrees)
         if self.scale == 0.0:
             return
@@ -135,17 +151,24 @@ class Displacement:
         if count == 0:
             self.scale = 0.0
             return
-        if sparse_pays(count, self.degrees):
+        a, b, f = plan(self.degrees)
+        # The third axis' indices from the first to the last one holding a displaced point
+        # (a lattice moved in some of its layers): the factored sum adds only their terms.
+        used = np.flatnonzero(moved.any(axis=(a, b)))
+        self.band = (int(used[0]), int(used[-1]) + 1)
+        if sparse_pays(count, self.degrees, third=self.band[1] - self.band[0],
+                       per_frame_tables=per_frame_tables):
             self.sparse = True
             self.points = np.argwhere(moved)                          # C order of (i, j, k)
             self.vectors = np.ascontiguousarray(scaled[moved].T, dtype=dtype)    # (3, K)
             self.rows = tuple(np.unique(self.points[:, ax]) for ax in range(3))
             self.unscaled = self._unscaled(scaled[moved].T, dtype)
             return
-        a, b, f = plan(self.degrees)
-        sa, sb, sf = (self.degrees[ax] + 1 for ax in (a, b, f))
-        # D'^T: rows (i_f, xyz), columns (i_a, i_b)
-        matrix = np.transpose(scaled, (f, 3, a, b)).reshape(sf * 3, sa * sb)
+        sa, sb = (self.degrees[ax] + 1 for ax in (a, b))
+        f0, f1 = self.band
+        # D'^T of the band: rows (i_f, xyz), columns (i_a, i_b)
+        band = np.take(scaled, np.arange(f0, f1), axis=f)
+        matrix = np.transpose(band, (f, 3, a, b)).reshape((f1 - f0) * 3, sa * sb)
         self.matrix = np.ascontiguousarray(matrix, dtype=dtype)
         self.unscaled = self._unscaled(matrix, dtype)
 
@@ -186,12 +209,15 @@ def paired_bytes(degrees, itemsize):
     return ((degrees[a] + 1) * (degrees[b] + 1) + degrees[f] + 1) * itemsize
 
 
-def sparse_pays(moved, degrees):
+def sparse_pays(moved, degrees, third=None, per_frame_tables=False):
     """Whether summing over ``moved`` displaced control points alone is cheaper than the
-    factored sum over all of them (per point: ``_SPARSE_MACS`` element-wise multiply-adds
-    per displaced point, each counted ``_SPARSE_SLOWDOWN`` times, against
-    :func:`multiply_adds`)."""
-    return moved * _SPARSE_MACS * _SPARSE_SLOWDOWN < multiply_adds(1, degrees)
+    factored sum (per point: ``_SPARSE_MACS`` element-wise multiply-adds per displaced
+    point, each counted ``_SPARSE_SLOWDOWN`` times, against :func:`multiply_adds` of
+    ``third`` indices of the third axis; ``per_frame_tables``: for tables made per frame,
+    counted ``_STREAM_SPARSE_SLOWDOWN`` times against the factored sum over every index)."""
+    if per_frame_tables:
+        return moved * _SPARSE_MACS * _STREAM_SPARSE_SLOWDOWN < multiply_adds(1, degrees)
+    return moved * _SPARSE_MACS * _SPARSE_SLOWDOWN < multiply_adds(1, degrees, third=third)
 
 
 def displace(tables, delta, out, rows=None, weight=None, threads=None, base=None):
@@ -251,11 +277,13 @@ def displace(tables, delta, out, rows=None, weight=None, threads=None, base=None
     else:
         matrix = disp.unscaled if unscaled else disp.matrix
         a, b, f = plan(degrees)
-        sa, sb, sf = (degrees[ax] + 1 for ax in (a, b, f))
+        sa, sb = (degrees[ax] + 1 for ax in (a, b))
+        f0, f1 = disp.band
+        sf = f1 - f0
         if paired is not None:
-            pair_rows, tf = paired.pair.reshape(sa * sb, n_eval), paired.last
+            pair_rows, tf = paired.pair.reshape(sa * sb, n_eval), paired.last[f0:f1]
         else:
-            ta, tb, tf = tables[a], tables[b], tables[f]
+            ta, tb, tf = tables[a], tables[b], tables[f][f0:f1]
         block, sub = sizes(degrees, dtype.itemsize, paired is not None)
 
     def factored(lo, hi, bufs):
@@ -263,17 +291,22 @@ def displace(tables, delta, out, rows=None, weight=None, threads=None, base=None
         c = hi - lo
         y = ybuf[:, :c]
         if paired is not None:      # the outer products made once, when binding
-            for q in range(lo, hi, sub):
-                r = min(hi, q + sub)
-                np.matmul(matrix, pair_rows[:, q:r], out=y[:, q - lo:r - lo])
+            w = pair_rows[:, lo:hi]
         else:
-            w = wbuf[:, :, :c]
-            np.multiply(ta[:, None, lo:hi], tb[None, :, lo:hi], out=w)
-            w2 = w.reshape(sa * sb, -1) if c == wbuf.shape[2] else None
-            for q in range(0, c, sub):
-                r = min(c, q + sub)
-                src = w2[:, q:r] if w2 is not None else w[:, :, q:r].reshape(sa * sb, r - q)
-                np.matmul(matrix, src, out=y[:, q:r])
+            w3 = wbuf[:, :, :c]
+            np.multiply(ta[:, None, lo:hi], tb[None, :, lo:hi], out=w3)
+            w = w3.reshape(sa * sb, c)          # a view (the axes merge)
+        # The block's products as one batched matrix product of ``sub`` columns each (a
+        # view of each side, no copy), and the rest: one numpy call per block holds the
+        # interpreter once, where one call per ``sub`` columns made two threads wait for
+        # each other at every call (measured: no faster on two threads than on one).
+        whole = c - c % sub
+        if whole:
+            batches = whole // sub
+            np.matmul(matrix, w[:, :whole].reshape(-1, batches, sub).transpose(1, 0, 2),
+                      out=y[:, :whole].reshape(-1, batches, sub).transpose(1, 0, 2))
+        if whole < c:
+            np.matmul(matrix, w[:, whole:], out=y[:, whole:])
         d = dbuf[:, :c]
         # the third axis, sum_f C_f Y_f, in one call: faster than a multiply and an add per
         # index, and the interpreter is free for the other threads while it runs

@@ -533,7 +533,7 @@ def _stream(p, o, s, t, u, cp, degrees, outside, falloff, dtype, out_dtype, func
     out = np.array(p, dtype=out_dtype)
     # prepared once; when few control points are displaced only the table rows their
     # indices use are made (the kernel's sparse sum)
-    disp = _kernel.Displacement(cp - _rest(o, s, t, u, degrees), dtype)
+    disp = _kernel.Displacement(cp - _rest(o, s, t, u, degrees), dtype, per_frame_tables=True)
     edges = np.stack((s, t, u))
     normals = _face_normals(s, t, u)
     if local is None:

@@ -343,6 +343,99 @@ class TestFiniteness(unittest.TestCase):
         self.assertTrue(np.isfinite(out).all())
 
 
+class TestBatchesAndBand(unittest.TestCase):
+    """The factored sum's matrix products run as one batched product of ``sub`` columns per
+    block (and the rest of the block): the same sums as one product per ``sub`` columns. A
+    lattice displaced in some layers of the third axis only sums the band between the first
+    and the last of them (``Displacement.band``): the same deformation as every layer's."""
+
+    def _per_sub(self, tables, disp, out, base):
+        """The factored sum with one plain matrix product per ``sub`` columns (no batches),
+        as the kernel made it before, for reference (float32 all the way)."""
+        a, b, f = _kernel.plan(disp.degrees)
+        f0, f1 = disp.band
+        n = out.shape[0]
+        if isinstance(tables, _kernel.Paired):
+            w = tables.pair.reshape(-1, n)
+            last = tables.last[f0:f1]
+        else:
+            w = (tables[a][:, None, :] * tables[b][None, :, :]).reshape(-1, n)
+            last = tables[f][f0:f1]
+        _block, sub = _kernel.sizes(disp.degrees, 4, isinstance(tables, _kernel.Paired))
+        y = np.empty((disp.unscaled.shape[0], n), dtype=np.float32)
+        for q in range(0, n, sub):
+            np.matmul(disp.unscaled, w[:, q:q + sub], out=y[:, q:q + sub])
+        d = np.einsum("fxc,fc->xc", y.reshape(f1 - f0, 3, n), last)
+        np.add(base, d.T, out=out)
+        return out
+
+    def test_batched_products_match_one_product_per_sub(self):
+        r = np.random.default_rng(21)
+        for degrees in ((3, 3, 3), (1, 3, 2), (2, 3, 2)):
+            block, sub = _kernel.sizes(degrees, 4, True)
+            # one point, less than a product, whole products, a remainder, several blocks
+            for n in (1, sub - 1, 3 * sub, 3 * sub + 5, block + sub + 7, 2 * block + 1):
+                pts = _points(n, seed=n).astype(np.float32)
+                for paired in (True, False):
+                    limit = binding_module.PAIRED_BYTES_LIMIT if paired else 0
+                    with self.subTest(degrees=degrees, n=n, paired=paired), \
+                            mock.patch.object(binding_module, "PAIRED_BYTES_LIMIT", limit):
+                        b = ffd.FFD(pts, *BOX, degrees)
+                        self.assertEqual(isinstance(b._tables, _kernel.Paired), paired)
+                        rest = b.rest_control_points
+                        disp = _kernel.Displacement(
+                            r.normal(0.0, 0.2, rest.shape), np.float32)
+                        self.assertFalse(disp.sparse)
+                        want = self._per_sub(b._tables, disp, np.empty_like(pts), pts)
+                        for threads in (1, 2):
+                            got = _kernel.displace(b._tables, disp, np.empty_like(pts),
+                                                   threads=threads, base=pts)
+                            # (BLAS may round a batched product differently in the last bit)
+                            np.testing.assert_allclose(got, want, rtol=0, atol=2e-6)
+
+    def test_band_of_the_displaced_layers(self):
+        r = np.random.default_rng(5)
+        pts = _points(3000, seed=9)
+        for degrees in ((3, 3, 3), (2, 5, 4)):
+            f = _kernel.plan(degrees)[2]
+            size = degrees[f] + 1
+            for layers in ((1,), (1, 2), (0, size - 1), tuple(range(size))):
+                with self.subTest(degrees=degrees, layers=layers):
+                    b = ffd.FFD(pts, *BOX, degrees, dtype=np.float64)
+                    rest = b.rest_control_points
+                    delta = np.zeros(rest.shape)
+                    where = [slice(None)] * 3
+                    where[f] = list(layers)
+                    delta[tuple(where)] = r.normal(0.0, 0.3, delta[tuple(where)].shape)
+                    with mock.patch.object(_kernel, "sparse_pays",
+                                           lambda moved, degrees, **_: False):
+                        disp = _kernel.Displacement(delta, np.float64)
+                        self.assertEqual(disp.band, (min(layers), max(layers) + 1))
+                        self.assertEqual(disp.matrix.shape[0], 3 * (max(layers) + 1 - min(layers)))
+                        got = b.deform(rest + delta)
+                    np.testing.assert_allclose(got, _brute(b.stu, rest + delta), rtol=0,
+                                               atol=1e-12)
+
+    def test_the_band_counts_in_the_choice(self):
+        # 8 points of two layers (a lattice lifted in its middle): the factored sum of the
+        # two layers' terms costs half that of all four, and beats the sparse sum
+        degrees = (3, 3, 3)
+        full = _kernel.multiply_adds(1, degrees)
+        self.assertEqual(_kernel.multiply_adds(1, degrees, third=2), 16 + 3 * 16 * 2 + 3 * 2)
+        self.assertLess(_kernel.multiply_adds(1, degrees, third=2), full)
+        self.assertTrue(_kernel.sparse_pays(8, degrees))
+        self.assertFalse(_kernel.sparse_pays(8, degrees, third=2))
+        rest = ffd.lattice_points(*BOX, 3, 3, 3)
+        delta = np.zeros(rest.shape)
+        f = _kernel.plan(degrees)[2]
+        where = [slice(1, 3)] * 3
+        delta[tuple(where)] = 0.4
+        disp = _kernel.Displacement(delta, np.float32)
+        self.assertEqual(disp.band, (1, 3))
+        self.assertFalse(disp.sparse)
+        self.assertEqual(f, 0)
+
+
 class TestSparseSum(unittest.TestCase):
     """A lattice with few displaced points is summed over those alone (the kernel's sparse
     sum): the same deformation as the factored sum over every point, and as the brute force."""
@@ -355,11 +448,11 @@ class TestSparseSum(unittest.TestCase):
         return flat.reshape(rest.shape)
 
     def _factored(self, fn):
-        with mock.patch.object(_kernel, "sparse_pays", lambda moved, degrees: False):
+        with mock.patch.object(_kernel, "sparse_pays", lambda moved, degrees, **_: False):
             return fn()
 
     def _sparse(self, fn):
-        with mock.patch.object(_kernel, "sparse_pays", lambda moved, degrees: True):
+        with mock.patch.object(_kernel, "sparse_pays", lambda moved, degrees, **_: True):
             return fn()
 
     def test_both_ways_agree_with_the_brute_force(self):
@@ -402,12 +495,12 @@ class TestSparseSum(unittest.TestCase):
                                    rtol=0, atol=1e-6)
 
     def test_memory_bounded_with_many_displaced_points(self):
-        # 17^3 with a thousand displaced points is still summed sparsely: the weight rows of
+        # 17^3 with 700 displaced points is still summed sparsely: the weight rows of
         # a block stay within the kernel's block budget, not K rows of a full block
         import tracemalloc
         pts = _points(20000, seed=13)
         b = ffd.FFD(pts, *BOX, (16, 16, 16))
-        cp = self._displaced(b.rest_control_points, 1000, seed=2)
+        cp = self._displaced(b.rest_control_points, 700, seed=2)
         self.assertTrue(_kernel.Displacement(cp - b.rest_control_points, np.float32).sparse)
         tracemalloc.start()
         try:

@@ -26,17 +26,21 @@ _lock = threading.Lock()
 _local = threading.local()
 
 
+# (read once: os.cpu_count() reads the system's list of processors at every call, up to
+# tens of microseconds inside Blender, and run_chunks asks at every call)
+_CPUS = os.cpu_count() or 1
+
+
 def thread_count():
     """Threads ``run_chunks`` uses: ``MORPH_THREADS`` if set to a positive integer, else
-    ``os.cpu_count()`` clamped to 2..4 (1 on a one-core machine)."""
+    ``os.cpu_count()`` (at import) clamped to 2..4 (1 on a one-core machine)."""
     env = os.environ.get("MORPH_THREADS", "").strip()
     if env:
         try:
             return max(1, int(env))
         except ValueError:
             pass
-    cpus = os.cpu_count() or 1
-    return 1 if cpus < 2 else min(cpus, MAX_THREADS)
+    return 1 if _CPUS < 2 else min(_CPUS, MAX_THREADS)
 
 
 #: the thread count at import (``thread_count()`` reads MORPH_THREADS at every call)

@@ -569,12 +569,17 @@ def ffd_kernel_profile(count, points=4, runs=7):
     y = np.empty((rows, block), dtype=np.float32)
 
     def products():
+        # as the kernel makes them: one batched product of ``sub`` columns each per block
+        # (and the rest of the block)
         for lo in range(0, count, block):
             c = min(block, count - lo)
             start = lo if paired else 0
-            for q in range(0, c, sub):
-                r = min(c, q + sub)
-                np.matmul(dmat, w[:, start + q:start + r], out=y[:, q:r])
+            whole = c - c % sub
+            if whole:
+                np.matmul(dmat, w[:, start:start + whole].reshape(k, -1, sub).transpose(1, 0, 2),
+                          out=y[:, :whole].reshape(rows, -1, sub).transpose(1, 0, 2))
+            if whole < c:
+                np.matmul(dmat, w[:, start + whole:start + c], out=y[:, whole:c])
 
     times = {"deform": [], "deform_1": [], "products_1": []}
     for _ in range(runs):

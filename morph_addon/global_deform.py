@@ -80,7 +80,11 @@ class _Points:
             self._runs = ()
             v = self.column()
             m = v.shape[0]
-            if m >= 2 * _RUNS_FRACTION:
+            # (the first eighth of the rows first: as many changes there as allowed in all
+            # of them means no runs, told at an eighth of the cost, e.g. along a grid's rows)
+            head = m // 8
+            if m >= 2 * _RUNS_FRACTION and (
+                    int(np.count_nonzero(v[1:head] != v[:head - 1])) + 1) * _RUNS_FRACTION <= m:
                 change = v[1:] != v[:-1]
                 runs = int(np.count_nonzero(change)) + 1
                 if runs * _RUNS_FRACTION <= m:

@@ -677,6 +677,40 @@ class TestFastPaths(unittest.TestCase):
                 np.testing.assert_array_equal(out[:, 2], big[:, 2])
                 self.assertTrue(np.isfinite(out).all())
 
+    def test_runs_found_as_by_counting_every_change(self):
+        # runs() looks at the first eighth of the rows first: the same answer as counting the
+        # changes of every row, on columns whose changes are all in that eighth (as many as
+        # allowed, one more), spread over all rows, or none
+        m = 16 * 1000
+        head = m // 8
+        columns = {}
+        for name, changes in (("allowed, in the head", m // 16 - 1),
+                              ("one too many, in the head", m // 16)):
+            v = np.zeros(m, np.float32)
+            v[1:changes + 1] = np.arange(1, changes + 1)          # a change at each row
+            v[changes + 1:] = changes                             # then none
+            self.assertEqual(int(np.count_nonzero(v[1:] != v[:-1])), changes)
+            self.assertLess(changes, head)
+            columns[name] = v
+        columns["spread"] = np.repeat(np.arange(m // 20), 20).astype(np.float32)
+        columns["all distinct"] = np.arange(m, dtype=np.float32)
+        columns["constant"] = np.zeros(m, np.float32)
+        for name, v in columns.items():
+            with self.subTest(name):
+                runs = int(np.count_nonzero(v[1:] != v[:-1])) + 1
+                co = np.zeros((m, 3), np.float32)
+                co[:, 2] = v
+                found = gd._Points(co, 2).runs()
+                self.assertEqual(bool(found), runs * 16 <= m)
+                if name.startswith("allowed") or name in ("spread", "constant"):
+                    self.assertTrue(found)
+                else:
+                    self.assertFalse(found)
+                if found:
+                    starts, lengths = found
+                    self.assertEqual(len(lengths), runs)
+                    self.assertEqual(int(lengths.sum()), m)
+
     def test_many_short_runs_make_no_blocks(self):
         # runs of two alternating lengths: no blocks (they would be too many), and none is
         # made to find that out (a per-call cost of the functions otherwise)

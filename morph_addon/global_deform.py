@@ -54,6 +54,12 @@ _ROWS_PER_RUN_BLOCK = 4096
 # runs, stood-up grid, two threads against one: at 1M rows taper 0.70x, twist 0.77x, bend
 # 0.9x the time; at 262k bend 1.1x, the others within 10%).
 _MIN_CHUNK_RUN_BLOCKS = 262144
+# Rows per block when the work is split between threads: each numpy call of a thread then
+# works on more rows, and the threads wait less for each other to hand over the interpreter
+# (plain Python, 1M rows on two threads, blocks of 131072 against 32768 rows: stood-up grid
+# taper 1.41 / 1.57 ms, twist 1.27 / 1.80, bend 3.06 / 4.37; random points 3.8 / 5.9,
+# 3.9 / 5.5, 10.2 / 13.5; on one thread the shorter blocks, kept in the core's cache, win).
+_THREADED_BLOCK = 131072
 
 
 class _Points:
@@ -65,7 +71,8 @@ class _Points:
     def __init__(self, p, ax):
         self.p = p
         self.ax = ax
-        self._column = self._runs = self._extent = self._bound = self._run_blocks = None
+        self._column = self._runs = self._extent = self._bound = None
+        self._run_blocks = {}       # rows per block -> blocks of whole runs (run_blocks)
         self._pieces = {}           # (start, stop) of a block -> its runs (per_value)
 
     def column(self):
@@ -96,22 +103,23 @@ class _Points:
                     self._runs = (starts, starts[1:] - starts[:-1])
         return self._runs
 
-    def run_blocks(self):
-        """Blocks of whole runs of one length, ``[_Block]`` covering the rows in order, or
-        ``()`` (no runs, or they would make too many blocks). A grid's rows or a UV
-        sphere's rings are runs of one length: a block of ``r`` runs of ``L`` rows is then an
-        ``(r, L)`` view, each run's value broadcast over its row of the view (no per-row
-        copy of the values)."""
-        if self._run_blocks is None:
-            self._run_blocks = ()
+    def run_blocks(self, size=None):
+        """Blocks of whole runs of one length, ``[_Block]`` covering the rows in order, of
+        about ``size`` rows each (None: ``_BLOCK``), or ``()`` (no runs, or they would make
+        too many blocks). A grid's rows or a UV sphere's rings are runs of one length: a
+        block of ``r`` runs of ``L`` rows is then an ``(r, L)`` view, each run's value
+        broadcast over its row of the view (no per-row copy of the values)."""
+        size = _BLOCK if size is None else int(size)
+        if size not in self._run_blocks:
+            self._run_blocks[size] = ()
             runs = self.runs()
             if runs:
                 starts, lengths = runs
                 # groups of consecutive runs of equal length: [g[i], g[i + 1]), each in
-                # blocks of at most ``steps`` runs (about _BLOCK rows, one run at least)
+                # blocks of at most ``steps`` runs (about ``size`` rows, one run at least)
                 change = np.flatnonzero(lengths[1:] != lengths[:-1]) + 1
                 groups = np.concatenate(([0], change, [lengths.shape[0]]))
-                steps = np.maximum(1, _BLOCK // lengths[groups[:-1]])
+                steps = np.maximum(1, size // lengths[groups[:-1]])
                 count = int((-(-np.diff(groups) // steps)).sum())
                 # (counted before any is made: many short groups give none, and cheaply)
                 if count * _ROWS_PER_RUN_BLOCK <= self.p.shape[0]:
@@ -123,8 +131,8 @@ class _Points:
                             last = min(g1, first + step)
                             blocks.append(_Block(slice(int(starts[first]), int(starts[last])),
                                                  (last - first, length), first, last))
-                    self._run_blocks = tuple(blocks)
-        return self._run_blocks
+                    self._run_blocks[size] = tuple(blocks)
+        return self._run_blocks[size]
 
     def extent(self):
         """``(min, max)`` of the axis coordinate (floats)."""
@@ -203,18 +211,25 @@ def _run(pts, out, block_fn):
     """Run ``block_fn(block)`` over the blocks of whole runs of the points ``pts`` (a
     :class:`_Points`; :meth:`_Points.run_blocks`, on threads from ``_MIN_CHUNK_RUN_BLOCKS``
     rows a thread) when it has them, else over blocks of rows (on threads for large arrays,
-    at most :func:`_workers`); ``block_fn`` writes ``out[block.rows]`` and returns whether
-    that part is finite."""
+    at most :func:`_workers`); split between threads, in blocks of ``_THREADED_BLOCK``
+    rows. ``block_fn`` writes ``out[block.rows]`` and returns whether that part is finite."""
     n = pts.p.shape[0]
-    blocks = pts.run_blocks()
+    threads = parallel.thread_count()
+    split = threads > 1 and n >= 2 * _MIN_CHUNK_RUN_BLOCKS
+    # (the blocks of one size exist when those of the other do, unless there would be too
+    # many: then the others; a block function may need whole runs when run_blocks() has them)
+    blocks = (split and pts.run_blocks(_THREADED_BLOCK)) or pts.run_blocks()
+    workers = _workers(pts)
+    step = (_THREADED_BLOCK if min(threads, workers or threads) > 1 and n >= 2 * _MIN_CHUNK
+            else _BLOCK)
 
     # (numpy's error state is per thread: each slice sets it where it runs; an overflow is
     # found by the finiteness checks and reported as a ValueError, never as a warning)
     def chunk(sl):
         ok = True
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            for lo in range(sl.start, sl.stop, _BLOCK):
-                ok &= bool(block_fn(_Block(slice(lo, min(lo + _BLOCK, sl.stop)))))
+            for lo in range(sl.start, sl.stop, step):
+                ok &= bool(block_fn(_Block(slice(lo, min(lo + step, sl.stop)))))
         return ok
 
     def some(sl):
@@ -226,7 +241,7 @@ def _run(pts, out, block_fn):
             rows = max(1, n // len(blocks))         # per block, about
             per = max(1, _MIN_CHUNK_RUN_BLOCKS // rows)
             return all(parallel.run_chunks(some, len(blocks), per))
-        return all(parallel.run_chunks(chunk, n, _MIN_CHUNK, workers=_workers(pts)))
+        return all(parallel.run_chunks(chunk, n, _MIN_CHUNK, workers=workers))
 
 
 def _workers(pts):

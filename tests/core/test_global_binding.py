@@ -66,7 +66,8 @@ class TestBinding(unittest.TestCase):
         # blocks far smaller than the data: runs start and end inside blocks and span
         # several; on one thread and on the pool
         points = _grid(97, np.float32)
-        with mock.patch.object(gd, "_BLOCK", 250), mock.patch.object(gd, "_MIN_CHUNK", 1000):
+        with mock.patch.object(gd, "_BLOCK", 250), mock.patch.object(gd, "_MIN_CHUNK", 1000), \
+                mock.patch.object(gd, "_THREADED_BLOCK", 300):
             b = self.check(points, 2)
             self.check(_scattered(5000, np.float32), 2)      # per row, on two threads
         starts, lengths = b._points.runs()

@@ -634,6 +634,16 @@ class TestFastPaths(unittest.TestCase):
                     for b in blocks:
                         self.assertEqual(b.shape[0] * b.shape[1], b.rows.stop - b.rows.start)
                         self.assertEqual(b.shape[0], b.last - b.first)
+                    # blocks of another size (as when split between threads): whole runs of
+                    # at most that many rows (one run at least), covering the rows in order
+                    for size in (2 * 4096, 5 * 4096):
+                        other = gd._Points(co, ax).run_blocks(size)
+                        self.assertEqual([b.rows.start for b in other],
+                                         [0] + [b.rows.stop for b in other[:-1]])
+                        self.assertEqual(other[-1].rows.stop, len(co))
+                        for b in other:
+                            self.assertLessEqual(b.rows.stop - b.rows.start,
+                                                 max(size, b.shape[1]))
                 order = np.random.default_rng(5).permutation(len(co))
                 self.assertFalse(gd._Points(co[order], ax).run_blocks())
                 d1, d2 = (ax + 1) % 3, (ax + 2) % 3
@@ -645,14 +655,17 @@ class TestFastPaths(unittest.TestCase):
                          lambda c: gd.bend(c, 0.8, limits=(-0.3, 0.7), axis=ax, direction=d2),
                          lambda c: gd.Binding(c, ax).taper(0.3, 0.6))
                 per_row = [call(co[order]) for call in calls]
-                for threads, rows in (("1", gd._MIN_CHUNK_RUN_BLOCKS), ("2", 5000),
-                                      ("3", 3000)):
+                for threads, rows, split in (("1", gd._MIN_CHUNK_RUN_BLOCKS, gd._THREADED_BLOCK),
+                                             ("2", 5000, 2500), ("3", 3000, 1100),
+                                             ("2", 5000, gd._THREADED_BLOCK)):
                     os.environ["MORPH_THREADS"] = threads
-                    with mock.patch.object(gd, "_MIN_CHUNK_RUN_BLOCKS", rows):
+                    with mock.patch.object(gd, "_MIN_CHUNK_RUN_BLOCKS", rows), \
+                            mock.patch.object(gd, "_THREADED_BLOCK", split):
                         for layout in (co, np.asfortranarray(co)):
                             for index, (call, want) in enumerate(zip(calls, per_row)):
                                 with self.subTest(mesh=name, axis=ax, threads=threads,
-                                                  fortran=layout is not co, call=index):
+                                                  split=split, fortran=layout is not co,
+                                                  call=index):
                                     np.testing.assert_array_equal(call(layout)[order], want)
 
     def test_blocks_of_whole_runs_report_overflow(self):
@@ -663,7 +676,8 @@ class TestFastPaths(unittest.TestCase):
         self.assertTrue(gd._Points(co, 2).run_blocks())
         for threads, rows in (("1", gd._MIN_CHUNK_RUN_BLOCKS), ("2", 5000)):
             os.environ["MORPH_THREADS"] = threads
-            with mock.patch.object(gd, "_MIN_CHUNK_RUN_BLOCKS", rows), warnings.catch_warnings():
+            with mock.patch.object(gd, "_MIN_CHUNK_RUN_BLOCKS", rows), \
+                    mock.patch.object(gd, "_THREADED_BLOCK", 2500), warnings.catch_warnings():
                 warnings.simplefilter("error")
                 for call in (lambda c: gd.taper(c, 2, 3.0, 2.0),
                              lambda c: gd.Binding(c, 2).taper(3.0, 2.0)):

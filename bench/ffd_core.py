@@ -23,8 +23,9 @@ With ``--sparse`` it times instead, per lattice, the deform with ``K`` displaced
 points, summed over those alone and by the factored sum over all, for growing ``K``: where
 the two cross is where ``_kernel.sparse_pays`` should switch (its choice is printed too;
 ``--layers L`` draws the points from L layers of the third axis, ``--stream`` times
-``ffd.apply`` instead, whose tables are made per frame). With ``--stream`` alone it times ``ffd.apply`` (no binding kept: a lattice moving relative to the
-object) with one displaced point and with every point displaced, per thread count (set through
+``ffd.apply`` instead, whose tables are made per frame). With ``--stream`` alone it times
+``ffd.apply`` (no binding kept: a lattice moving relative to the object) with one displaced
+point and with every point displaced, per thread count (set through
 ``morph_addon.ffd.binding.STREAM_THREADS``; None by default: one thread for a sparse sum,
 the default count for a full one).
 """

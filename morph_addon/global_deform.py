@@ -214,13 +214,13 @@ def _run(pts, out, block_fn):
     at most :func:`_workers`); split between threads, in blocks of ``_THREADED_BLOCK``
     rows. ``block_fn`` writes ``out[block.rows]`` and returns whether that part is finite."""
     n = pts.p.shape[0]
-    threads = parallel.thread_count()
-    split = threads > 1 and n >= 2 * _MIN_CHUNK_RUN_BLOCKS
-    # (the blocks of one size exist when those of the other do, unless there would be too
-    # many: then the others; a block function may need whole runs when run_blocks() has them)
+    split = parallel.threads_for() > 1 and n >= 2 * _MIN_CHUNK_RUN_BLOCKS
+    # (the longer blocks exist wherever the default ones do, as there are fewer of them;
+    # when only the default ones exist, they are used: a block function may need whole runs
+    # whenever run_blocks() has them)
     blocks = (split and pts.run_blocks(_THREADED_BLOCK)) or pts.run_blocks()
     workers = _workers(pts)
-    step = (_THREADED_BLOCK if min(threads, workers or threads) > 1 and n >= 2 * _MIN_CHUNK
+    step = (_THREADED_BLOCK if parallel.threads_for(workers) > 1 and n >= 2 * _MIN_CHUNK
             else _BLOCK)
 
     # (numpy's error state is per thread: each slice sets it where it runs; an overflow is

@@ -16,7 +16,7 @@ import os
 import threading
 from concurrent.futures import ThreadPoolExecutor
 
-__all__ = ["run_chunks", "thread_count", "WORKERS"]
+__all__ = ["run_chunks", "thread_count", "threads_for", "WORKERS"]
 
 MAX_THREADS = 4
 
@@ -68,13 +68,21 @@ def slices(n, parts, min_chunk=1):
     return [slice(bounds[i], bounds[i + 1]) for i in range(parts)]
 
 
+def threads_for(workers=None):
+    """The threads :func:`run_chunks` would use with ``workers`` for a large enough input:
+    ``workers`` (default: ``thread_count()``), 1 inside one of the pool's threads (a nested
+    call runs plainly: the pool may be busy with it)."""
+    if getattr(_local, "worker", False):
+        return 1
+    return thread_count() if workers is None else max(1, int(workers))
+
+
 def run_chunks(fn, n, min_chunk=65536, workers=None):
     """``[fn(s) for s in slices]`` with the slices of ``range(n)`` run on the pool's threads
     (the calling thread takes the first). ``workers``: at most that many threads (default:
     ``thread_count()``). See the module docstring."""
-    threads = thread_count() if workers is None else max(1, int(workers))
-    # A call from inside a worker (nested use) runs plainly: the pool may be busy with it.
-    if threads <= 1 or n < 2 * max(1, min_chunk) or getattr(_local, "worker", False):
+    threads = threads_for(workers)
+    if threads <= 1 or n < 2 * max(1, min_chunk):
         return [fn(slice(0, n))]
     parts = slices(n, threads, min_chunk)
     if len(parts) == 1:

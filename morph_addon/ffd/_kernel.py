@@ -9,10 +9,11 @@ falloff weight outside). The three contractions are factored, one axis at a time
 1. the two largest axes ``(a, b)`` are contracted together by matrix products: per block of
    points the outer products ``W = A_a (x) B_b`` are built as an ``(|a| |b|, c)`` array (one
    column per point) and ``Y = D'^T @ W`` with ``D'^T`` the displacement as a
-   ``(3 |f|, |a| |b|)`` matrix (``f`` the third axis), in column blocks small enough that
-   the BLAS runs each product in the calling thread, all of a block's made by one batched
-   ``np.matmul`` (one numpy call per block: with a call per product, two threads spent
-   their time waiting for each other to hand over the interpreter);
+   ``(3 |f|, |a| |b|)`` matrix (``f`` the third axis; ``|f|`` its band, below), in column
+   blocks small enough that the BLAS runs each product in the calling thread, all of a
+   block's made by one batched ``np.matmul`` (one numpy call per block: with a call per
+   product, two threads spent their time waiting for each other to hand over the
+   interpreter);
 2. the third axis ``f`` per point: ``sum_f C_f Y_f`` (one ``np.einsum`` per block).
 
 Only the third axis' band of indices from the first to the last holding a displaced control
@@ -20,7 +21,9 @@ point is summed (:attr:`Displacement.band`; a lattice moved in some of its layer
 terms of the others being zero.
 
 Multiply-adds per point: ``|a||b|`` (outer product) ``+ 3 |a||b||f|`` (matrix product)
-``+ 3 |f|`` (last axis), with ``|x|`` the degree plus one. A binding that keeps the outer
+``+ 3 |f|`` (last axis), with ``|x|`` the degree plus one (for ``f``, the band's length).
+The products' column blocks are sized for every index of ``f`` (a band only makes them
+smaller). A binding that keeps the outer
 products ``W`` of its points (:class:`Paired`, made once when it binds: they do not change
 from frame to frame) skips the first of those steps. Blocks of points keep the
 temporaries in the core's cache; large inputs are split between threads

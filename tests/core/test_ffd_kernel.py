@@ -387,16 +387,25 @@ class TestBatchesAndBand(unittest.TestCase):
                             r.normal(0.0, 0.2, rest.shape), np.float32)
                         self.assertFalse(disp.sparse)
                         want = self._per_sub(b._tables, disp, np.empty_like(pts), pts)
-                        for threads in (1, 2):
-                            got = _kernel.displace(b._tables, disp, np.empty_like(pts),
-                                                   threads=threads, base=pts)
+                        for threads, min_parallel in ((1, _kernel.MIN_PARALLEL), (2, 2000),
+                                                      (3, 1500)):
+                            # (thread slices that start and end inside blocks and products)
+                            with mock.patch.object(_kernel, "MIN_PARALLEL", min_parallel):
+                                got = _kernel.displace(b._tables, disp, np.empty_like(pts),
+                                                       threads=threads, base=pts)
                             # (BLAS may round a batched product differently in the last bit)
                             np.testing.assert_allclose(got, want, rtol=0, atol=2e-6)
+                            if threads > 1 and n >= 2 * min_parallel:
+                                parts = parallel.slices(n, threads, min_parallel)
+                                self.assertGreater(len(parts), 1)
 
     def test_band_of_the_displaced_layers(self):
+        # the third axis is 0, 1 and 2 in turn
         r = np.random.default_rng(5)
         pts = _points(3000, seed=9)
-        for degrees in ((3, 3, 3), (2, 5, 4)):
+        self.assertEqual([_kernel.plan(d)[2] for d in ((3, 3, 3), (4, 2, 5), (5, 4, 2))],
+                         [0, 1, 2])
+        for degrees in ((3, 3, 3), (2, 5, 4), (4, 2, 5), (5, 4, 2)):
             f = _kernel.plan(degrees)[2]
             size = degrees[f] + 1
             for layers in ((1,), (1, 2), (0, size - 1), tuple(range(size))):
@@ -415,6 +424,32 @@ class TestBatchesAndBand(unittest.TestCase):
                         got = b.deform(rest + delta)
                     np.testing.assert_allclose(got, _brute(b.stu, rest + delta), rtol=0,
                                                atol=1e-12)
+
+    def test_band_with_paired_and_per_frame_tables(self):
+        # float32 Paired tables (a band of the last axis' table), and ffd.apply (tables made
+        # per frame): the same deformation as every layer's sum, and as the brute force
+        r = np.random.default_rng(8)
+        pts = _points(6000, seed=4).astype(np.float32)
+        for degrees in ((3, 1, 3), (3, 3, 1), (1, 3, 3)):
+            f = _kernel.plan(degrees)[2]
+            with self.subTest(degrees=degrees):
+                b = ffd.FFD(pts, *BOX, degrees)
+                self.assertIsInstance(b._tables, _kernel.Paired)
+                rest = b.rest_control_points
+                delta = np.zeros(rest.shape)
+                where = [slice(None)] * 3
+                where[f] = slice(1, 2)                  # one layer: band (1, 2)
+                delta[tuple(where)] = r.normal(0.0, 0.3, delta[tuple(where)].shape)
+                cp = rest + delta
+                everything = (lambda moved, degrees, **_: False)
+                with mock.patch.object(_kernel, "sparse_pays", everything):
+                    self.assertEqual(_kernel.Displacement(delta, np.float32).band, (1, 2))
+                    got = b._deform(cp, out_dtype=np.float64)
+                    streamed = ffd.apply(pts, *BOX, cp, dtype=np.float32)
+                b64 = ffd.FFD(pts, *BOX, degrees, dtype=np.float64)
+                want = _brute(b64.stu, cp)
+                np.testing.assert_allclose(got, want, rtol=0, atol=2e-6)
+                np.testing.assert_allclose(streamed, want, rtol=0, atol=2e-6)
 
     def test_the_band_counts_in_the_choice(self):
         # 8 points of two layers (a lattice lifted in its middle): the factored sum of the
@@ -601,6 +636,19 @@ class TestParallel(unittest.TestCase):
             return sum(parallel.run_chunks(lambda s: s.stop - s.start, 40, 5, workers=4))
 
         self.assertEqual(parallel.run_chunks(inner, 100, 10, workers=4), [40] * 4)
+
+    def test_threads_for_says_what_run_chunks_uses(self):
+        # the given count (or the default) in the caller; 1 inside the pool's threads, where
+        # a nested call runs plainly
+        self.assertEqual(parallel.threads_for(3), 3)
+        self.assertEqual(parallel.threads_for(0), 1)
+        self.assertEqual(parallel.threads_for(), parallel.thread_count())
+        inside = parallel.run_chunks(lambda s: (parallel.threads_for(4),
+                                                threading.current_thread().name), 100, 10,
+                                     workers=2)
+        self.assertEqual(inside[0][0], 4)                   # the calling thread's slice
+        self.assertEqual(inside[1][0], 1)                   # a worker's
+        self.assertTrue(inside[1][1].startswith("morph"))
 
 
 if __name__ == "__main__":

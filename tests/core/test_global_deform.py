@@ -659,8 +659,15 @@ class TestFastPaths(unittest.TestCase):
                                              ("2", 5000, 2500), ("3", 3000, 1100),
                                              ("2", 5000, gd._THREADED_BLOCK)):
                     os.environ["MORPH_THREADS"] = threads
+                    # (few rows per block allowed: the threaded blocks are really of their
+                    # own size, not the default ones again)
                     with mock.patch.object(gd, "_MIN_CHUNK_RUN_BLOCKS", rows), \
-                            mock.patch.object(gd, "_THREADED_BLOCK", split):
+                            mock.patch.object(gd, "_THREADED_BLOCK", split), \
+                            mock.patch.object(gd, "_ROWS_PER_RUN_BLOCK", 64):
+                        default = gd._Points(co, ax).run_blocks()
+                        if split < gd._BLOCK and max(b.shape[1] for b in default) < split:
+                            self.assertNotEqual(
+                                len(gd._Points(co, ax).run_blocks(split)), len(default))
                         for layout in (co, np.asfortranarray(co)):
                             for index, (call, want) in enumerate(zip(calls, per_row)):
                                 with self.subTest(mesh=name, axis=ax, threads=threads,
@@ -677,7 +684,8 @@ class TestFastPaths(unittest.TestCase):
         for threads, rows in (("1", gd._MIN_CHUNK_RUN_BLOCKS), ("2", 5000)):
             os.environ["MORPH_THREADS"] = threads
             with mock.patch.object(gd, "_MIN_CHUNK_RUN_BLOCKS", rows), \
-                    mock.patch.object(gd, "_THREADED_BLOCK", 2500), warnings.catch_warnings():
+                    mock.patch.object(gd, "_THREADED_BLOCK", 2500), \
+                    mock.patch.object(gd, "_ROWS_PER_RUN_BLOCK", 64), warnings.catch_warnings():
                 warnings.simplefilter("error")
                 for call in (lambda c: gd.taper(c, 2, 3.0, 2.0),
                              lambda c: gd.Binding(c, 2).taper(3.0, 2.0)):
@@ -707,6 +715,9 @@ class TestFastPaths(unittest.TestCase):
             self.assertLess(changes, head)
             columns[name] = v
         columns["spread"] = np.repeat(np.arange(m // 20), 20).astype(np.float32)
+        tail = np.zeros(m, np.float32)
+        tail[head:] = np.arange(m - head)                   # constant head, then all distinct
+        columns["constant head, distinct tail"] = tail
         columns["all distinct"] = np.arange(m, dtype=np.float32)
         columns["constant"] = np.zeros(m, np.float32)
         for name, v in columns.items():

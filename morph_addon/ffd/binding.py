@@ -23,9 +23,16 @@ _PARALLEL_BIND = 65536
 # Threads of a streamed FFD (``apply``, ``SlidingFFD``); None: one for a sparse sum (few
 # displaced control points: each block is many short numpy calls, and a second thread
 # contends for the interpreter more than it gains), the default count for the factored sum
-# over every point (its blocks are long enough for two threads to gain). bench/ffd_core.py
-# --stream compares thread counts through this setting.
+# over every point. bench/ffd_core.py --stream compares thread counts through this setting.
 STREAM_THREADS = None
+# Points per block of a streamed FFD, whatever the thread count (the same blocks, so the same
+# products and rounding, on one thread or several). Measured in Blender, a taper animated
+# before a 4x4x4 FFD with every point moved (the FFD streamed), ms per frame at 262k / 1M:
+# blocks of 65536 points on two threads 23.9 / 87.1, of 16384 on two 27.6 / 106.1, of 16384
+# on one 24.9 / 90.4, of 65536 on one 24.3 / 91.5: each thread's numpy calls four times
+# longer, the two threads wait less for each other to hand over the interpreter. The block's
+# temporaries are about 0.2 KB a point (local coordinates, tables, products).
+_STREAM_BLOCK = 65536
 
 # Table entries below these (by table item size) are stored as 0: their weight is far below
 # the tables' rounding, and products of such values would be subnormal numbers, which
@@ -546,7 +553,7 @@ def _stream(p, o, s, t, u, cp, degrees, outside, falloff, dtype, out_dtype, func
     def chunk(blocks):
         inside = 0
         for b in range(blocks.start, blocks.stop):
-            lo, hi = b * _BIND_BLOCK, min(n, (b + 1) * _BIND_BLOCK)
+            lo, hi = b * _STREAM_BLOCK, min(n, (b + 1) * _STREAM_BLOCK)
             ins, stu, idx, w = _classify(local(lo, hi), edges, use_falloff, falloff)
             inside += int(np.count_nonzero(ins))
             m = stu.shape[1]
@@ -565,8 +572,8 @@ def _stream(p, o, s, t, u, cp, degrees, outside, falloff, dtype, out_dtype, func
         workers = 1
     # Threads take whole blocks: the blocks (and so every product and its rounding) are the
     # same whatever the thread count.
-    inside = sum(parallel.run_chunks(chunk, -(-n // _BIND_BLOCK), _PARALLEL_BIND // _BIND_BLOCK,
-                                     workers=workers))
+    inside = sum(parallel.run_chunks(chunk, -(-n // _STREAM_BLOCK),
+                                     max(1, _PARALLEL_BIND // _STREAM_BLOCK), workers=workers))
     return out, inside
 
 

@@ -569,17 +569,10 @@ def ffd_kernel_profile(count, points=4, runs=7):
     y = np.empty((rows, block), dtype=np.float32)
 
     def products():
-        # as the kernel makes them: one batched product of ``sub`` columns each per block
-        # (and the rest of the block)
-        for lo in range(0, count, block):
+        for lo in range(0, count, block):     # per block, as the kernel makes them
             c = min(block, count - lo)
             start = lo if paired else 0
-            whole = c - c % sub
-            if whole:
-                np.matmul(dmat, w[:, start:start + whole].reshape(k, -1, sub).transpose(1, 0, 2),
-                          out=y[:, :whole].reshape(rows, -1, sub).transpose(1, 0, 2))
-            if whole < c:
-                np.matmul(dmat, w[:, start + whole:start + c], out=y[:, whole:c])
+            kernel.products(dmat, w[:, start:start + c], y[:, :c], sub)
 
     times = {"deform": [], "deform_1": [], "products_1": []}
     for _ in range(runs):

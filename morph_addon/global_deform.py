@@ -236,12 +236,11 @@ def _run(pts, out, block_fn):
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
             return all([bool(block_fn(block)) for block in blocks[sl]])
 
-    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        if blocks:
-            rows = max(1, n // len(blocks))         # per block, about
-            per = max(1, _MIN_CHUNK_RUN_BLOCKS // rows)
-            return all(parallel.run_chunks(some, len(blocks), per))
-        return all(parallel.run_chunks(chunk, n, _MIN_CHUNK, workers=workers))
+    if blocks:
+        rows = max(1, n // len(blocks))         # per block, about
+        per = max(1, _MIN_CHUNK_RUN_BLOCKS // rows)
+        return all(parallel.run_chunks(some, len(blocks), per))
+    return all(parallel.run_chunks(chunk, n, _MIN_CHUNK, workers=workers))
 
 
 def _workers(pts):

@@ -23,9 +23,9 @@ terms of the others being zero.
 Multiply-adds per point: ``|a||b|`` (outer product) ``+ 3 |a||b||f|`` (matrix product)
 ``+ 3 |f|`` (last axis), with ``|x|`` the degree plus one (for ``f``, the band's length).
 The products' column blocks are sized for every index of ``f`` (a band only makes them
-smaller). A binding that keeps the outer
-products ``W`` of its points (:class:`Paired`, made once when it binds: they do not change
-from frame to frame) skips the first of those steps. Blocks of points keep the
+smaller). A binding that keeps the outer products ``W`` of its points (:class:`Paired`,
+made once when it binds: they do not change from frame to frame) skips the first of those
+steps. Blocks of points keep the
 temporaries in the core's cache; large inputs are split between threads
 (:func:`morph_addon.parallel.run_chunks`). The displacement is scaled to at most 1 and the
 result scaled back (a float32 frame with no falloff weights sums the displacement itself
@@ -223,6 +223,23 @@ def sparse_pays(moved, degrees, third=None, per_frame_tables=False):
     return moved * _SPARSE_MACS * _SPARSE_SLOWDOWN < multiply_adds(1, degrees, third=third)
 
 
+def products(matrix, w, out, sub):
+    """``out = matrix @ w`` as the kernel makes it: products of ``sub`` columns each (small
+    enough that the BLAS runs them in the calling thread), all of them one batched
+    ``np.matmul`` on views of both sides (no copy), the last columns one more. One numpy call
+    holds the interpreter once, where one call per ``sub`` columns made two threads wait for
+    each other at every call (measured: no faster on two threads than on one)."""
+    c = w.shape[1]
+    whole = c - c % sub
+    if whole:
+        batches = whole // sub
+        np.matmul(matrix, w[:, :whole].reshape(-1, batches, sub).transpose(1, 0, 2),
+                  out=out[:, :whole].reshape(-1, batches, sub).transpose(1, 0, 2))
+    if whole < c:
+        np.matmul(matrix, w[:, whole:], out=out[:, whole:])
+    return out
+
+
 def displace(tables, delta, out, rows=None, weight=None, threads=None, base=None):
     """``out[rows] += weight * sum_ijk A_i B_j C_k delta_ijk`` in place (see the module);
     with ``base`` (``(N, 3)``, only when ``rows`` is None) ``out = base + ...`` instead:
@@ -299,17 +316,7 @@ def displace(tables, delta, out, rows=None, weight=None, threads=None, base=None
             w3 = wbuf[:, :, :c]
             np.multiply(ta[:, None, lo:hi], tb[None, :, lo:hi], out=w3)
             w = w3.reshape(sa * sb, c)          # a view (the axes merge)
-        # The block's products as one batched matrix product of ``sub`` columns each (a
-        # view of each side, no copy), and the rest: one numpy call per block holds the
-        # interpreter once, where one call per ``sub`` columns made two threads wait for
-        # each other at every call (measured: no faster on two threads than on one).
-        whole = c - c % sub
-        if whole:
-            batches = whole // sub
-            np.matmul(matrix, w[:, :whole].reshape(-1, batches, sub).transpose(1, 0, 2),
-                      out=y[:, :whole].reshape(-1, batches, sub).transpose(1, 0, 2))
-        if whole < c:
-            np.matmul(matrix, w[:, whole:], out=y[:, whole:])
+        products(matrix, w, y, sub)
         d = dbuf[:, :c]
         # the third axis, sum_f C_f Y_f, in one call: faster than a multiply and an add per
         # index, and the interpreter is free for the other threads while it runs

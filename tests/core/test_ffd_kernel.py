@@ -399,6 +399,19 @@ class TestBatchesAndBand(unittest.TestCase):
                                 parts = parallel.slices(n, threads, min_parallel)
                                 self.assertGreater(len(parts), 1)
 
+    def test_products_match_one_product(self):
+        # the batched products of sub columns, on views (strided rows), with and without a
+        # remainder, and fewer columns than one product
+        r = np.random.default_rng(3)
+        matrix = r.random((12, 16), dtype=np.float32)
+        wide = r.random((16, 1000), dtype=np.float32)
+        for c in (1, 63, 64, 3 * 64, 3 * 64 + 5, 700):
+            with self.subTest(columns=c):
+                w = wide[:, 7:7 + c]                    # a strided view, as the tables' rows
+                out = np.full((12, c), np.nan, dtype=np.float32)
+                self.assertIs(_kernel.products(matrix, w, out, 64), out)
+                np.testing.assert_allclose(out, matrix @ w, rtol=2e-6, atol=0)
+
     def test_band_of_the_displaced_layers(self):
         # the third axis is 0, 1 and 2 in turn
         r = np.random.default_rng(5)
